@@ -1,0 +1,91 @@
+"""The ``pilepick`` command line.
+
+Subcommands:
+    pile    build one pile, write its images, annotations and an overlay, print its instances.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import pilepick  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
+from pilepick.errors import PilepickError
+
+
+def _add_pile_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("pile", help="build one pile and write rgb.png, depth.png, annotations.json, overlay.png")
+    p.add_argument("--seed", type=int, default=0, help="pile seed (default 0)")
+    p.add_argument("--num-objects", type=int, default=12, help="objects in the pile (default 12)")
+    p.add_argument("--classes", type=str, default=None,
+                   help="comma-separated class names instead of a random draw")
+    p.add_argument("--width", type=int, default=None, help="image width, pixels (default 320)")
+    p.add_argument("--height", type=int, default=None, help="image height, pixels (default 240)")
+    p.add_argument("--assets", type=Path, default=None, help="catalog folder (default: the committed catalog)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.set_defaults(func=_run_pile)
+
+
+def _run_pile(args: argparse.Namespace) -> int:
+    from pilepick.assets import load_catalog
+    from pilepick.data.scenes import write_scene
+    from pilepick.data.visualize import draw_overlay
+    from pilepick.data.coco import write_rgb
+    from pilepick.sim.ground_truth import render_ground_truth
+    from pilepick.sim.pile import make_pile
+    from pilepick.sim.render import DEFAULT_SIZE, SceneRenderer
+
+    catalog = load_catalog(args.assets)
+    classes = [c.strip() for c in args.classes.split(",")] if args.classes else None
+    pile = make_pile(args.seed, None if classes else args.num_objects, classes, catalog=catalog)
+    width, height = args.width or DEFAULT_SIZE[0], args.height or DEFAULT_SIZE[1]
+    with SceneRenderer(pile.scene, width, height) as renderer:
+        gt = render_ground_truth(renderer)
+    write_scene(args.out, gt, catalog, extra={"seed": args.seed, "attempts": pile.attempts})
+    labels = [inst.name for inst in gt.instances]
+    write_rgb(args.out / "overlay.png", draw_overlay(gt.rgb, gt.visible_masks, gt.occluded_masks, labels))
+    print(format_instance_table(gt))
+    print(f"\npile seed {args.seed}: {len(gt.instances)} objects, settled in {pile.settle_time:.2f} s sim "
+          f"({pile.wall_time:.3f} s wall, {pile.attempts} drop(s)); wrote {args.out}/")
+    return 0
+
+
+def format_instance_table(gt) -> str:  # noqa: ANN001 (GroundTruth; imported lazily)
+    """A text table of the instances: class, occlusion ratio, occluders and supports."""
+    names = [inst.name for inst in gt.instances]
+    rows = [("#", "class", "visible px", "occluded", "occluded by", "rests on")]
+    for pos, inst in enumerate(gt.instances):
+        occluders = ", ".join(f"{names[j]} ({gt.occlusion.inter_ratio[j, pos]:.2f})"
+                              for j in gt.occlusion.occluders(pos)) or "-"
+        supports = [names[j] for j in gt.support.supporters(pos)]
+        if gt.support.on_container[pos]:
+            supports.append("bin")
+        rows.append((str(pos), inst.name, str(int(inst.visible.sum())), f"{inst.occlusion_ratio:.2f}",
+                     occluders, ", ".join(supports) or "-"))
+    widths = [max(len(r[c]) for r in rows) for c in range(len(rows[0]))]
+    lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="pilepick", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_pile_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``pilepick`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except PilepickError as exc:
+        print(f"pilepick {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

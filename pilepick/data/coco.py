@@ -1,0 +1,953 @@
+"""The on-disk annotation format: COCO-style JSON with amodal and visible masks.
+
+This module is the only reader and the only writer of pilepick annotations and
+of their RGB and depth images. Single scenes, simulated and synthetic datasets
+and model predictions all go through it, and pycocotools reads the files as
+ordinary COCO instance annotations (``segmentation`` is the amodal mask).
+
+Layout of the JSON file::
+
+    {"info": {...},
+     "images": [{"id", "file_name", "width", "height", "depth_file", **extra}],
+     "annotations": [{"id", "image_id", "category_id",
+                      "segmentation": amodal RLE, "visible_mask": visible RLE,
+                      "bbox": amodal [x, y, w, h], "visible_bbox": [x, y, w, h],
+                      "area": amodal pixels, "visible_area": visible pixels,
+                      "occlusion_ratio", "occluded_by": [annotation ids],
+                      "iscrowd": 0, "score" (predictions only), **extra}],
+     "categories": [{"id", "name", "supercategory"}]}
+
+Masks are pycocotools compressed RLE with ``counts`` as a str. ``file_name`` and
+``depth_file`` are paths relative to the JSON file's folder. ``bbox``, ``area``,
+``visible_bbox``, ``visible_area``, ``occlusion_ratio`` and ``iscrowd`` are derived
+on writing and not read back. All writes are atomic: the data goes to a temporary
+file in the destination folder, which then replaces the destination.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import secrets
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from pycocotools import mask as mask_utils
+
+from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+
+__all__ = [
+    "AnnotationSet",
+    "Category",
+    "ImageRecord",
+    "InstanceRecord",
+    "MAX_DEPTH_M",
+    "annotations_from_coco",
+    "annotations_to_coco",
+    "assign_ids",
+    "decode_rle",
+    "encode_rle",
+    "read_annotations",
+    "read_depth",
+    "read_rgb",
+    "write_annotations",
+    "write_depth",
+    "write_rgb",
+]
+
+PathLike = str | os.PathLike[str]
+
+#: Largest depth a 16-bit millimetre PNG can hold, in metres.
+MAX_DEPTH_M = 65.535
+
+_IMAGE_KEYS = frozenset({"id", "file_name", "width", "height", "depth_file"})
+_ANNOTATION_KEYS = frozenset(
+    {
+        "id",
+        "image_id",
+        "category_id",
+        "segmentation",
+        "visible_mask",
+        "bbox",
+        "visible_bbox",
+        "area",
+        "visible_area",
+        "occlusion_ratio",
+        "occluded_by",
+        "iscrowd",
+        "score",
+    }
+)
+
+
+# --- records ---------------------------------------------------------------------------------
+
+
+@dataclass(eq=False)
+class InstanceRecord:
+    """One object instance in one image.
+
+    Attributes:
+        category_id: id of a :class:`Category` of the set.
+        amodal: ``(H, W) bool`` full mask, hidden parts included.
+        visible: ``(H, W) bool`` visible mask, a subset of ``amodal``.
+        id: annotation id (>= 1, unique in the set); the writer assigns one when None.
+        occluded_by: annotation ids of the instances (same image) that occlude this one.
+        score: confidence, for predictions; None for ground truth.
+        extra: JSON-serialisable extras stored as top-level annotation keys, e.g.
+            ``{"pose": [x, y, z, qw, qx, qy, qz], "instance": 3}``. NumPy values are
+            written as lists/scalars and read back as such.
+
+    Equality compares masks by value.
+    """
+
+    category_id: int
+    amodal: np.ndarray
+    visible: np.ndarray
+    id: int | None = None
+    occluded_by: list[int] = field(default_factory=list)
+    score: float | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def occluded(self) -> np.ndarray:
+        """``(H, W) bool`` hidden part: ``amodal & ~visible``."""
+        return np.logical_and(self.amodal, np.logical_not(self.visible))
+
+    @property
+    def occlusion_ratio(self) -> float:
+        """Occluded pixels / amodal pixels; 0.0 when the amodal mask is empty."""
+        amodal = int(np.count_nonzero(self.amodal))
+        return int(np.count_nonzero(self.occluded)) / amodal if amodal else 0.0
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, InstanceRecord):
+            return NotImplemented
+        return (
+            self.category_id == other.category_id
+            and self.id == other.id
+            and self.occluded_by == other.occluded_by
+            and self.score == other.score
+            and self.extra == other.extra
+            and _masks_equal(self.amodal, other.amodal)
+            and _masks_equal(self.visible, other.visible)
+        )
+
+
+@dataclass
+class ImageRecord:
+    """One image and its instances.
+
+    Attributes:
+        file_name: RGB PNG path relative to the JSON file's folder.
+        width, height: image size in pixels; every mask is ``(height, width)``.
+        instances: the annotated (or predicted) instances.
+        id: image id (>= 1, unique in the set); the writer assigns one when None.
+        depth_file: 16-bit millimetre depth PNG path relative to the JSON's folder.
+        extra: JSON-serialisable extras stored as top-level image keys, e.g.
+            ``{"seed": 3, "split": "train", "camera": {...}}``.
+    """
+
+    file_name: str
+    width: int
+    height: int
+    instances: list[InstanceRecord] = field(default_factory=list)
+    id: int | None = None
+    depth_file: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Category:
+    """An object category."""
+
+    id: int
+    name: str
+    supercategory: str = "object"
+
+
+@dataclass
+class AnnotationSet:
+    """Everything one annotation file holds.
+
+    Attributes:
+        images: the images, in file order.
+        categories: the categories, in file order.
+        info: free-form JSON-serialisable metadata.
+        root: folder the JSON was read from (image paths are relative to it);
+            None for a set built in memory.
+    """
+
+    images: list[ImageRecord]
+    categories: list[Category]
+    info: dict[str, Any] = field(default_factory=dict)
+    root: Path | None = None
+
+    def image_path(self, image: ImageRecord) -> Path:
+        """Absolute-or-root-relative path of ``image``'s RGB file."""
+        return self._resolve(image.file_name)
+
+    def depth_path(self, image: ImageRecord) -> Path | None:
+        """Path of ``image``'s depth file, or None when it has none."""
+        return None if image.depth_file is None else self._resolve(image.depth_file)
+
+    def _resolve(self, relative: str) -> Path:
+        if self.root is None:
+            raise InvalidArgumentError(
+                f"cannot resolve {relative!r}: the annotation set has no root folder"
+            )
+        return self.root / relative
+
+
+# --- RLE -------------------------------------------------------------------------------------
+
+
+def encode_rle(mask: np.ndarray) -> dict[str, Any]:
+    """Encode a mask as pycocotools compressed RLE, ready for JSON.
+
+    Args:
+        mask: ``(H, W)`` bool (or integer 0/1) mask.
+
+    Returns:
+        ``{"size": [H, W], "counts": str}``.
+    """
+    binary = _as_binary_mask("mask", mask)
+    rle = mask_utils.encode(np.asfortranarray(binary, dtype=np.uint8))
+    height, width = (int(v) for v in rle["size"])
+    return {"size": [height, width], "counts": rle["counts"].decode("ascii")}
+
+
+def decode_rle(rle: Mapping[str, Any], height: int, width: int) -> np.ndarray:
+    """Decode a COCO RLE (compressed ``str``/``bytes`` counts or a list of run lengths).
+
+    The run lengths are validated (non-negative, summing to ``height * width``)
+    before decoding, so a malformed RLE raises instead of giving garbage.
+
+    Returns:
+        ``(height, width) bool`` mask.
+
+    Raises:
+        InvalidArgumentError: not an RLE dict, ``size`` differs from
+            ``[height, width]``, or malformed ``counts``.
+    """
+    if not isinstance(rle, Mapping) or "counts" not in rle or "size" not in rle:
+        raise InvalidArgumentError(
+            f"expected an RLE dict with 'size' and 'counts', got {_short(rle)}"
+        )
+    size = rle["size"]
+    if not _is_int_list(size) or list(size) != [height, width]:
+        raise InvalidArgumentError(f"RLE size is {size!r}, expected [{height}, {width}]")
+    counts = rle["counts"]
+    if isinstance(counts, bytes):
+        counts = counts.decode("ascii", errors="replace")
+    if isinstance(counts, str):
+        runs = _parse_compressed_counts(counts)
+    elif _is_int_list(counts):
+        runs = np.asarray(counts, dtype=np.int64).reshape(-1)
+    else:
+        raise InvalidArgumentError(
+            f"RLE counts must be a str or a list of ints, got {type(counts).__name__}"
+        )
+    if runs.size and runs.min() < 0:
+        raise InvalidArgumentError(f"RLE has a negative run length {int(runs.min())}")
+    if int(runs.sum()) != height * width:
+        raise InvalidArgumentError(
+            f"RLE run lengths sum to {int(runs.sum())}, expected {height} * {width} = "
+            f"{height * width}"
+        )
+    values = np.arange(runs.size) % 2 == 1  # runs alternate 0, 1, 0, ... starting with 0
+    column_major = np.repeat(values, runs)
+    return np.ascontiguousarray(column_major.reshape(width, height).T)
+
+
+def _parse_compressed_counts(counts: str) -> np.ndarray:
+    """Run lengths of a pycocotools compressed RLE string, as ``(K,) int64``.
+
+    Each number is stored as little-endian 5-bit groups in characters offset by
+    48; bit 0x20 marks a continuation, bit 0x10 of the last group is the sign.
+    From the fourth number on, each is stored as a difference from the number
+    two places before it.
+    """
+    if not counts:
+        return np.zeros(0, dtype=np.int64)
+    try:
+        chars = np.frombuffer(counts.encode("ascii"), dtype=np.uint8).astype(np.int64) - 48
+    except UnicodeEncodeError:
+        raise InvalidArgumentError("RLE counts contain non-ASCII characters") from None
+    if chars.min() < 0 or chars.max() > 63:
+        raise InvalidArgumentError(
+            f"RLE counts contain characters outside '0'..'o': {_short(counts)}"
+        )
+    more = (chars & 0x20) != 0
+    if more[-1]:
+        raise InvalidArgumentError(f"RLE counts end in the middle of a number: {counts[-20:]!r}")
+    is_start = np.concatenate(([True], ~more[:-1]))
+    starts = np.flatnonzero(is_start)
+    group = np.cumsum(is_start) - 1
+    shift = 5 * (np.arange(chars.size) - starts[group])
+    if shift.max() > 55:  # more than 12 groups would overflow int64
+        raise InvalidArgumentError("RLE counts contain a number too large to be a run length")
+    numbers = np.add.reduceat((chars & 0x1F) << shift, starts)
+    ends = np.flatnonzero(~more)
+    negative = (chars[ends] & 0x10) != 0
+    numbers[negative] -= np.left_shift(1, shift[ends][negative] + 5)
+    runs = numbers.copy()
+    runs[1::2] = np.cumsum(numbers[1::2])
+    runs[2::2] = np.cumsum(numbers[2::2])
+    return runs
+
+
+# --- writing ---------------------------------------------------------------------------------
+
+
+def assign_ids(annotations: AnnotationSet) -> AnnotationSet:
+    """Copy of ``annotations`` with every None image and annotation id filled in.
+
+    Ids are assigned 1, 2, ... in order, skipping ids already taken. Records
+    are shallow copies: masks are shared, not copied.
+    """
+    taken_images = {im.id for im in annotations.images if im.id is not None}
+    taken_instances = {
+        inst.id for im in annotations.images for inst in im.instances if inst.id is not None
+    }
+    next_image = _id_counter(taken_images)
+    next_instance = _id_counter(taken_instances)
+    images = []
+    for image in annotations.images:
+        instances = [
+            replace(inst, id=next(next_instance) if inst.id is None else inst.id)
+            for inst in image.instances
+        ]
+        image_id = next(next_image) if image.id is None else image.id
+        images.append(replace(image, id=image_id, instances=instances))
+    return replace(annotations, images=images)
+
+
+def _id_counter(taken: set[Any]) -> Iterator[int]:
+    candidate = 1
+    while True:
+        if candidate not in taken:
+            yield candidate
+        candidate += 1
+
+
+def annotations_to_coco(annotations: AnnotationSet) -> dict[str, Any]:
+    """Validate ``annotations`` and build the COCO JSON dict (ids assigned where None).
+
+    Usable directly as ``pycocotools.coco.COCO().dataset``.
+
+    Raises:
+        InvalidArgumentError: a mask of the wrong shape or dtype, a visible mask
+            not inside its amodal mask, duplicate or invalid ids, an unknown
+            category or occluder id, a bad score, or non-JSON-serialisable extras.
+    """
+    if not isinstance(annotations, AnnotationSet):
+        raise InvalidArgumentError(
+            f"expected an AnnotationSet, got {type(annotations).__name__}"
+        )
+    categories = _categories_to_coco(annotations.categories)
+    category_ids = {c["id"] for c in categories}
+    _check_json("info", annotations.info)
+    _check_unique_ids(annotations)
+    annotations = assign_ids(annotations)
+    images: list[dict[str, Any]] = []
+    coco_annotations: list[dict[str, Any]] = []
+    for index, image in enumerate(annotations.images):
+        images.append(_image_to_coco(index, image))
+        ids_here = {inst.id for inst in image.instances}
+        for k, inst in enumerate(image.instances):
+            where = f"images[{index}] ({image.file_name!r}) instance {k} (id {inst.id})"
+            coco_annotations.append(
+                _instance_to_coco(where, inst, image, category_ids, ids_here)
+            )
+    return {
+        "info": dict(annotations.info),
+        "images": images,
+        "annotations": coco_annotations,
+        "categories": categories,
+    }
+
+
+def write_annotations(path: PathLike, annotations: AnnotationSet) -> None:
+    """Validate and atomically write ``annotations`` as COCO JSON to ``path``.
+
+    Creates missing parent folders. On any error the previous file, if any, is
+    left untouched. See :func:`annotations_to_coco` for what is validated.
+    """
+    data = annotations_to_coco(annotations)
+    text = json.dumps(data, allow_nan=False, separators=(",", ":"), default=_json_default)
+    _atomic_write_bytes(Path(path), text.encode("utf-8"))
+
+
+def _categories_to_coco(categories: list[Category]) -> list[dict[str, Any]]:
+    out = []
+    seen: set[int] = set()
+    for k, cat in enumerate(categories):
+        if not isinstance(cat, Category):
+            raise InvalidArgumentError(
+                f"categories[{k}] is a {type(cat).__name__}, expected Category"
+            )
+        _check_id(f"categories[{k}].id", cat.id)
+        if cat.id in seen:
+            raise InvalidArgumentError(f"categories[{k}] repeats category id {cat.id}")
+        seen.add(cat.id)
+        for name in ("name", "supercategory"):
+            value = getattr(cat, name)
+            if not isinstance(value, str) or not value:
+                raise InvalidArgumentError(
+                    f"categories[{k}].{name} must be a non-empty str, got {value!r}"
+                )
+        out.append({"id": int(cat.id), "name": cat.name, "supercategory": cat.supercategory})
+    return out
+
+
+def _check_unique_ids(annotations: AnnotationSet) -> None:
+    image_ids: set[int] = set()
+    instance_ids: set[int] = set()
+    for index, image in enumerate(annotations.images):
+        if not isinstance(image, ImageRecord):
+            raise InvalidArgumentError(
+                f"images[{index}] is a {type(image).__name__}, expected ImageRecord"
+            )
+        if image.id is not None:
+            _check_id(f"images[{index}].id", image.id)
+            if image.id in image_ids:
+                raise InvalidArgumentError(f"images[{index}] repeats image id {image.id}")
+            image_ids.add(image.id)
+        for k, inst in enumerate(image.instances):
+            if not isinstance(inst, InstanceRecord):
+                raise InvalidArgumentError(
+                    f"images[{index}] instance {k} is a {type(inst).__name__}, "
+                    "expected InstanceRecord"
+                )
+            if inst.id is not None:
+                _check_id(f"images[{index}] instance {k} id", inst.id)
+                if inst.id in instance_ids:
+                    raise InvalidArgumentError(
+                        f"images[{index}] instance {k} repeats annotation id {inst.id}"
+                    )
+                instance_ids.add(inst.id)
+
+
+def _image_to_coco(index: int, image: ImageRecord) -> dict[str, Any]:
+    where = f"images[{index}]"
+    if not isinstance(image.file_name, str) or not image.file_name:
+        raise InvalidArgumentError(
+            f"{where}.file_name must be a non-empty str, got {image.file_name!r}"
+        )
+    for name in ("width", "height"):
+        value = getattr(image, name)
+        if not _is_int(value) or value < 1:
+            raise InvalidArgumentError(f"{where}.{name} must be a positive int, got {value!r}")
+    depth_ok = isinstance(image.depth_file, str) and bool(image.depth_file)
+    if image.depth_file is not None and not depth_ok:
+        raise InvalidArgumentError(
+            f"{where}.depth_file must be None or a non-empty str, got {image.depth_file!r}"
+        )
+    _check_extra(where, image.extra, _IMAGE_KEYS)
+    return {
+        "id": int(image.id),  # type: ignore[arg-type]  # assigned by assign_ids
+        "file_name": image.file_name,
+        "width": int(image.width),
+        "height": int(image.height),
+        "depth_file": image.depth_file,
+        **image.extra,
+    }
+
+
+def _instance_to_coco(
+    where: str,
+    inst: InstanceRecord,
+    image: ImageRecord,
+    category_ids: set[int],
+    ids_here: set[int | None],
+) -> dict[str, Any]:
+    if not _is_int(inst.category_id) or inst.category_id not in category_ids:
+        raise InvalidArgumentError(
+            f"{where} has category_id {inst.category_id!r}, expected one of {sorted(category_ids)}"
+        )
+    shape = (image.height, image.width)
+    amodal = _instance_mask(where, "amodal", inst.amodal, shape)
+    visible = _instance_mask(where, "visible", inst.visible, shape)
+    outside = int(np.count_nonzero(visible & ~amodal))
+    if outside:
+        raise InvalidArgumentError(
+            f"{where}: visible mask has {outside} pixels outside the amodal mask; "
+            "expected visible to be a subset of amodal"
+        )
+    occluded_by = _check_occluded_by(where, inst, ids_here)
+    amodal_rle = encode_rle(amodal)
+    visible_rle = encode_rle(visible)
+    amodal_area = int(np.count_nonzero(amodal))
+    visible_area = int(np.count_nonzero(visible))
+    out: dict[str, Any] = {
+        "id": int(inst.id),  # type: ignore[arg-type]  # assigned by assign_ids
+        "image_id": int(image.id),  # type: ignore[arg-type]
+        "category_id": int(inst.category_id),
+        "segmentation": amodal_rle,
+        "visible_mask": visible_rle,
+        "bbox": _bbox(amodal_rle),
+        "visible_bbox": _bbox(visible_rle),
+        "area": amodal_area,
+        "visible_area": visible_area,
+        "occlusion_ratio": (amodal_area - visible_area) / amodal_area if amodal_area else 0.0,
+        "occluded_by": occluded_by,
+        "iscrowd": 0,
+    }
+    if inst.score is not None:
+        out["score"] = _check_score(where, inst.score)
+    _check_extra(where, inst.extra, _ANNOTATION_KEYS)
+    out.update(inst.extra)
+    return out
+
+
+def _instance_mask(where: str, name: str, mask: Any, shape: tuple[int, int]) -> np.ndarray:
+    if not isinstance(mask, np.ndarray):
+        raise InvalidArgumentError(
+            f"{where}: {name} mask must be a numpy array, got {type(mask).__name__}"
+        )
+    if mask.shape != shape:
+        raise InvalidArgumentError(
+            f"{where}: {name} mask has shape {mask.shape}, "
+            f"expected the image's (height, width) {shape}"
+        )
+    try:
+        return _as_binary_mask(f"{name} mask", mask)
+    except InvalidArgumentError as err:
+        raise InvalidArgumentError(f"{where}: {err}") from None
+
+
+def _check_occluded_by(where: str, inst: InstanceRecord, ids_here: set[int | None]) -> list[int]:
+    if not _is_int_list(inst.occluded_by):
+        raise InvalidArgumentError(
+            f"{where}: occluded_by must be a list of ints, got {inst.occluded_by!r}"
+        )
+    occluded_by = [int(j) for j in inst.occluded_by]
+    for j in occluded_by:
+        if j == inst.id:
+            raise InvalidArgumentError(f"{where}: occluded_by contains its own id {j}")
+        if j not in ids_here:
+            raise InvalidArgumentError(
+                f"{where}: occluded_by id {j} is not an annotation of the same image"
+            )
+    if len(set(occluded_by)) != len(occluded_by):
+        raise InvalidArgumentError(f"{where}: occluded_by repeats ids: {occluded_by}")
+    return occluded_by
+
+
+def _check_score(where: str, score: Any) -> float:
+    is_number = isinstance(score, (int, float, np.integer, np.floating))
+    if isinstance(score, (bool, np.bool_)) or not is_number:
+        raise InvalidArgumentError(f"{where}: score must be a number or None, got {score!r}")
+    if not math.isfinite(float(score)):
+        raise InvalidArgumentError(f"{where}: score must be finite, got {score!r}")
+    return float(score)
+
+
+def _check_extra(where: str, extra: Any, reserved: frozenset[str]) -> None:
+    if not isinstance(extra, dict):
+        raise InvalidArgumentError(f"{where}: extra must be a dict, got {type(extra).__name__}")
+    for key in extra:
+        if not isinstance(key, str):
+            raise InvalidArgumentError(f"{where}: extra key {key!r} is not a str")
+        if key in reserved:
+            raise InvalidArgumentError(
+                f"{where}: extra key {key!r} collides with a reserved key of the format"
+            )
+    _check_json(f"{where} extra", extra)
+
+
+def _check_json(where: str, value: Any) -> None:
+    if not isinstance(value, dict):
+        raise InvalidArgumentError(f"{where} must be a dict, got {type(value).__name__}")
+    try:
+        json.dumps(value, allow_nan=False, default=_json_default)
+    except (TypeError, ValueError) as err:
+        raise InvalidArgumentError(f"{where} is not JSON-serialisable: {err}") from None
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"{type(value).__name__} value {value!r} is not JSON serialisable")
+
+
+def _bbox(rle: dict[str, Any]) -> list[float]:
+    return [float(v) for v in mask_utils.toBbox(rle)]
+
+
+# --- reading ---------------------------------------------------------------------------------
+
+
+def read_annotations(path: PathLike) -> AnnotationSet:
+    """Read an annotation file written by :func:`write_annotations`.
+
+    ``root`` of the result is the (resolved) folder holding the file.
+
+    Raises:
+        AssetFileError: the file does not exist.
+        CorruptFileError: invalid JSON, a missing key, a wrong type, a malformed
+            mask, a visible mask outside its amodal mask, duplicate ids, or an
+            unknown image, category or occluder id; the message names the file
+            and the offending entry.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise AssetFileError(f"annotation file {str(path)!r} does not exist (or is not a file)")
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise CorruptFileError(f"annotation file {str(path)!r} is not valid JSON: {err}") from None
+    try:
+        annotations = annotations_from_coco(data)
+    except CorruptFileError as err:
+        raise CorruptFileError(f"annotation file {str(path)!r}: {err}") from None
+    annotations.root = path.resolve().parent
+    return annotations
+
+
+def annotations_from_coco(data: Any) -> AnnotationSet:
+    """Parse and validate a COCO JSON dict in the pilepick layout (``root`` is None).
+
+    Raises:
+        CorruptFileError: as for :func:`read_annotations`, without the file name.
+    """
+    if not isinstance(data, dict):
+        raise CorruptFileError(f"top level is a {type(data).__name__}, expected an object")
+    info = data.get("info", {})
+    if not isinstance(info, dict):
+        raise CorruptFileError(f"'info' is a {type(info).__name__}, expected an object")
+    categories = [
+        _category_from_coco(k, c) for k, c in enumerate(_list(data, "categories", "top level"))
+    ]
+    category_ids = {c.id for c in categories}
+    if len(category_ids) != len(categories):
+        raise CorruptFileError("categories repeat a category id")
+    images = [_image_from_coco(k, im) for k, im in enumerate(_list(data, "images", "top level"))]
+    by_id: dict[int, ImageRecord] = {}
+    for k, image in enumerate(images):
+        if image.id in by_id:
+            raise CorruptFileError(f"images[{k}] repeats image id {image.id}")
+        by_id[image.id] = image  # type: ignore[index]
+    seen_ids: set[int] = set()
+    for k, ann in enumerate(_list(data, "annotations", "top level")):
+        where = f"annotations[{k}]"
+        image = _annotation_image(where, ann, by_id)
+        inst = _instance_from_coco(where, ann, image, category_ids)
+        if inst.id in seen_ids:
+            raise CorruptFileError(f"{where} repeats annotation id {inst.id}")
+        seen_ids.add(inst.id)  # type: ignore[arg-type]
+        image.instances.append(inst)
+    for image in images:
+        _check_occluders_exist(image)
+    return AnnotationSet(images=images, categories=categories, info=info, root=None)
+
+
+def _category_from_coco(k: int, entry: Any) -> Category:
+    where = f"categories[{k}]"
+    _object(where, entry)
+    supercategory = entry.get("supercategory", "object")
+    if not isinstance(supercategory, str):
+        _type_error(where, "supercategory", "a str", supercategory)
+    return Category(
+        id=_get_id(entry, "id", where),
+        name=_get(entry, "name", str, where),
+        supercategory=supercategory,
+    )
+
+
+def _image_from_coco(k: int, entry: Any) -> ImageRecord:
+    where = f"images[{k}]"
+    _object(where, entry)
+    width = _get_id(entry, "width", where)
+    height = _get_id(entry, "height", where)
+    depth_file = entry.get("depth_file")
+    if depth_file is not None and not isinstance(depth_file, str):
+        _type_error(where, "depth_file", "a str or null", depth_file)
+    return ImageRecord(
+        file_name=_get(entry, "file_name", str, where),
+        width=width,
+        height=height,
+        instances=[],
+        id=_get_id(entry, "id", where),
+        depth_file=depth_file,
+        extra={key: value for key, value in entry.items() if key not in _IMAGE_KEYS},
+    )
+
+
+def _annotation_image(where: str, ann: Any, by_id: dict[int, ImageRecord]) -> ImageRecord:
+    _object(where, ann)
+    image_id = _get_id(ann, "image_id", where)
+    if image_id not in by_id:
+        raise CorruptFileError(
+            f"{where} has image_id {image_id}, which is not an image of the file"
+        )
+    return by_id[image_id]
+
+
+def _instance_from_coco(
+    where: str, ann: dict[str, Any], image: ImageRecord, category_ids: set[int]
+) -> InstanceRecord:
+    ann_id = _get_id(ann, "id", where)
+    category_id = _get_id(ann, "category_id", where)
+    if category_id not in category_ids:
+        raise CorruptFileError(
+            f"{where} has category_id {category_id}, which is not a category of the file"
+        )
+    amodal = _mask_from_coco(where, ann, "segmentation", image)
+    visible = _mask_from_coco(where, ann, "visible_mask", image)
+    outside = int(np.count_nonzero(visible & ~amodal))
+    if outside:
+        raise CorruptFileError(f"{where} has {outside} visible pixels outside its amodal mask")
+    occluded_by = ann.get("occluded_by", [])
+    if not isinstance(occluded_by, list) or not all(_is_int(j) for j in occluded_by):
+        _type_error(where, "occluded_by", "a list of ints", occluded_by)
+    score = ann.get("score")
+    if score is not None and (
+        not isinstance(score, (int, float)) or isinstance(score, bool) or not math.isfinite(score)
+    ):
+        _type_error(where, "score", "a finite number or null", score)
+    return InstanceRecord(
+        category_id=category_id,
+        amodal=amodal,
+        visible=visible,
+        id=ann_id,
+        occluded_by=list(occluded_by),
+        score=None if score is None else float(score),
+        extra={key: value for key, value in ann.items() if key not in _ANNOTATION_KEYS},
+    )
+
+
+def _mask_from_coco(where: str, ann: dict[str, Any], key: str, image: ImageRecord) -> np.ndarray:
+    if key not in ann:
+        raise CorruptFileError(f"{where} has no {key!r}")
+    try:
+        return decode_rle(ann[key], image.height, image.width)
+    except InvalidArgumentError as err:
+        raise CorruptFileError(f"{where}.{key}: {err}") from None
+
+
+def _check_occluders_exist(image: ImageRecord) -> None:
+    ids = {inst.id for inst in image.instances}
+    for inst in image.instances:
+        for j in inst.occluded_by:
+            if j not in ids or j == inst.id:
+                raise CorruptFileError(
+                    f"annotation {inst.id} lists occluder {j}, which is not another "
+                    f"annotation of image {image.id}"
+                )
+
+
+def _object(where: str, entry: Any) -> None:
+    if not isinstance(entry, dict):
+        raise CorruptFileError(f"{where} is a {type(entry).__name__}, expected an object")
+
+
+def _list(entry: dict[str, Any], key: str, where: str) -> list[Any]:
+    return _get(entry, key, list, where)
+
+
+def _get(entry: dict[str, Any], key: str, kind: type, where: str) -> Any:
+    if key not in entry:
+        raise CorruptFileError(f"{where} has no {key!r}")
+    value = entry[key]
+    if not isinstance(value, kind) or isinstance(value, bool) != (kind is bool):
+        _type_error(where, key, f"a {kind.__name__}", value)
+    return value
+
+
+def _get_id(entry: dict[str, Any], key: str, where: str) -> int:
+    value = _get(entry, key, int, where)
+    if value < 1:
+        raise CorruptFileError(f"{where}.{key} is {value}, expected a positive int")
+    return value
+
+
+def _type_error(where: str, key: str, expected: str, value: Any) -> Any:
+    raise CorruptFileError(f"{where}.{key} is {_short(value)}, expected {expected}")
+
+
+# --- images ----------------------------------------------------------------------------------
+
+
+def write_rgb(path: PathLike, rgb: np.ndarray) -> None:
+    """Atomically write an RGB image as PNG.
+
+    Args:
+        path: destination, must end in ``.png``; parent folders are created.
+        rgb: ``(H, W, 3) uint8`` in RGB channel order.
+    """
+    path = _png_path(path)
+    is_rgb = isinstance(rgb, np.ndarray) and rgb.ndim == 3 and rgb.shape[2] == 3
+    if not is_rgb or rgb.dtype != np.uint8:
+        raise InvalidArgumentError(f"rgb must be an (H, W, 3) uint8 array, got {_describe(rgb)}")
+    _atomic_write_bytes(path, _encode_png(path, np.ascontiguousarray(rgb[..., ::-1])))
+
+
+def read_rgb(path: PathLike) -> np.ndarray:
+    """Read an 8-bit image as ``(H, W, 3) uint8`` RGB (grey is replicated, alpha dropped).
+
+    Raises:
+        AssetFileError: the file does not exist.
+        CorruptFileError: not a decodable 8-bit image.
+    """
+    image = _read_image(Path(path))
+    if image.dtype != np.uint8:
+        raise CorruptFileError(f"image {str(path)!r} is {image.dtype}, expected 8-bit RGB")
+    if image.ndim == 2:
+        return np.repeat(image[:, :, None], 3, axis=2)
+    if image.shape[2] == 4:
+        image = image[:, :, :3]
+    elif image.shape[2] != 3:
+        raise CorruptFileError(f"image {str(path)!r} has {image.shape[2]} channels, expected 3")
+    return np.ascontiguousarray(image[:, :, ::-1])
+
+
+def write_depth(path: PathLike, depth: np.ndarray) -> None:
+    """Atomically write a depth map as a 16-bit PNG in millimetres.
+
+    Depths are rounded to the nearest millimetre, so values below 0.5 mm become 0.
+    0 means "no depth": NaN and +inf are stored as 0 as well, as depth sensors do.
+
+    Args:
+        path: destination, must end in ``.png``; parent folders are created.
+        depth: ``(H, W)`` floating-point depth in metres, in ``[0, 65.535]`` or NaN/+inf.
+
+    Raises:
+        InvalidArgumentError: wrong shape or dtype, a negative value (or -inf), or a
+            value that rounds above 65535 mm.
+    """
+    path = _png_path(path)
+    is_2d = isinstance(depth, np.ndarray) and depth.ndim == 2
+    if not is_2d or not np.issubdtype(depth.dtype, np.floating):
+        raise InvalidArgumentError(
+            f"depth must be an (H, W) float array in metres, got {_describe(depth)}"
+        )
+    metres = depth.astype(np.float64)
+    metres[np.isnan(metres) | np.isposinf(metres)] = 0.0
+    if metres.size and metres.min() < 0:
+        raise InvalidArgumentError(f"depth must be >= 0 m, got a minimum of {metres.min()} m")
+    millimetres = np.rint(metres * 1000.0)
+    if millimetres.size and millimetres.max() > 65535:
+        raise InvalidArgumentError(
+            f"depth must be <= {MAX_DEPTH_M} m to fit a 16-bit millimetre PNG, "
+            f"got a maximum of {metres.max()} m"
+        )
+    _atomic_write_bytes(path, _encode_png(path, millimetres.astype(np.uint16)))
+
+
+def read_depth(path: PathLike) -> np.ndarray:
+    """Read a 16-bit millimetre depth PNG as ``(H, W) float32`` metres (0 = no depth).
+
+    Raises:
+        AssetFileError: the file does not exist.
+        CorruptFileError: not a decodable single-channel 16-bit image.
+    """
+    image = _read_image(Path(path))
+    if image.dtype != np.uint16 or image.ndim != 2:
+        channels = 1 if image.ndim == 2 else image.shape[2]
+        raise CorruptFileError(
+            f"depth image {str(path)!r} is {image.dtype} with {channels} channel(s), "
+            "expected a single-channel 16-bit PNG"
+        )
+    return image.astype(np.float32) / np.float32(1000.0)
+
+
+def _png_path(path: PathLike) -> Path:
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        raise InvalidArgumentError(f"image path {str(path)!r} must end in '.png'")
+    return path
+
+
+def _encode_png(path: Path, image: np.ndarray) -> bytes:
+    ok, buffer = cv2.imencode(".png", image)
+    if not ok:
+        raise InvalidArgumentError(f"could not encode {str(path)!r} as PNG")
+    return buffer.tobytes()
+
+
+def _read_image(path: Path) -> np.ndarray:
+    if not path.is_file():
+        raise AssetFileError(f"image file {str(path)!r} does not exist (or is not a file)")
+    data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
+    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    if image is None:
+        raise CorruptFileError(f"image file {str(path)!r} cannot be decoded")
+    return image
+
+
+# --- helpers ---------------------------------------------------------------------------------
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to a temporary file next to ``path``, then rename it over ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+    try:
+        # os.open with mode 0o666 lets the umask pick the final permissions.
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def _as_binary_mask(name: str, mask: Any) -> np.ndarray:
+    """Validate a ``(H, W)`` bool or integer 0/1 mask; return it as bool."""
+    if not isinstance(mask, np.ndarray) or mask.ndim != 2:
+        raise InvalidArgumentError(f"{name} must be an (H, W) array, got {_describe(mask)}")
+    if mask.dtype == np.bool_:
+        return mask
+    if not np.issubdtype(mask.dtype, np.integer):
+        raise InvalidArgumentError(f"{name} must be bool (or integer 0/1), got dtype {mask.dtype}")
+    if mask.size and (mask.min() < 0 or mask.max() > 1):
+        bad = mask[(mask != 0) & (mask != 1)].flat[0]
+        raise InvalidArgumentError(f"{name} must contain only 0 and 1, found value {bad}")
+    return mask != 0
+
+
+def _masks_equal(a: Any, b: Any) -> bool:
+    return (
+        isinstance(a, np.ndarray)
+        and isinstance(b, np.ndarray)
+        and a.shape == b.shape
+        and bool(np.array_equal(a != 0, b != 0))
+    )
+
+
+def _check_id(where: str, value: Any) -> None:
+    if not _is_int(value) or value < 1:
+        raise InvalidArgumentError(f"{where} must be a positive int, got {value!r}")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _is_int_list(value: Any) -> bool:
+    return isinstance(value, (list, tuple)) and all(_is_int(v) for v in value)
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, np.ndarray):
+        return f"shape {value.shape} dtype {value.dtype}"
+    return type(value).__name__
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -1,0 +1,264 @@
+"""Piles: drop objects into the source bin from non-overlapping poses and simulate until at rest.
+
+:func:`make_pile` is deterministic: the same seed, catalog and config give the same classes, the
+same settled poses and byte-identical rendered images.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from pilepick.assets import Catalog, ObjectModel, load_catalog
+from pilepick.errors import InvalidArgumentError, PileGenerationError, UnknownNameError
+from pilepick.sim.layout import WorkspaceLayout
+from pilepick.sim.scene import PhysicsConfig, Scene, build_scene
+
+
+@dataclass(frozen=True)
+class PileConfig:
+    """How piles are dropped and when they count as settled.
+
+    Attributes:
+        drop_fraction: Objects are dropped above the central ``drop_fraction`` of the bin's
+            interior (per axis), so that they land on each other and form a pile.
+        clearance: Smallest allowed distance between a new object and anything else at its
+            initial pose, metres (overlapping initial poses make objects tunnel).
+        max_pose_tries: Rejected poses at one height before the drop height is raised.
+        lift_step: How much the drop height rises after ``max_pose_tries`` rejections, metres.
+        linear_tol: An object is at rest below this speed, m/s.
+        angular_tol: ... and below this angular speed, rad/s.
+        rest_duration: Every object must stay at rest this long, s of sim time.
+        min_settle_time: Simulate at least this long, s.
+        max_settle_time: A pile not at rest by then is dropped again, s.
+        max_attempts: Drops tried before :class:`PileGenerationError`.
+        fill_limit: The summed bounding-box volume of the objects may be at most this fraction
+            of the bin's interior volume (otherwise the bin cannot hold them).
+        allow_duplicates: Whether one class may appear more than once in a pile.
+    """
+
+    drop_fraction: float = 0.55
+    clearance: float = 0.002
+    max_pose_tries: int = 20
+    lift_step: float = 0.02
+    linear_tol: float = 0.01
+    angular_tol: float = 0.1
+    rest_duration: float = 0.1
+    min_settle_time: float = 0.3
+    max_settle_time: float = 5.0
+    max_attempts: int = 5
+    fill_limit: float = 0.6
+    allow_duplicates: bool = False
+
+    def __post_init__(self) -> None:
+        if not 0 < self.drop_fraction <= 1:
+            raise InvalidArgumentError(f"drop_fraction {self.drop_fraction} must be in (0, 1]")
+        if self.max_attempts < 1:
+            raise InvalidArgumentError(f"max_attempts {self.max_attempts} must be >= 1")
+
+
+@dataclass
+class Pile:
+    """A settled pile in its scene.
+
+    Attributes:
+        seed: The seed it was made with.
+        scene: The compiled scene (model + data) holding the settled objects.
+        attempts: How many drops it took (1 when the first one settled inside the bin).
+        settle_time: Simulated time of the successful drop, s.
+        wall_time: Wall-clock time to build and settle, s (not deterministic).
+    """
+
+    seed: int
+    scene: Scene
+    attempts: int
+    settle_time: float
+    wall_time: float
+    config: PileConfig = field(default_factory=PileConfig)
+
+    @property
+    def objects(self) -> tuple[ObjectModel, ...]:
+        return tuple(inst.model for inst in self.scene.instances)
+
+    @property
+    def class_names(self) -> tuple[str, ...]:
+        return tuple(obj.name for obj in self.objects)
+
+
+def choose_objects(rng: np.random.Generator, catalog: Catalog, num_objects: int | None,
+                   classes: Sequence[str | int] | None, allow_duplicates: bool) -> list[ObjectModel]:
+    """The catalog entries of a pile: ``classes`` (names or class ids) or a random draw."""
+    if classes is None:
+        if num_objects is None:
+            raise InvalidArgumentError("give num_objects or classes")
+        if not allow_duplicates and num_objects > len(catalog):
+            raise InvalidArgumentError(
+                f"num_objects {num_objects} exceeds the {len(catalog)} classes of the catalog "
+                "(allow_duplicates=False)")
+        picks = rng.choice(len(catalog), size=num_objects, replace=allow_duplicates)
+        return [catalog[int(i)] for i in picks]
+    if num_objects is not None and num_objects != len(classes):
+        raise InvalidArgumentError(f"num_objects {num_objects} != len(classes) {len(classes)}")
+    objects = []
+    for c in classes:
+        if isinstance(c, (int, np.integer)) and not isinstance(c, bool):
+            objects.append(catalog.by_class_id(int(c)))
+        elif isinstance(c, str):
+            objects.append(catalog.get(c))
+        else:
+            raise UnknownNameError(f"class {c!r} is neither a class name nor a class id")
+    names = [o.name for o in objects]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes and not allow_duplicates:
+        raise InvalidArgumentError(f"duplicate classes {dupes} in a pile (set allow_duplicates=True to allow)")
+    return objects
+
+
+def _check_count(objects: Sequence[ObjectModel], layout: WorkspaceLayout, config: PileConfig) -> None:
+    if len(objects) < 1:
+        raise InvalidArgumentError(f"num_objects {len(objects)} must be >= 1")
+    box = layout.source_bin
+    capacity = box.inner_size[0] * box.inner_size[1] * (box.wall_height - box.floor_z)
+    volume = sum(float(np.prod(o.size)) for o in objects)
+    if volume > config.fill_limit * capacity:
+        raise InvalidArgumentError(
+            f"{len(objects)} objects with {volume * 1e3:.1f} L of bounding boxes exceed what the source bin "
+            f"holds ({config.fill_limit:.0%} of {capacity * 1e3:.1f} L)")
+
+
+def _random_quat(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    return q / np.linalg.norm(q)
+
+
+def _penetrates(scene: Scene, index: int, margin: float) -> bool:
+    """Whether instance ``index`` comes within ``margin`` metres of any other geom."""
+    model, data = scene.model, scene.data
+    own = set(scene.instances[index].collision_geoms)
+    saved = model.geom_margin.copy()
+    model.geom_margin[list(own)] = margin
+    try:
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_collision(model, data)
+    finally:
+        model.geom_margin[:] = saved
+    for c in data.contact[:data.ncon]:
+        if (c.geom1 in own) != (c.geom2 in own) and c.dist < margin:
+            return True
+    return False
+
+
+def _drop_poses(scene: Scene, rng: np.random.Generator, config: PileConfig) -> None:
+    """Place every object, one after another, in a column above the bin (rejection sampling)."""
+    box = scene.layout.source_bin
+    half = np.array(box.inner_size) * config.drop_fraction / 2
+    for k in range(len(scene.instances)):
+        scene.set_object_pose(k, np.array([10.0 + 0.5 * k, 0.0, -10.0, 1.0, 0.0, 0.0, 0.0]))
+    for k, inst in enumerate(scene.instances):
+        radius = 0.5 * float(np.linalg.norm(inst.model.size))
+        z = box.floor_z + radius + config.clearance
+        while True:
+            for _ in range(config.max_pose_tries):
+                xy = np.array(box.center) + rng.uniform(-half, half)
+                scene.set_object_pose(k, np.concatenate([xy, [z], _random_quat(rng)]))
+                if not _penetrates(scene, k, config.clearance):
+                    break
+            else:
+                z += config.lift_step
+                continue
+            break
+
+
+def _velocity_index(scene: Scene) -> np.ndarray:
+    """(N, 6) int: the qvel entries of each object's free joint."""
+    return np.array([np.arange(i.qvel_adr, i.qvel_adr + 6) for i in scene.instances], dtype=np.int64)
+
+
+def settle(scene: Scene, config: PileConfig = PileConfig()) -> tuple[bool, float]:
+    """Step the physics until every object has been at rest for ``rest_duration``.
+
+    Returns:
+        (settled, simulated time in s).
+    """
+    model, data = scene.model, scene.data
+    dt = model.opt.timestep
+    rest_steps_needed = max(1, int(round(config.rest_duration / dt)))
+    rest_steps = 0
+    start = data.time
+    index = _velocity_index(scene)
+    while data.time - start < config.max_settle_time:
+        mujoco.mj_step(model, data)
+        v = data.qvel[index]
+        at_rest = (np.einsum("ij,ij->i", v[:, :3], v[:, :3]).max() < config.linear_tol ** 2
+                   and np.einsum("ij,ij->i", v[:, 3:], v[:, 3:]).max() < config.angular_tol ** 2)
+        rest_steps = rest_steps + 1 if at_rest else 0
+        if rest_steps >= rest_steps_needed and data.time - start >= config.min_settle_time:
+            return True, data.time - start
+    return False, data.time - start
+
+
+def objects_outside(scene: Scene) -> list[int]:
+    """Indices of instances whose centre of mass is not inside the source bin."""
+    box = scene.layout.source_bin
+    return [inst.index for inst in scene.instances
+            if not box.contains(scene.data.xipos[inst.body_id])]
+
+
+def make_pile(
+    seed: int,
+    num_objects: int | None = None,
+    classes: Sequence[str | int] | None = None,
+    *,
+    catalog: Catalog | None = None,
+    layout: WorkspaceLayout | None = None,
+    physics: PhysicsConfig | None = None,
+    config: PileConfig | None = None,
+) -> Pile:
+    """Drop objects into the source bin and simulate until all are at rest inside it.
+
+    Args:
+        seed: Seed of the class draw and the drop poses (non-negative int).
+        num_objects: How many objects, when ``classes`` is None.
+        classes: Class names or ids, one per instance, in drop order.
+        catalog: Object catalog; the committed default catalog when None.
+        layout: Workspace geometry.
+        physics: Solver settings.
+        config: Drop and settling settings.
+
+    Raises:
+        InvalidArgumentError: Bad counts, duplicate classes, a pile too big for the bin.
+        UnknownNameError: A class name or id not in the catalog.
+        PileGenerationError: No drop settled inside the bin within ``config.max_attempts``.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InvalidArgumentError(f"seed {seed!r} must be a non-negative int")
+    if num_objects is not None and (isinstance(num_objects, bool) or not isinstance(num_objects, (int, np.integer))
+                                    or num_objects < 1):
+        raise InvalidArgumentError(f"num_objects {num_objects!r} must be an int >= 1")
+    t0 = time.perf_counter()
+    config = config or PileConfig()
+    layout = layout or WorkspaceLayout()
+    catalog = catalog if catalog is not None else load_catalog()
+    rng = np.random.default_rng(seed)
+    objects = choose_objects(rng, catalog, num_objects, classes, config.allow_duplicates)
+    _check_count(objects, layout, config)
+    scene = build_scene(objects, layout, physics)
+    initial = (scene.data.qpos.copy(), scene.data.qvel.copy())
+    for attempt in range(1, config.max_attempts + 1):
+        scene.data.qpos[:], scene.data.qvel[:] = initial
+        scene.data.time = 0.0
+        _drop_poses(scene, rng, config)
+        mujoco.mj_forward(scene.model, scene.data)
+        settled, sim_time = settle(scene, config)
+        if settled and not objects_outside(scene):
+            scene.data.time = 0.0
+            mujoco.mj_forward(scene.model, scene.data)
+            return Pile(seed=int(seed), scene=scene, attempts=attempt, settle_time=sim_time,
+                        wall_time=time.perf_counter() - t0, config=config)
+    raise PileGenerationError(
+        f"seed {seed}: no pile of {[o.name for o in objects]} settled inside the source bin in "
+        f"{config.max_attempts} attempts")

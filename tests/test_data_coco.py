@@ -1,0 +1,503 @@
+"""Tests for pilepick.data.coco."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from pycocotools import mask as mask_utils
+from pycocotools.coco import COCO
+from pycocotools.cocoeval import COCOeval
+
+from pilepick.data import coco as coco_mod
+from pilepick.data.coco import (
+    AnnotationSet,
+    Category,
+    ImageRecord,
+    InstanceRecord,
+    annotations_to_coco,
+    assign_ids,
+    decode_rle,
+    encode_rle,
+    read_annotations,
+    read_depth,
+    read_rgb,
+    write_annotations,
+    write_depth,
+    write_rgb,
+)
+from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+
+H, W = 24, 32
+ALL_ON = encode_rle(np.ones((H, W), bool))
+
+# pycocotools' own decode (used here only to cross-check) trips a NumPy 2 deprecation.
+pytestmark = pytest.mark.filterwarnings("ignore:__array__ implementation:DeprecationWarning")
+
+
+def _rect(r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+    mask = np.zeros((H, W), bool)
+    mask[r0:r1, c0:c1] = True
+    return mask
+
+
+def _instance(
+    amodal: np.ndarray, visible: np.ndarray, category_id: int = 1, **kwargs: object
+) -> InstanceRecord:
+    return InstanceRecord(category_id, amodal, visible, **kwargs)  # type: ignore[arg-type]
+
+
+def _sample(with_ids: bool = True) -> AnnotationSet:
+    a = _rect(2, 12, 2, 12)
+    b = _rect(6, 18, 8, 20)
+    c = _rect(0, 5, 25, 30)
+    image1 = ImageRecord(
+        file_name="rgb/000000.png",
+        width=W,
+        height=H,
+        depth_file="depth/000000.png",
+        id=10 if with_ids else None,
+        extra={"seed": 3, "split": "train", "camera": {"fovy": 45.0, "pos": [0.0, 0.1, 1.2]}},
+        instances=[
+            _instance(
+                a,
+                a,
+                id=5 if with_ids else None,
+                extra={"pose": [0.1, 0.2, 0.3, 1.0, 0, 0, 0], "instance": 0},
+            ),
+            _instance(b, b & ~a, category_id=2, id=7 if with_ids else None,
+                      occluded_by=[5] if with_ids else [], extra={"instance": 1}),
+        ],
+    )
+    image2 = ImageRecord(
+        file_name="rgb/000001.png",
+        width=W,
+        height=H,
+        id=11 if with_ids else None,
+        instances=[_instance(c, np.zeros((H, W), bool), id=8 if with_ids else None)],
+    )
+    empty_image = ImageRecord("rgb/000002.png", W, H, id=12 if with_ids else None)
+    return AnnotationSet(
+        images=[image1, image2, empty_image],
+        categories=[Category(1, "cup"), Category(2, "box", "container")],
+        info={"description": "test", "version": 1},
+    )
+
+
+# --- RLE -------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_rle_matches_pycocotools(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    h, w = int(rng.integers(1, 60)), int(rng.integers(1, 60))
+    mask = rng.random((h, w)) < rng.random()
+    if seed == 0:
+        mask = np.ones((h, w), bool)
+    rle = encode_rle(mask)
+    assert isinstance(rle["counts"], str) and rle["size"] == [h, w]
+    json.dumps(rle)
+    assert np.array_equal(decode_rle(rle, h, w), mask)
+    reference = mask_utils.decode({"size": [h, w], "counts": rle["counts"].encode()})
+    assert np.array_equal(reference.astype(bool), mask)
+
+
+def test_rle_large_runs_round_trip() -> None:
+    mask = np.zeros((480, 640), bool)
+    mask[100:400, 50:600] = True
+    mask[0, 0] = True
+    assert np.array_equal(decode_rle(encode_rle(mask), 480, 640), mask)
+    assert np.array_equal(decode_rle(encode_rle(~mask), 480, 640), ~mask)
+
+
+def test_decode_uncompressed_rle() -> None:
+    mask = decode_rle({"size": [2, 3], "counts": [1, 2, 3]}, 2, 3)
+    # column-major: pixels (0,0) off, (1,0) and (0,1) on, rest off
+    assert mask.tolist() == [[False, True, False], [True, False, False]]
+
+
+@pytest.mark.parametrize(
+    ("rle", "match"),
+    [
+        ({"size": [5, 7], "counts": ""}, "sum to 0"),
+        ({"size": [5, 7], "counts": "0"}, "sum to 0"),
+        ({"size": [5, 7], "counts": "zzzz"}, "outside"),
+        ({"size": [5, 7], "counts": "3"}, "sum to 3"),
+        ({"size": [5, 7], "counts": "P"}, "middle of a number"),
+        ({"size": [5, 7], "counts": [3, -1, 33]}, "negative"),
+        ({"size": [5, 7], "counts": [3, 4]}, "sum to 7"),
+        ({"size": [5, 7], "counts": 12}, "str or a list"),
+        ({"size": [7, 5], "counts": [35]}, r"\[7, 5\].*\[5, 7\]"),
+        ({"counts": [35]}, "'size'"),
+        ([1, 2, 3], "RLE dict"),
+    ],
+)
+def test_decode_rejects_malformed_rle(rle: object, match: str) -> None:
+    with pytest.raises(InvalidArgumentError, match=match):
+        decode_rle(rle, 5, 7)  # type: ignore[arg-type]
+
+
+def test_encode_rejects_bad_masks() -> None:
+    with pytest.raises(InvalidArgumentError, match=r"\(3, 4, 5\)"):
+        encode_rle(np.zeros((3, 4, 5), bool))
+    with pytest.raises(InvalidArgumentError, match="float"):
+        encode_rle(np.zeros((3, 4), np.float32))
+    with pytest.raises(InvalidArgumentError, match="value 2"):
+        encode_rle(np.full((3, 4), 2, np.uint8))
+
+
+# --- records ---------------------------------------------------------------------------------
+
+
+def test_instance_record_properties() -> None:
+    inst = _instance(_rect(0, 10, 0, 10), _rect(0, 10, 0, 4))
+    assert inst.occluded.sum() == 60 and inst.occluded.dtype == np.bool_
+    assert inst.occlusion_ratio == 0.6
+    assert _instance(np.zeros((H, W), bool), np.zeros((H, W), bool)).occlusion_ratio == 0.0
+
+
+def test_assign_ids_fills_gaps_without_mutating() -> None:
+    sample = _sample(with_ids=False)
+    sample.images[1].instances[0].id = 1
+    assigned = assign_ids(sample)
+    assert [im.id for im in assigned.images] == [1, 2, 3]
+    assert [inst.id for im in assigned.images for inst in im.instances] == [2, 3, 1]
+    assert sample.images[0].id is None and sample.images[0].instances[0].id is None
+
+
+# --- annotation files ------------------------------------------------------------------------
+
+
+def test_round_trip(tmp_path: Path) -> None:
+    sample = _sample()
+    path = tmp_path / "annotations.json"
+    write_annotations(path, sample)
+    loaded = read_annotations(str(path))
+    assert loaded.root == tmp_path.resolve()
+    assert loaded.images == sample.images
+    assert loaded.categories == sample.categories
+    assert loaded.info == sample.info
+    inst = loaded.images[0].instances[1]
+    assert inst.amodal.dtype == np.bool_ and inst.amodal.shape == (H, W)
+    assert inst.occluded_by == [5] and inst.extra == {"instance": 1}
+    assert loaded.image_path(loaded.images[0]) == tmp_path.resolve() / "rgb/000000.png"
+    assert loaded.depth_path(loaded.images[1]) is None
+
+
+def test_round_trip_assigns_ids_and_keeps_scores(tmp_path: Path) -> None:
+    sample = _sample(with_ids=False)
+    sample.images[0].instances[0].score = 0.25
+    sample.images[0].instances[0].extra["weights"] = np.array([1.5, 2.5])  # numpy -> list
+    path = tmp_path / "pred.json"
+    write_annotations(path, sample)
+    loaded = read_annotations(path)
+    assert [im.id for im in loaded.images] == [1, 2, 3]
+    assert [i.id for im in loaded.images for i in im.instances] == [1, 2, 3]
+    first = loaded.images[0].instances[0]
+    assert first.score == 0.25 and loaded.images[0].instances[1].score is None
+    assert first.extra["weights"] == [1.5, 2.5]
+
+
+def test_json_layout(tmp_path: Path) -> None:
+    path = tmp_path / "a.json"
+    write_annotations(path, _sample())
+    data = json.loads(path.read_text())
+    assert set(data) == {"info", "images", "annotations", "categories"}
+    image = data["images"][0]
+    assert image["id"] == 10 and image["depth_file"] == "depth/000000.png" and image["seed"] == 3
+    ann = data["annotations"][1]
+    assert ann["id"] == 7 and ann["image_id"] == 10 and ann["category_id"] == 2
+    assert ann["area"] == 144 and ann["visible_area"] == 144 - 24
+    assert ann["bbox"] == [8.0, 6.0, 12.0, 12.0]
+    assert ann["occlusion_ratio"] == pytest.approx(24 / 144)
+    assert ann["occluded_by"] == [5] and ann["iscrowd"] == 0 and ann["instance"] == 1
+    assert "score" not in ann
+    assert isinstance(ann["segmentation"]["counts"], str)
+    assert data["categories"][1] == {"id": 2, "name": "box", "supercategory": "container"}
+
+
+def test_pycocotools_reads_the_file(tmp_path: Path) -> None:
+    sample = _sample()
+    path = tmp_path / "gt.json"
+    write_annotations(path, sample)
+    with contextlib.redirect_stdout(io.StringIO()):
+        gt = COCO(str(path))
+    assert sorted(gt.getImgIds()) == [10, 11, 12]
+    for image in sample.images:
+        for inst in image.instances:
+            assert np.array_equal(gt.annToMask(gt.anns[inst.id]).astype(bool), inst.amodal)
+    amodal = sample.images[0].instances[1].amodal
+    assert gt.anns[7]["bbox"] == list(mask_utils.toBbox(encode_rle(amodal)))
+
+
+def test_cocoeval_on_itself_gives_ap_one(tmp_path: Path) -> None:
+    path = tmp_path / "gt.json"
+    write_annotations(path, _sample())
+    data = json.loads(path.read_text())
+    results = [
+        {"image_id": a["image_id"], "category_id": a["category_id"],
+         "segmentation": a["segmentation"], "score": 0.9}
+        for a in data["annotations"]
+    ]
+    with contextlib.redirect_stdout(io.StringIO()):
+        gt = COCO(str(path))
+        dt = gt.loadRes(results)
+        evaluator = COCOeval(gt, dt, "segm")
+        evaluator.evaluate()
+        evaluator.accumulate()
+        evaluator.summarize()
+    assert evaluator.stats[0] == pytest.approx(1.0)  # AP@[.5:.95]
+    assert evaluator.stats[1] == pytest.approx(1.0)  # AP@.5
+
+
+def test_in_memory_coco_dict_works_with_pycocotools() -> None:
+    gt = COCO()
+    gt.dataset = annotations_to_coco(_sample(with_ids=False))
+    with contextlib.redirect_stdout(io.StringIO()):
+        gt.createIndex()
+    assert len(gt.anns) == 3
+
+
+def test_failing_write_leaves_old_file_intact(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / "a.json"
+    write_annotations(path, _sample())
+    before = path.read_bytes()
+
+    bad = _sample()
+    bad.images[0].instances[0].extra["oops"] = object()
+    with pytest.raises(InvalidArgumentError, match="not JSON-serialisable"):
+        write_annotations(path, bad)
+    assert path.read_bytes() == before
+
+    def broken_replace(src: object, dst: object) -> None:
+        raise OSError("disk full")
+
+    monkeypatch.setattr(coco_mod.os, "replace", broken_replace)
+    with pytest.raises(OSError, match="disk full"):
+        write_annotations(path, _sample(with_ids=False))
+    with pytest.raises(OSError, match="disk full"):
+        write_rgb(tmp_path / "a.png", np.zeros((2, 2, 3), np.uint8))
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json"]  # no temporary files left
+
+
+def test_written_file_permissions_follow_umask(tmp_path: Path) -> None:
+    old = os.umask(0o022)
+    try:
+        write_annotations(tmp_path / "a.json", _sample())
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.json").stat().st_mode & 0o777 == 0o644
+
+
+def test_writer_creates_parent_folders(tmp_path: Path) -> None:
+    path = tmp_path / "x" / "y" / "a.json"
+    write_annotations(path, _sample())
+    assert read_annotations(path).images[0].id == 10
+
+
+# --- writer validation -----------------------------------------------------------------------
+
+
+def _mutated(change: object) -> AnnotationSet:
+    sample = _sample()
+    change(sample)  # type: ignore[operator]
+    return sample
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        (lambda s: setattr(s.images[0].instances[1], "amodal", np.zeros((H, W + 1), bool)),
+         r"images\[0\].*instance 1.*amodal.*\(24, 33\).*\(24, 32\)"),
+        (lambda s: setattr(s.images[0].instances[1], "visible", _rect(0, 24, 0, 32)),
+         r"images\[0\] \('rgb/000000.png'\) instance 1 \(id 7\).*outside the amodal"),
+        (lambda s: setattr(s.images[0].instances[0], "visible", np.zeros((H, W), np.float32)),
+         "dtype float32"),
+        (lambda s: setattr(s.images[1].instances[0], "id", 5), "repeats annotation id 5"),
+        (lambda s: setattr(s.images[1], "id", 10), "repeats image id 10"),
+        (lambda s: setattr(s.images[1], "id", 0), r"images\[1\].id.*positive int, got 0"),
+        (lambda s: setattr(s.images[1].instances[0], "category_id", 9), "category_id 9"),
+        (lambda s: s.categories.append(Category(1, "again")), "repeats category id 1"),
+        (lambda s: setattr(s.images[1].instances[0], "occluded_by", [5]),
+         "occluder|occluded_by id 5 is not an annotation of the same image"),
+        (lambda s: setattr(s.images[1].instances[0], "occluded_by", [8]), "its own id 8"),
+        (lambda s: setattr(s.images[1].instances[0], "score", float("nan")), "finite"),
+        (lambda s: setattr(s.images[1].instances[0], "score", "high"), "score"),
+        (lambda s: s.images[1].instances[0].extra.update(area=3), "'area' collides"),
+        (lambda s: s.images[1].extra.update(width=3), "'width' collides"),
+        (lambda s: setattr(s.images[1], "width", 0), r"images\[1\].width.*got 0"),
+        (lambda s: setattr(s.images[1], "file_name", ""), "file_name"),
+        (lambda s: setattr(s, "info", {"x": float("inf")}), "info is not JSON"),
+    ],
+)
+def test_writer_rejects_invalid_sets(tmp_path: Path, change: object, match: str) -> None:
+    path = tmp_path / "a.json"
+    with pytest.raises(InvalidArgumentError, match=match):
+        write_annotations(path, _mutated(change))
+    assert not path.exists()
+
+
+# --- reader errors ---------------------------------------------------------------------------
+
+
+def test_reader_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(AssetFileError, match="nope.json"):
+        read_annotations(tmp_path / "nope.json")
+
+
+def test_reader_invalid_json(tmp_path: Path) -> None:
+    path = tmp_path / "bad.json"
+    path.write_text('{"images": [')
+    with pytest.raises(CorruptFileError, match="bad.json.*not valid JSON"):
+        read_annotations(path)
+
+
+def _corrupt(tmp_path: Path, change: object) -> Path:
+    path = tmp_path / "a.json"
+    write_annotations(path, _sample())
+    data = json.loads(path.read_text())
+    change(data)  # type: ignore[operator]
+    path.write_text(json.dumps(data))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        (lambda d: d.pop("images"), "top level has no 'images'"),
+        (lambda d: d.__setitem__("annotations", {}), "annotations is .*expected a list"),
+        (lambda d: d["annotations"][2].pop("visible_mask"),
+         r"annotations\[2\] has no 'visible_mask'"),
+        (lambda d: d["annotations"][0].pop("segmentation"),
+         r"annotations\[0\] has no 'segmentation'"),
+        (lambda d: d["annotations"][1].__setitem__("id", "7"), r"annotations\[1\].id is '7'"),
+        (lambda d: d["annotations"][1].__setitem__("id", 5), "repeats annotation id 5"),
+        (lambda d: d["annotations"][1].__setitem__("image_id", 99), "image_id 99"),
+        (lambda d: d["annotations"][1].__setitem__("category_id", 99), "category_id 99"),
+        (lambda d: d["annotations"][1].__setitem__("occluded_by", [8]), "occluder 8"),
+        (lambda d: d["annotations"][1].__setitem__("occluded_by", "5"), "occluded_by"),
+        (lambda d: d["annotations"][1].__setitem__("score", "x"), "score"),
+        (lambda d: d["annotations"][1]["visible_mask"].__setitem__("counts", "zz"),
+         r"annotations\[1\].visible_mask.*outside"),
+        (lambda d: d["annotations"][1]["segmentation"].__setitem__("size", [3, 3]),
+         r"annotations\[1\].segmentation.*\[3, 3\]"),
+        (lambda d: d["annotations"][0].__setitem__("visible_mask", ALL_ON),
+         r"annotations\[0\] has \d+ visible pixels outside"),
+        (lambda d: d["images"][0].pop("width"), r"images\[0\] has no 'width'"),
+        (lambda d: d["images"][0].__setitem__("height", True), r"images\[0\].height is True"),
+        (lambda d: d["images"][0].__setitem__("depth_file", 3), "depth_file"),
+        (lambda d: d["images"][1].__setitem__("id", 10), "repeats image id 10"),
+        (lambda d: d["categories"][0].pop("name"), r"categories\[0\] has no 'name'"),
+        (lambda d: d.__setitem__("info", []), "'info'"),
+    ],
+)
+def test_reader_rejects_corrupt_files(tmp_path: Path, change: object, match: str) -> None:
+    path = _corrupt(tmp_path, change)
+    with pytest.raises(CorruptFileError, match=match) as info:
+        read_annotations(path)
+    assert "a.json" in str(info.value)
+
+
+def test_reader_rejects_non_object_top_level(tmp_path: Path) -> None:
+    path = tmp_path / "list.json"
+    path.write_text("[]")
+    with pytest.raises(CorruptFileError, match="list.json.*top level is a list"):
+        read_annotations(path)
+
+
+# --- images ----------------------------------------------------------------------------------
+
+
+def test_rgb_round_trip_exact(tmp_path: Path) -> None:
+    rgb = np.random.default_rng(0).integers(0, 256, (H, W, 3), dtype=np.uint8)
+    path = tmp_path / "rgb" / "0.png"
+    write_rgb(path, rgb)
+    back = read_rgb(path)
+    assert back.dtype == np.uint8 and np.array_equal(back, rgb)
+    # channel order on disk is the usual PNG RGB (cv2 reads it as BGR)
+    assert np.array_equal(cv2.imread(str(path))[..., ::-1], rgb)
+
+
+def test_depth_round_trip(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    depth = rng.uniform(0.0, 65.535, (H, W))
+    depth[0, 0] = np.nan
+    depth[0, 1] = np.inf
+    depth[0, 2] = 65.535
+    path = tmp_path / "d.png"
+    write_depth(path, depth.astype(np.float32))
+    back = read_depth(path)
+    assert back.dtype == np.float32 and back.shape == (H, W)
+    assert back[0, 0] == 0 and back[0, 1] == 0
+    assert back[0, 2] == pytest.approx(65.535)
+    finite = np.isfinite(depth)
+    assert np.abs(back[finite] - depth[finite]).max() <= 0.5e-3 + 1e-5
+    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    assert raw.dtype == np.uint16 and raw[0, 2] == 65535
+
+
+@pytest.mark.parametrize(
+    ("depth", "match"),
+    [
+        (np.full((2, 2), -0.1), "-0.1"),
+        (np.full((2, 2), -np.inf), ">= 0"),
+        (np.full((2, 2), 70.0), "65.535.*70.0"),
+        (np.zeros((2, 2, 1)), r"\(2, 2, 1\)"),
+        (np.zeros((2, 2), np.uint16), "uint16"),
+    ],
+)
+def test_write_depth_rejects_bad_values(tmp_path: Path, depth: np.ndarray, match: str) -> None:
+    with pytest.raises(InvalidArgumentError, match=match):
+        write_depth(tmp_path / "d.png", depth)
+    assert not (tmp_path / "d.png").exists()
+
+
+def test_write_rgb_rejects_bad_input(tmp_path: Path) -> None:
+    with pytest.raises(InvalidArgumentError, match="float64"):
+        write_rgb(tmp_path / "a.png", np.zeros((2, 2, 3)))
+    with pytest.raises(InvalidArgumentError, match=r"\(2, 2\)"):
+        write_rgb(tmp_path / "a.png", np.zeros((2, 2), np.uint8))
+    with pytest.raises(InvalidArgumentError, match="a.jpg.*'.png'"):
+        write_rgb(tmp_path / "a.jpg", np.zeros((2, 2, 3), np.uint8))
+
+
+def test_image_readers_missing_and_corrupt(tmp_path: Path) -> None:
+    with pytest.raises(AssetFileError, match="missing.png"):
+        read_rgb(tmp_path / "missing.png")
+    with pytest.raises(AssetFileError, match="missing.png"):
+        read_depth(tmp_path / "missing.png")
+    junk = tmp_path / "junk.png"
+    junk.write_bytes(b"not a png at all")
+    with pytest.raises(CorruptFileError, match="junk.png"):
+        read_rgb(junk)
+    with pytest.raises(CorruptFileError, match="junk.png"):
+        read_depth(junk)
+    empty = tmp_path / "empty.png"
+    empty.write_bytes(b"")
+    with pytest.raises(CorruptFileError, match="empty.png"):
+        read_rgb(empty)
+
+
+def test_image_readers_reject_wrong_kind(tmp_path: Path) -> None:
+    write_rgb(tmp_path / "rgb.png", np.zeros((4, 4, 3), np.uint8))
+    write_depth(tmp_path / "depth.png", np.ones((4, 4)))
+    with pytest.raises(CorruptFileError, match="depth.png.*uint16"):
+        read_rgb(tmp_path / "depth.png")
+    with pytest.raises(CorruptFileError, match="rgb.png.*uint8 with 3 channel"):
+        read_depth(tmp_path / "rgb.png")
+
+
+def test_read_rgb_converts_grey(tmp_path: Path) -> None:
+    grey = np.arange(16, dtype=np.uint8).reshape(4, 4)
+    cv2.imwrite(str(tmp_path / "g.png"), grey)
+    rgb = read_rgb(tmp_path / "g.png")
+    assert rgb.shape == (4, 4, 3) and np.array_equal(rgb[..., 1], grey)
