@@ -95,7 +95,7 @@ class CameraLayout:
 
 
 def _default_source_bin() -> Container:
-    return Container("source_bin", center=(0.55, 0.0), inner_size=(0.40, 0.30), wall_height=0.14,
+    return Container("source_bin", center=(0.55, 0.0), inner_size=(0.48, 0.36), wall_height=0.15,
                      rgba=(0.22, 0.38, 0.62, 1.0))
 
 
@@ -111,12 +111,12 @@ def _default_target_box() -> Container:
 
 def _default_top_camera() -> CameraLayout:
     # Straight down over the source bin, image up = +y of the world.
-    return CameraLayout("top", position=(0.55, 0.0, 0.90), look_at=(0.55, 0.0, 0.0), up=(0.0, 1.0, 0.0),
-                        fovy=28.0)
+    return CameraLayout("top", position=(0.55, 0.0, 1.0), look_at=(0.55, 0.0, 0.0), up=(0.0, 1.0, 0.0),
+                        fovy=36.0)
 
 
 def _default_oblique_camera() -> CameraLayout:
-    return CameraLayout("oblique", position=(1.45, 0.0, 1.05), look_at=(0.45, 0.0, 0.05),
+    return CameraLayout("oblique", position=(1.35, 0.35, 0.95), look_at=(0.42, 0.0, 0.08),
                         up=(0.0, 0.0, 1.0), fovy=50.0)
 
 

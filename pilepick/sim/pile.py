@@ -41,7 +41,7 @@ class PileConfig:
         allow_duplicates: Whether one class may appear more than once in a pile.
     """
 
-    drop_fraction: float = 0.55
+    drop_fraction: float = 0.5
     clearance: float = 0.002
     max_pose_tries: int = 20
     lift_step: float = 0.02
@@ -51,7 +51,7 @@ class PileConfig:
     min_settle_time: float = 0.3
     max_settle_time: float = 5.0
     max_attempts: int = 5
-    fill_limit: float = 0.6
+    fill_limit: float = 1.0
     allow_duplicates: bool = False
 
     def __post_init__(self) -> None:

@@ -1,0 +1,591 @@
+"""Loading object models: the generated ARC2017 catalog and external mesh sets.
+
+Frames and units: every mesh is in metres, in the object frame. For the
+generated catalog the object frame's origin is the centre of mass
+(``ObjectModel.com`` is zero). For external sets (``load_external``) the
+object frame is the OBJ file's own frame, unchanged; ``com`` then gives the
+centre of mass in that frame and ``inertia`` is taken about it, with the
+file's axes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import difflib
+import io
+import json
+import math
+import os
+import re
+import warnings
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, overload
+
+import numpy as np
+
+from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError, UnknownNameError
+
+CATALOG_FILE = "catalog.json"
+OBJECTS_DIR = "objects"
+ASSETS_ENV_VAR = "PILEPICK_ASSETS"
+
+Vec3 = tuple[float, float, float]
+
+#: The 40 Amazon Robotics Challenge 2017 items in class-id order (id = index + 1; 0 is background).
+ARC2017_NAMES: tuple[str, ...] = (
+    "avery_binder",
+    "balloons",
+    "band_aid_tape",
+    "bath_sponge",
+    "black_fashion_gloves",
+    "burts_bees_baby_wipes",
+    "colgate_toothbrush_4pk",
+    "composition_book",
+    "crayons",
+    "duct_tape",
+    "epsom_salts",
+    "expo_eraser",
+    "fiskars_scissors",
+    "flashlight",
+    "glue_sticks",
+    "hand_weight",
+    "hanes_socks",
+    "hinged_ruled_index_cards",
+    "ice_cube_tray",
+    "irish_spring_soap",
+    "laugh_out_loud_joke_book",
+    "marbles",
+    "measuring_spoons",
+    "mesh_cup",
+    "mouse_traps",
+    "pie_plates",
+    "plastic_wine_glass",
+    "poland_spring_water",
+    "reynolds_wrap",
+    "robots_dvd",
+    "robots_everywhere",
+    "scotch_sponges",
+    "speed_stick",
+    "table_cloth",
+    "tennis_ball_container",
+    "ticonderoga_pencils",
+    "tissue_box",
+    "toilet_brush",
+    "white_facecloth",
+    "windex",
+)
+
+
+@dataclass(frozen=True)
+class ObjectModel:
+    """One object class: meshes, texture and rigid-body properties.
+
+    Attributes:
+        name: class name (snake_case for the generated catalog).
+        class_id: 1-based class id; 0 is background.
+        mass: kg.
+        size: extents (x, y, z) of the visual mesh in metres, object frame.
+        inertia: diagonal (Ixx, Iyy, Izz) of the inertia tensor about the
+            centre of mass, object-frame axes, kg m^2.
+        visual_mesh: OBJ file in metres, object frame.
+        texture: PNG/JPEG image mapped by the OBJ's UVs, or None (use rgba).
+        collision_meshes: convex parts in the object frame; MuJoCo collides
+            each through its convex hull.
+        rgba: dominant colour, components in 0..1.
+        collision_is_hull: True when the object had no collision parts and
+            ``collision_meshes`` holds the visual mesh, whose hull is used.
+        com: centre of mass in the object frame, metres (zeros for the
+            generated catalog, whose origin is the centre of mass).
+        kind: shape family ("flat", "elongated", "round", "boxy",
+            "nonconvex"; "external" for external sets).
+    """
+
+    name: str
+    class_id: int
+    mass: float
+    size: Vec3
+    inertia: Vec3
+    visual_mesh: Path
+    texture: Path | None
+    collision_meshes: tuple[Path, ...]
+    rgba: tuple[float, float, float, float]
+    collision_is_hull: bool = False
+    com: Vec3 = (0.0, 0.0, 0.0)
+    kind: str = "unknown"
+
+    @property
+    def num_parts(self) -> int:
+        """Number of collision meshes."""
+        return len(self.collision_meshes)
+
+
+class Catalog(Sequence[ObjectModel]):
+    """Immutable sequence of :class:`ObjectModel`, ordered by class id.
+
+    ``root`` is the folder the models were loaded from.
+    """
+
+    __slots__ = ("_models", "_by_name", "_by_id", "_root")
+
+    def __init__(self, models: Iterable[ObjectModel], root: Path | str) -> None:
+        ordered = tuple(sorted(models, key=lambda m: m.class_id))
+        by_name: dict[str, ObjectModel] = {}
+        by_id: dict[int, ObjectModel] = {}
+        for model in ordered:
+            if model.name in by_name:
+                raise InvalidArgumentError(f"duplicate object name {model.name!r} in catalog")
+            if model.class_id in by_id:
+                raise InvalidArgumentError(
+                    f"duplicate class id {model.class_id} ({by_id[model.class_id].name!r} and {model.name!r})"
+                )
+            if model.class_id < 1:
+                raise InvalidArgumentError(
+                    f"class id of {model.name!r} must be >= 1 (0 is background), got {model.class_id}"
+                )
+            by_name[model.name] = model
+            by_id[model.class_id] = model
+        self._models = ordered
+        self._by_name = by_name
+        self._by_id = by_id
+        self._root = Path(root)
+
+    @property
+    def root(self) -> Path:
+        """Folder the catalog was loaded from."""
+        return self._root
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Class names in class-id order."""
+        return tuple(m.name for m in self._models)
+
+    def __len__(self) -> int:
+        return len(self._models)
+
+    def __iter__(self) -> Iterator[ObjectModel]:
+        return iter(self._models)
+
+    @overload
+    def __getitem__(self, index: int) -> ObjectModel: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> tuple[ObjectModel, ...]: ...
+
+    def __getitem__(self, index: int | slice) -> ObjectModel | tuple[ObjectModel, ...]:
+        """Model at position ``index`` (not class id; see :meth:`by_class_id`)."""
+        if isinstance(index, slice):
+            return self._models[index]
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+            raise TypeError(f"catalog index must be an int position, got {type(index).__name__}; use get(name)")
+        return self._models[int(index)]
+
+    def __contains__(self, item: object) -> bool:
+        if isinstance(item, str):
+            return item in self._by_name
+        return item in self._models
+
+    def __repr__(self) -> str:
+        return f"Catalog({len(self)} objects from {str(self._root)!r})"
+
+    def get(self, name: str) -> ObjectModel:
+        """Model named ``name``; raises UnknownNameError listing close or valid names."""
+        try:
+            return self._by_name[name]
+        except (KeyError, TypeError):
+            raise UnknownNameError(_unknown_name_message(name, self.names)) from None
+
+    def by_class_id(self, class_id: int) -> ObjectModel:
+        """Model with class id ``class_id``; raises UnknownNameError if absent."""
+        if isinstance(class_id, bool) or not isinstance(class_id, (int, np.integer)):
+            raise InvalidArgumentError(f"class id must be an int, got {class_id!r}")
+        try:
+            return self._by_id[int(class_id)]
+        except KeyError:
+            ids = sorted(self._by_id)
+            span = f"{ids[0]}..{ids[-1]}" if ids else "none"
+            raise UnknownNameError(f"unknown class id {class_id}; catalog has ids {span}") from None
+
+    def subset(self, names: Iterable[str]) -> Catalog:
+        """Catalog of the named models only, keeping their class ids."""
+        wanted = list(names)
+        if len(set(wanted)) != len(wanted):
+            dupes = sorted({n for n in wanted if wanted.count(n) > 1})
+            raise InvalidArgumentError(f"subset names must be unique, got duplicates {dupes}")
+        return Catalog([self.get(n) for n in wanted], self._root)
+
+
+def _unknown_name_message(name: object, valid: Sequence[str]) -> str:
+    close = difflib.get_close_matches(str(name), valid, n=3, cutoff=0.6)
+    if close:
+        return f"unknown object name {name!r}; did you mean {', '.join(map(repr, close))}?"
+    return f"unknown object name {name!r}; valid names: {', '.join(valid)}"
+
+
+# --------------------------------------------------------------------------
+# Generated catalog: <root>/objects/catalog.json
+# --------------------------------------------------------------------------
+
+
+def default_assets_dir() -> Path:
+    """The assets folder: ``$PILEPICK_ASSETS`` if set, else ``<repo>/assets``."""
+    env = os.environ.get(ASSETS_ENV_VAR)
+    if env:
+        return Path(env).expanduser()
+    return Path(__file__).resolve().parents[2] / "assets"
+
+
+def _find_catalog_file(root: Path) -> Path:
+    for candidate in (root / OBJECTS_DIR / CATALOG_FILE, root / CATALOG_FILE):
+        if candidate.is_file():
+            return candidate
+    if not root.exists():
+        raise AssetFileError(f"assets folder {root} does not exist; expected it to hold {OBJECTS_DIR}/{CATALOG_FILE}")
+    raise AssetFileError(
+        f"no catalog file in {root}: expected {root / OBJECTS_DIR / CATALOG_FILE} or {root / CATALOG_FILE}"
+        " (run `python -m pilepick.assets generate`)"
+    )
+
+
+def load_catalog(root: Path | str | None = None) -> Catalog:
+    """Load the generated catalog.
+
+    ``root`` is the assets folder (reads ``<root>/objects/catalog.json``) or the
+    objects folder itself (reads ``<root>/catalog.json``); None means
+    :func:`default_assets_dir`. Raises AssetFileError naming a missing file and
+    CorruptFileError naming the file and the problem when the JSON is broken.
+    """
+    path = _find_catalog_file(Path(root) if root is not None else default_assets_dir())
+    try:
+        entries = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CorruptFileError(f"catalog file {path} is not valid JSON: {exc}") from None
+    if not isinstance(entries, list):
+        raise CorruptFileError(f"catalog file {path}: expected a JSON list of objects, got {type(entries).__name__}")
+    models = [_parse_entry(entry, i, path) for i, entry in enumerate(entries)]
+    try:
+        return Catalog(models, path.parent)
+    except InvalidArgumentError as exc:
+        raise CorruptFileError(f"catalog file {path}: {exc}") from None
+
+
+class _EntryError(Exception):
+    pass
+
+
+def _parse_entry(entry: Any, index: int, path: Path) -> ObjectModel:
+    label = f"entry {index}"
+    try:
+        if not isinstance(entry, dict):
+            raise _EntryError(f"expected an object, got {type(entry).__name__}")
+        name = entry.get("name")
+        if not isinstance(name, str) or not name or "/" in name or "\\" in name:
+            raise _EntryError(f"'name' must be a non-empty string without slashes, got {name!r}")
+        label = f"entry {index} ({name!r})"
+        class_id = entry.get("class_id")
+        if isinstance(class_id, bool) or not isinstance(class_id, int) or class_id < 1:
+            raise _EntryError(f"'class_id' must be an int >= 1, got {class_id!r}")
+        mass = _positive(entry, "mass")
+        size = _vec3_of(_vec(entry, "size", 3, positive=True))
+        inertia = _vec3_of(_vec(entry, "inertia", 3, positive=True))
+        com = _vec3_of(_vec(entry, "com", 3, default=(0.0, 0.0, 0.0)))
+        r, g, b, a = _vec(entry, "rgba", 4, default=(0.5, 0.5, 0.5, 1.0))
+        kind = entry.get("kind", "unknown")
+        if not isinstance(kind, str):
+            raise _EntryError(f"'kind' must be a string, got {kind!r}")
+        folder = path.parent / name
+        visual = _existing(folder, _str_field(entry, "visual", "visual.obj"))
+        texture_name = entry.get("texture", "texture.png")
+        texture = None if texture_name is None else _existing(folder, _str_field(entry, "texture", "texture.png"))
+        parts = _collision_files(entry)
+        collision = tuple(_existing(folder, p) for p in parts)
+    except _EntryError as exc:
+        raise CorruptFileError(f"catalog file {path}: {label}: {exc}") from None
+    return ObjectModel(
+        name=name,
+        class_id=class_id,
+        mass=mass,
+        size=size,
+        inertia=inertia,
+        visual_mesh=visual,
+        texture=texture,
+        collision_meshes=collision if collision else (visual,),
+        rgba=(r, g, b, a),
+        collision_is_hull=not collision,
+        com=com,
+        kind=kind,
+    )
+
+
+def _str_field(entry: dict[str, Any], key: str, default: str) -> str:
+    value = entry.get(key, default)
+    if not isinstance(value, str) or not value:
+        raise _EntryError(f"{key!r} must be a file name, got {value!r}")
+    return value
+
+
+def _collision_files(entry: dict[str, Any]) -> list[str]:
+    if "collision" in entry:
+        parts = entry["collision"]
+        if not isinstance(parts, list) or not all(isinstance(p, str) and p for p in parts):
+            raise _EntryError(f"'collision' must be a list of file names, got {parts!r}")
+        return parts
+    num = entry.get("num_parts", 0)
+    if isinstance(num, bool) or not isinstance(num, int) or num < 0:
+        raise _EntryError(f"'num_parts' must be an int >= 0, got {num!r}")
+    return [f"collision_{k:02d}.obj" for k in range(num)]
+
+
+def _existing(folder: Path, name: str) -> Path:
+    path = folder / name
+    if not path.is_file():
+        raise AssetFileError(f"missing asset file {path} (listed in {folder.parent / CATALOG_FILE})")
+    return path
+
+
+def _number(value: Any, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise _EntryError(f"{key!r} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _positive(entry: dict[str, Any], key: str) -> float:
+    if key not in entry:
+        raise _EntryError(f"missing field {key!r}")
+    value = _number(entry[key], key)
+    if value <= 0.0:
+        raise _EntryError(f"{key!r} must be > 0, got {value!r}")
+    return value
+
+
+def _vec(
+    entry: dict[str, Any],
+    key: str,
+    n: int,
+    *,
+    positive: bool = False,
+    default: tuple[float, ...] | None = None,
+) -> tuple[float, ...]:
+    if key not in entry:
+        if default is None:
+            raise _EntryError(f"missing field {key!r}")
+        return default
+    value = entry[key]
+    if not isinstance(value, list) or len(value) != n:
+        raise _EntryError(f"{key!r} must be a list of {n} numbers, got {value!r}")
+    out = tuple(_number(v, key) for v in value)
+    if positive and any(v <= 0.0 for v in out):
+        raise _EntryError(f"{key!r} must be all > 0, got {value!r}")
+    return out
+
+
+# --------------------------------------------------------------------------
+# External sets (obj2mjcf layout: scanned YCB, Google Scanned Objects)
+# --------------------------------------------------------------------------
+
+_PREFERRED_VISUAL_STEMS = ("visual", "textured", "model")
+_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+_DEFAULT_RGBA = (0.6, 0.6, 0.6, 1.0)
+
+
+def load_external(folder: Path | str, *, density: float = 400.0, first_class_id: int = 1) -> Catalog:
+    """Load an external object set, one subfolder per object.
+
+    Subfolders are sorted by name and numbered from ``first_class_id``. In
+    each, the visual mesh is a ``*.obj`` without "collision" in its name
+    (searched recursively; preferred: named like the folder, then
+    ``visual``/``textured``/``model``, else the first by path). Collision
+    parts are the ``*collision*.obj`` files; without any, the visual mesh is
+    used (MuJoCo takes its convex hull), ``collision_is_hull`` is True and a
+    UserWarning is emitted. The texture is the ``map_Kd`` of the OBJ's MTL,
+    else the folder's only PNG/JPEG, else None.
+
+    Mass is ``density`` (kg/m^3) times the volume of the visual mesh's convex
+    hull, unless ``metadata.json`` in the subfolder gives ``{"mass": kg}``.
+    The centre of mass and inertia come from the visual mesh when it is
+    watertight, else from its convex hull, scaled to the mass. The object frame
+    is the OBJ file's frame: ``com`` is where the centre of mass lies in it.
+    """
+    root = Path(folder)
+    if not _is_positive_number(density):
+        raise InvalidArgumentError(f"density must be a positive number of kg/m^3, got {density!r}")
+    if isinstance(first_class_id, bool) or not isinstance(first_class_id, int) or first_class_id < 1:
+        raise InvalidArgumentError(f"first_class_id must be an int >= 1 (0 is background), got {first_class_id!r}")
+    if not root.is_dir():
+        raise AssetFileError(f"external object folder {root} does not exist or is not a folder")
+    subfolders = sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith((".", "__")))
+    if not subfolders:
+        raise AssetFileError(f"external object folder {root} has no object subfolders")
+    models = []
+    for i, sub in enumerate(subfolders):  # a plain loop keeps warnings' stacklevel pointing at the caller
+        models.append(_load_external_object(sub, first_class_id + i, float(density)))
+    return Catalog(models, root)
+
+
+def _vec3_of(values: Iterable[float]) -> Vec3:
+    x, y, z = (float(v) for v in values)
+    return (x, y, z)
+
+
+def _is_positive_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0.0
+
+
+def _load_external_object(folder: Path, class_id: int, density: float) -> ObjectModel:
+    import trimesh  # deferred: only external sets need mesh processing at load time
+
+    visual_path = _pick_visual(folder)
+    mesh = _load_mesh(visual_path)
+    parts = sorted((p for p in folder.rglob("*.obj") if "collision" in p.name.lower()), key=_rel_key(folder))
+    for part in parts:
+        _load_mesh(part)
+    try:
+        hull = mesh.convex_hull
+        hull_volume = float(hull.volume)
+    except Exception as exc:  # qhull fails on flat or degenerate point sets
+        raise CorruptFileError(f"mesh file {visual_path} has no usable convex hull ({exc})") from None
+    if not hull_volume > 0.0:
+        raise CorruptFileError(f"mesh file {visual_path} encloses no volume (flat or degenerate mesh)")
+    mass = _metadata_mass(folder) or density * hull_volume
+    body: trimesh.Trimesh = mesh if mesh.is_watertight and mesh.volume > 0.0 else hull
+    com = _vec3_of(body.center_mass)
+    inertia = np.diag(body.moment_inertia) * (mass / float(body.volume))
+    size = _vec3_of(mesh.extents)
+    if max(size) > 1.0 or max(size) < 0.005:
+        warnings.warn(
+            f"external object {folder.name!r} is {max(size):.4g} m across; meshes are read in metres, check the units",
+            UserWarning,
+            stacklevel=3,
+        )
+    if not parts:
+        warnings.warn(
+            f"external object {folder.name!r} has no collision parts (*collision*.obj); "
+            f"the convex hull of its visual mesh {visual_path.name} is used for collision",
+            UserWarning,
+            stacklevel=3,
+        )
+    texture, kd = _find_texture(visual_path, folder)
+    return ObjectModel(
+        name=folder.name,
+        class_id=class_id,
+        mass=float(mass),
+        size=size,
+        inertia=_vec3_of(inertia),
+        visual_mesh=visual_path,
+        texture=texture,
+        collision_meshes=tuple(parts) if parts else (visual_path,),
+        rgba=_external_rgba(texture, kd),
+        collision_is_hull=not parts,
+        com=com,
+        kind="external",
+    )
+
+
+def _rel_key(folder: Path) -> Callable[[Path], tuple[int, str]]:
+    """Sort key: shallower files first, then by relative path."""
+    return lambda p: (len(p.relative_to(folder).parts), p.relative_to(folder).as_posix())
+
+
+def _pick_visual(folder: Path) -> Path:
+    candidates = sorted(
+        (p for p in folder.rglob("*.obj") if p.is_file() and "collision" not in p.name.lower()), key=_rel_key(folder)
+    )
+    if not candidates:
+        raise AssetFileError(f"object folder {folder} has no visual mesh (a *.obj without 'collision' in its name)")
+    for stem in (folder.name, *_PREFERRED_VISUAL_STEMS):
+        for path in candidates:
+            if path.stem.lower() == stem.lower():
+                return path
+    return candidates[0]
+
+
+def _load_mesh(path: Path):  # noqa: ANN202 - trimesh.Trimesh, imported lazily
+    import trimesh
+
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise AssetFileError(f"cannot read mesh file {path}: {exc}") from None
+    if b"\x00" in data:
+        raise CorruptFileError(f"mesh file {path} holds binary data; expected OBJ text")
+    # Decoding here (bad bytes replaced) spares trimesh its charset guessing,
+    # which needs an optional package, for OBJ files with non-UTF-8 comments.
+    text = data.decode("utf-8", errors="replace").encode("utf-8")
+    try:
+        loaded = trimesh.load(io.BytesIO(text), file_type="obj", force="mesh", skip_materials=True)
+    except Exception as exc:  # trimesh raises many types (ValueError, IndexError, import errors) on bad input
+        raise CorruptFileError(f"cannot parse mesh file {path}: {type(exc).__name__}: {exc}") from None
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise CorruptFileError(f"mesh file {path} has no faces; expected a triangle mesh")
+    if not np.isfinite(loaded.vertices).all():
+        raise CorruptFileError(f"mesh file {path} has non-finite vertex coordinates")
+    return loaded
+
+
+def _metadata_mass(folder: Path) -> float | None:
+    path = folder / "metadata.json"
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CorruptFileError(f"metadata file {path} is not valid JSON: {exc}") from None
+    if not isinstance(data, dict) or "mass" not in data:
+        return None
+    mass = data["mass"]
+    if not _is_positive_number(mass):
+        raise CorruptFileError(f"metadata file {path}: 'mass' must be a positive number of kg, got {mass!r}")
+    return float(mass)
+
+
+_MTLLIB = re.compile(r"^\s*mtllib\s+(.+?)\s*$", re.MULTILINE)
+
+
+def _find_texture(obj_path: Path, folder: Path) -> tuple[Path | None, tuple[float, float, float] | None]:
+    """Texture image and diffuse colour (Kd) from the OBJ's MTL, else the folder's only image."""
+    kd: tuple[float, float, float] | None = None
+    try:
+        text = obj_path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        text = ""
+    for match in _MTLLIB.finditer(text):
+        mtl = obj_path.parent / match.group(1)
+        if not mtl.is_file():
+            continue
+        image, kd = _parse_mtl(mtl)
+        if image is not None:
+            return image, kd
+    images = sorted(p for p in folder.rglob("*") if p.is_file() and p.suffix.lower() in _IMAGE_SUFFIXES)
+    return (images[0] if len(images) == 1 else None), kd
+
+
+def _parse_mtl(mtl: Path) -> tuple[Path | None, tuple[float, float, float] | None]:
+    image: Path | None = None
+    kd: tuple[float, float, float] | None = None
+    for line in mtl.read_text(encoding="utf-8", errors="replace").splitlines():
+        tokens = line.split()
+        if not tokens:
+            continue
+        if tokens[0] == "map_Kd" and len(tokens) > 1 and image is None:
+            candidate = mtl.parent / tokens[-1]  # options such as -s come before the file name
+            if candidate.is_file():
+                image = candidate
+        elif tokens[0] == "Kd" and len(tokens) >= 4 and kd is None:
+            with contextlib.suppress(ValueError):
+                kd = (float(tokens[1]), float(tokens[2]), float(tokens[3]))
+    return image, kd
+
+
+def _external_rgba(texture: Path | None, kd: tuple[float, float, float] | None) -> tuple[float, float, float, float]:
+    if texture is not None:
+        import cv2
+
+        img = cv2.imread(str(texture), cv2.IMREAD_COLOR)
+        if img is not None and img.size:
+            b, g, r = (float(v) / 255.0 for v in img.reshape(-1, 3).mean(axis=0))
+            return (round(r, 4), round(g, 4), round(b, 4), 1.0)
+    if kd is not None:
+        r, g, b = (min(max(round(v, 4), 0.0), 1.0) for v in kd)
+        return (r, g, b, 1.0)
+    return _DEFAULT_RGBA

@@ -1,0 +1,23 @@
+"""Shared fixtures: the committed catalog and a few cached piles (built once per test session)."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import pytest  # noqa: E402
+
+from pilepick.assets import Catalog, load_catalog  # noqa: E402
+from pilepick.sim.pile import Pile, make_pile  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def catalog() -> Catalog:
+    return load_catalog()
+
+
+@pytest.fixture(scope="session")
+def pile12(catalog: Catalog) -> Pile:
+    """A 12-object pile, seed 0. Treat as read-only."""
+    return make_pile(0, 12, catalog=catalog)

@@ -1,0 +1,199 @@
+"""Tests of load_external on small obj2mjcf-style folders written by the tests."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import cv2
+import mujoco
+import numpy as np
+import pytest
+import trimesh
+
+from pilepick.assets import load_external
+from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+
+BOX = (0.10, 0.06, 0.04)  # metres
+
+
+def _export(mesh: trimesh.Trimesh, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    mesh.export(str(path))
+
+
+def _textured_box_obj(folder: Path, extents: tuple[float, float, float]) -> None:
+    """A box OBJ with UVs, an MTL with map_Kd and a solid red texture."""
+    box = trimesh.creation.box(extents)
+    lines = ["mtllib material.mtl", "usemtl skin"]
+    lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in box.vertices]
+    lines += ["vt 0 0", "vt 1 0", "vt 1 1"]
+    lines += [f"f {a + 1}/1 {b + 1}/2 {c + 1}/3" for a, b, c in box.faces]
+    folder.mkdir(parents=True)
+    (folder / "textured.obj").write_text("\n".join(lines) + "\n")
+    (folder / "material.mtl").write_text("newmtl skin\nKd 1 1 1\nmap_Kd -s 1 1 1 skin.png\n")
+    img = np.zeros((16, 16, 3), np.uint8)
+    img[:] = (0, 0, 255)  # BGR red
+    cv2.imwrite(str(folder / "skin.png"), img)
+
+
+@pytest.fixture()
+def ext_set(tmp_path: Path) -> Path:
+    root = tmp_path / "ext"
+    # With two convex collision parts, off-centre and with a mass override.
+    offset = np.array([0.2, 0.0, 0.05])
+    box = trimesh.creation.box(BOX)
+    box.apply_translation(offset)
+    _export(box, root / "a_box" / "a_box.obj")
+    for k, sx in enumerate((-0.025, 0.025)):
+        half = trimesh.creation.box((0.05, 0.06, 0.04))
+        half.apply_translation(offset + [sx, 0.0, 0.0])
+        _export(half, root / "a_box" / f"a_box_collision_{k}.obj")
+    (root / "a_box" / "metadata.json").write_text(json.dumps({"mass": 0.3}))
+    # Without collision parts: the hull of the visual mesh is used.
+    _export(trimesh.creation.icosphere(subdivisions=2, radius=0.04), root / "b_ball" / "model.obj")
+    # Textured through an MTL.
+    _textured_box_obj(root / "c_tex", (0.05, 0.05, 0.05))
+    _export(trimesh.creation.box((0.05, 0.05, 0.05)), root / "c_tex" / "collision_0.obj")
+    return root
+
+
+def _load(root: Path, **kw: object):  # noqa: ANN202
+    with pytest.warns(UserWarning, match="b_ball.*no collision parts.*convex hull"):
+        return load_external(root, **kw)
+
+
+def test_loads_folders_sorted_with_ids(ext_set: Path) -> None:
+    cat = _load(ext_set, first_class_id=5)
+    assert cat.names == ("a_box", "b_ball", "c_tex")
+    assert [m.class_id for m in cat] == [5, 6, 7]
+    assert cat.root == ext_set
+    assert all(m.kind == "external" for m in cat)
+
+
+def test_collision_parts_mass_com_inertia(ext_set: Path) -> None:
+    box = _load(ext_set).get("a_box")
+    assert [p.name for p in box.collision_meshes] == ["a_box_collision_0.obj", "a_box_collision_1.obj"]
+    assert not box.collision_is_hull
+    assert box.mass == pytest.approx(0.3)  # metadata.json wins over density
+    np.testing.assert_allclose(box.size, BOX, atol=1e-9)
+    np.testing.assert_allclose(box.com, (0.2, 0.0, 0.05), atol=1e-9)
+    x, y, z = BOX
+    expected = 0.3 / 12.0 * np.array([y * y + z * z, x * x + z * z, x * x + y * y])
+    np.testing.assert_allclose(box.inertia, expected, rtol=1e-6)
+
+
+def test_object_without_parts_uses_hull_and_density(ext_set: Path) -> None:
+    ball = _load(ext_set, density=1000.0).get("b_ball")
+    assert ball.collision_is_hull
+    assert ball.collision_meshes == (ball.visual_mesh,)
+    assert ball.visual_mesh.name == "model.obj"
+    hull_volume = trimesh.load(ball.visual_mesh, force="mesh").convex_hull.volume
+    assert ball.mass == pytest.approx(1000.0 * hull_volume)
+    assert ball.texture is None
+    assert ball.rgba == (0.6, 0.6, 0.6, 1.0)
+
+
+def test_texture_from_mtl(ext_set: Path) -> None:
+    tex = _load(ext_set).get("c_tex")
+    assert tex.texture == ext_set / "c_tex" / "skin.png"
+    assert tex.rgba == (1.0, 0.0, 0.0, 1.0)
+    assert tex.visual_mesh.name == "textured.obj"
+
+
+def test_mujoco_compiles_external_set(ext_set: Path) -> None:
+    cat = _load(ext_set)
+    spec = mujoco.MjSpec()
+    for m in cat:
+        body = spec.worldbody.add_body(name=m.name, ipos=list(m.com))
+        body.mass, body.inertia, body.explicitinertial = m.mass, list(m.inertia), True
+        body.add_freejoint()
+        spec.add_mesh(name=f"{m.name}_vis", file=str(m.visual_mesh))
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{m.name}_vis", contype=0, conaffinity=0)
+        for k, path in enumerate(m.collision_meshes):
+            spec.add_mesh(name=f"{m.name}_c{k}", file=str(path))
+            body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{m.name}_c{k}")
+    assert spec.compile().nbody == 4
+
+
+def test_visual_preference_and_nested_layout(tmp_path: Path) -> None:
+    root = tmp_path / "ext"
+    box = trimesh.creation.box((0.05, 0.05, 0.05))
+    for name in ("aaa.obj", "visual.obj", "thing_collision_0.obj"):
+        _export(box, root / "thing" / name)
+    # Google Scanned Objects keep the mesh in meshes/ and the texture elsewhere.
+    _export(box, root / "gso" / "meshes" / "model.obj")
+    (root / "gso" / "materials" / "textures").mkdir(parents=True)
+    cv2.imwrite(str(root / "gso" / "materials" / "textures" / "texture.png"), np.zeros((4, 4, 3), np.uint8))
+    with pytest.warns(UserWarning, match="gso"):
+        cat = load_external(root)
+    assert cat.get("thing").visual_mesh.name == "visual.obj"
+    assert cat.get("gso").visual_mesh == root / "gso" / "meshes" / "model.obj"
+    assert cat.get("gso").texture == root / "gso" / "materials" / "textures" / "texture.png"
+
+
+def test_broken_obj_names_the_file(tmp_path: Path) -> None:
+    folder = tmp_path / "ext" / "broken"
+    folder.mkdir(parents=True)
+    bad = folder / "broken.obj"
+    bad.write_text("this is not\na mesh at all\n")
+    with pytest.raises(CorruptFileError, match=str(bad)):
+        load_external(tmp_path / "ext")
+    bad.write_bytes(b"\x00\xff\xfe v 1 2 x\nf 1 2 3 4 5\n\x89PNG")
+    with pytest.raises(CorruptFileError, match=str(bad)):
+        load_external(tmp_path / "ext")
+
+
+def test_non_utf8_comment_is_tolerated(tmp_path: Path) -> None:
+    obj = tmp_path / "ext" / "latin" / "latin.obj"
+    obj.parent.mkdir(parents=True)
+    body = trimesh.creation.box((0.05, 0.04, 0.03)).export(file_type="obj")
+    obj.write_bytes("# caf\xe9 scan\n".encode("latin-1") + body.encode())
+    with pytest.warns(UserWarning, match="no collision parts"):
+        model = load_external(tmp_path / "ext").get("latin")
+    np.testing.assert_allclose(model.size, (0.05, 0.04, 0.03), atol=1e-9)
+
+
+def test_warning_points_at_the_caller(ext_set: Path) -> None:
+    with pytest.warns(UserWarning, match="b_ball") as record:
+        load_external(ext_set)
+    assert record[0].filename == __file__
+
+
+def test_broken_collision_part_names_the_file(ext_set: Path) -> None:
+    part = ext_set / "a_box" / "a_box_collision_1.obj"
+    part.write_text("v 0 0 0\nv 1 0 0\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        with pytest.raises(CorruptFileError, match=str(part)):
+            load_external(ext_set)
+
+
+def test_bad_metadata_is_corrupt(ext_set: Path) -> None:
+    meta = ext_set / "a_box" / "metadata.json"
+    meta.write_text('{"mass": -2}')
+    with pytest.raises(CorruptFileError, match="metadata.json"):
+        load_external(ext_set)
+    meta.write_text("{mass")
+    with pytest.raises(CorruptFileError, match=str(meta)):
+        load_external(ext_set)
+
+
+def test_missing_folder_and_missing_visual(tmp_path: Path) -> None:
+    with pytest.raises(AssetFileError, match="nowhere"):
+        load_external(tmp_path / "nowhere")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(AssetFileError, match="no object subfolders"):
+        load_external(tmp_path / "empty")
+    only_parts = tmp_path / "set" / "lonely"
+    _export(trimesh.creation.box((0.05, 0.05, 0.05)), only_parts / "lonely_collision_0.obj")
+    with pytest.raises(AssetFileError, match="lonely.*no visual mesh"):
+        load_external(tmp_path / "set")
+
+
+def test_bad_arguments(ext_set: Path) -> None:
+    with pytest.raises(InvalidArgumentError, match="density"):
+        load_external(ext_set, density=0.0)
+    with pytest.raises(InvalidArgumentError, match="first_class_id"):
+        load_external(ext_set, first_class_id=0)

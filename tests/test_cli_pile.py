@@ -1,0 +1,35 @@
+from __future__ import annotations
+
+import numpy as np
+from pycocotools.coco import COCO
+
+from pilepick.cli import main
+from pilepick.data.coco import read_annotations, read_depth, read_rgb
+
+
+def test_pile_command_writes_a_readable_scene(tmp_path, capsys):
+    out = tmp_path / "pile"
+    assert main(["pile", "--seed", "0", "--num-objects", "12", "--out", str(out)]) == 0
+    for name in ("rgb.png", "depth.png", "annotations.json", "overlay.png"):
+        assert (out / name).is_file(), name
+    table = capsys.readouterr().out
+    assert "occluded by" in table and "rests on" in table
+
+    ann = read_annotations(out / "annotations.json")
+    (image,) = ann.images
+    assert 1 <= len(image.instances) <= 12
+    rgb, depth = read_rgb(out / "rgb.png"), read_depth(out / "depth.png")
+    assert rgb.shape == (image.height, image.width, 3)
+    assert depth.shape == (image.height, image.width) and 0.3 < float(np.median(depth)) < 1.5
+
+    coco = COCO(str(out / "annotations.json"))
+    for inst in image.instances:
+        np.testing.assert_array_equal(coco.annToMask(coco.anns[inst.id]).astype(bool), inst.amodal)
+        assert set(inst.occluded_by) <= {i.id for i in image.instances}
+
+
+def test_pile_command_reports_bad_arguments(tmp_path, capsys):
+    assert main(["pile", "--num-objects", "0", "--out", str(tmp_path)]) == 2
+    assert "num_objects" in capsys.readouterr().err
+    assert main(["pile", "--classes", "unicorn", "--out", str(tmp_path)]) == 2
+    assert "unicorn" in capsys.readouterr().err

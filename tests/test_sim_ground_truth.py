@@ -1,0 +1,122 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pilepick.sim.ground_truth import mask_bbox, render_ground_truth
+from pilepick.sim.pile import make_pile
+from pilepick.sim.render import SceneRenderer
+
+
+@pytest.fixture(scope="module")
+def truth(pile12):
+    with SceneRenderer(pile12.scene) as renderer:
+        return render_ground_truth(renderer)
+
+
+def test_one_entry_per_object_with_catalog_labels(truth, pile12):
+    assert [i.name for i in truth.instances] == list(pile12.class_names)
+    assert [i.class_id for i in truth.instances] == [o.class_id for o in pile12.objects]
+
+
+def test_visible_inside_amodal_and_visible_masks_disjoint(truth):
+    visible = truth.visible_masks
+    for inst in truth.instances:
+        assert not (inst.visible & ~inst.amodal).any()
+        assert not (inst.visible & inst.occluded).any()
+    assert visible.sum(axis=0).max() <= 1
+
+
+def test_visible_masks_are_the_instance_map(truth):
+    for pos, inst in enumerate(truth.instances):
+        np.testing.assert_array_equal(inst.visible, truth.instance_map == inst.index)
+
+
+def test_ratios_in_unit_interval(truth):
+    ratios = np.array([i.occlusion_ratio for i in truth.instances])
+    assert ((ratios >= 0) & (ratios <= 1)).all()
+    np.testing.assert_allclose(truth.occlusion.occlusion_ratio[truth.occlusion.amodal_area > 0],
+                               ratios[truth.occlusion.amodal_area > 0])
+    assert ((truth.occlusion.inter_ratio >= 0) & (truth.occlusion.inter_ratio <= 1)).all()
+
+
+def test_graph_edges_match_a_hand_count_on_the_masks(truth):
+    status = truth.occlusion
+    n = len(truth.instances)
+    for j in range(n):
+        for i in range(n):
+            if i == j:
+                assert not status.occludes[j, i]
+                continue
+            amodal = truth.instances[i].amodal.sum()
+            hidden = (truth.instances[j].visible & truth.instances[i].occluded).sum()
+            r = hidden / amodal if amodal else 0.0
+            assert status.occludes[j, i] == (r >= 0.1 and hidden > 0), (j, i, r)
+
+
+def test_a_pile_is_a_pile(truth):
+    """Objects hide each other: some are occluded, some occlude others."""
+    assert truth.occlusion.occludes.any()
+    assert any(i.occlusion_ratio >= 0.3 for i in truth.instances)
+
+
+def test_objects_on_top_are_almost_fully_visible(truth):
+    """Top-level objects differ from their silhouette only where touching surfaces z-fight."""
+    top = truth.occlusion.top_level()
+    assert top, "expected at least one object occluded by nobody"
+    for pos in top:
+        inst = truth.instances[pos]
+        if inst.visible.any():
+            assert inst.occlusion_ratio < 0.02, inst.name
+
+
+def test_boxes_enclose_masks(truth):
+    for inst in truth.instances:
+        x, y, w, h = inst.bbox
+        if not inst.visible.any():
+            continue
+        assert inst.amodal[y:y + h, x:x + w].sum() == inst.amodal.sum()
+        vx, vy, vw, vh = inst.visible_bbox
+        assert x <= vx and y <= vy and vx + vw <= x + w and vy + vh <= y + h
+
+
+def test_mask_bbox_by_hand():
+    mask = np.zeros((5, 6), bool)
+    mask[1:3, 2:5] = True
+    assert mask_bbox(mask) == (2, 1, 3, 2)
+    assert mask_bbox(np.zeros((4, 4), bool)) == (0, 0, 0, 0)
+
+
+def test_support_graph_is_physical(truth):
+    """Every object rests on the bin or on another object; nobody rests on itself."""
+    support = truth.support
+    n = len(truth.instances)
+    assert not np.diag(support.rests_on).any()
+    for i in range(n):
+        assert support.on_container[i] or support.rests_on[i].any(), truth.instances[i].name
+
+
+def test_upper_objects_are_higher(truth):
+    for i, j in zip(*np.nonzero(truth.support.rests_on)):
+        assert truth.instances[i].pose[2] > truth.instances[j].pose[2] - 0.05
+
+
+def test_depth_is_metric_and_rgb_is_uint8(truth, pile12):
+    h, w = truth.depth.shape
+    assert truth.rgb.shape == (h, w, 3) and truth.rgb.dtype == np.uint8
+    assert truth.depth.dtype == np.float32
+    cam_z = truth.camera.position[2]
+    floor = pile12.scene.layout.source_bin.floor_z
+    # Inside the bin, depth lies between the camera and the bin floor.
+    inside = truth.depth[h // 2 - 5:h // 2 + 5, w // 2 - 5:w // 2 + 5]
+    assert (inside <= cam_z - floor + 1e-3).all() and (inside > 0.3).all()
+
+
+def test_ground_truth_is_deterministic(catalog):
+    def render(seed: int) -> tuple[bytes, bytes]:
+        pile = make_pile(seed, 6, catalog=catalog)
+        with SceneRenderer(pile.scene) as r:
+            gt = render_ground_truth(r)
+        return gt.rgb.tobytes(), np.stack([i.amodal for i in gt.instances]).tobytes()
+
+    assert render(11) == render(11)
