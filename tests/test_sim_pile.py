@@ -88,3 +88,18 @@ def test_mismatched_count_and_classes(catalog):
 def test_bad_seed(catalog, seed):
     with pytest.raises(InvalidArgumentError, match="seed"):
         make_pile(seed, 3, catalog=catalog)
+
+
+def test_parked_objects_leave_the_pile_and_are_ignored_by_settling(catalog):
+    import mujoco
+
+    from pilepick.sim.pile import settle
+
+    pile = make_pile(4, 6, catalog=catalog)
+    scene = pile.scene
+    scene.park_object(2)
+    mujoco.mj_forward(scene.model, scene.data)
+    assert scene.is_parked(2) and not scene.is_parked(0)
+    settled, _ = settle(scene, pile.config)
+    assert settled and objects_outside(scene) == []
+    assert scene.data.xipos[scene.instances[2].body_id][2] < -5  # still parked, resting on the shelf

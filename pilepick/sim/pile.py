@@ -157,7 +157,7 @@ def _drop_poses(scene: Scene, rng: np.random.Generator, config: PileConfig) -> N
     box = scene.layout.source_bin
     half = np.array(box.inner_size) * config.drop_fraction / 2
     for k in range(len(scene.instances)):
-        scene.set_object_pose(k, np.array([10.0 + 0.5 * k, 0.0, -10.0, 1.0, 0.0, 0.0, 0.0]))
+        scene.park_object(k)
     for k, inst in enumerate(scene.instances):
         radius = 0.5 * float(np.linalg.norm(inst.model.size))
         z = box.floor_z + radius + config.clearance
@@ -174,12 +174,15 @@ def _drop_poses(scene: Scene, rng: np.random.Generator, config: PileConfig) -> N
 
 
 def _velocity_index(scene: Scene) -> np.ndarray:
-    """(N, 6) int: the qvel entries of each object's free joint."""
-    return np.array([np.arange(i.qvel_adr, i.qvel_adr + 6) for i in scene.instances], dtype=np.int64)
+    """(N, 6) int: the qvel entries of the free joint of each object in the workspace (not parked)."""
+    active = [i for i in scene.instances if not scene.is_parked(i.index)]
+    return np.array([np.arange(i.qvel_adr, i.qvel_adr + 6) for i in active], dtype=np.int64).reshape(-1, 6)
 
 
 def settle(scene: Scene, config: PileConfig = PileConfig()) -> tuple[bool, float]:
-    """Step the physics until every object has been at rest for ``rest_duration``.
+    """Step the physics until every object in the workspace has been at rest for ``rest_duration``.
+
+    Parked objects (see :meth:`Scene.park_object`) are ignored.
 
     Returns:
         (settled, simulated time in s).
@@ -193,7 +196,7 @@ def settle(scene: Scene, config: PileConfig = PileConfig()) -> tuple[bool, float
     while data.time - start < config.max_settle_time:
         mujoco.mj_step(model, data)
         v = data.qvel[index]
-        at_rest = (np.einsum("ij,ij->i", v[:, :3], v[:, :3]).max() < config.linear_tol ** 2
+        at_rest = len(v) == 0 or (np.einsum("ij,ij->i", v[:, :3], v[:, :3]).max() < config.linear_tol ** 2
                    and np.einsum("ij,ij->i", v[:, 3:], v[:, 3:]).max() < config.angular_tol ** 2)
         rest_steps = rest_steps + 1 if at_rest else 0
         if rest_steps >= rest_steps_needed and data.time - start >= config.min_settle_time:
@@ -202,10 +205,10 @@ def settle(scene: Scene, config: PileConfig = PileConfig()) -> tuple[bool, float
 
 
 def objects_outside(scene: Scene) -> list[int]:
-    """Indices of instances whose centre of mass is not inside the source bin."""
+    """Indices of the workspace's (not parked) instances whose centre of mass is not in the source bin."""
     box = scene.layout.source_bin
     return [inst.index for inst in scene.instances
-            if not box.contains(scene.data.xipos[inst.body_id])]
+            if not scene.is_parked(inst.index) and not box.contains(scene.data.xipos[inst.body_id])]
 
 
 def make_pile(

@@ -105,6 +105,22 @@ class Scene:
         adr = self.instances[index].qpos_adr
         return self.data.qpos[adr:adr + 7].copy()
 
+    def parking_pose(self, index: int) -> np.ndarray:
+        """(7,) pose far below the floor where instance ``index`` waits outside the scene.
+
+        Parked objects rest on a hidden shelf, 0.5 m apart; :func:`pilepick.sim.pile.settle`
+        ignores them.
+        """
+        return np.array([10.0 + 0.5 * index, 0.0, PARKING_Z, 1.0, 0.0, 0.0, 0.0])
+
+    def park_object(self, index: int) -> None:
+        """Take instance ``index`` out of the workspace (call mj_forward after)."""
+        self.set_object_pose(index, self.parking_pose(index))
+
+    def is_parked(self, index: int) -> bool:
+        """Whether instance ``index`` is out of the workspace (below the floor)."""
+        return bool(self.data.qpos[self.instances[index].qpos_adr + 2] < PARKING_Z / 2)
+
     def set_object_pose(self, index: int, pose: np.ndarray) -> None:
         """Place instance ``index`` at a (7,) pose and zero its velocity (call mj_forward after)."""
         inst = self.instances[index]
@@ -182,6 +198,10 @@ def build_spec(
 
     spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=(2.0, 2.0, 0.05),
                             rgba=(0.82, 0.80, 0.76, 1.0), group=WORKSPACE_GROUP)
+    # A hidden shelf far below the floor that parked objects rest on instead of falling forever.
+    spec.worldbody.add_geom(name="parking_shelf", type=mujoco.mjtGeom.mjGEOM_BOX,
+                            pos=(10.0 + 0.25 * len(objects), 0.0, PARKING_Z - 0.5),
+                            size=(0.25 * len(objects) + 1.0, 1.0, 0.05), group=OBJECT_COLLISION_GROUP)
     for container in layout.containers:
         _add_container(spec, container)
     _add_lights(spec, layout)
@@ -205,8 +225,8 @@ def _add_object(spec: mujoco.MjSpec, k: int, obj: ObjectModel, physics: PhysicsC
             roles = [""] * int(mujoco.mjtTextureRole.mjNTEXROLE)
             roles[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = f"{key}/texture"
             material.textures = roles
-    x = 10.0 + 0.5 * k  # parked far from the bins, apart from each other
-    body = spec.worldbody.add_body(name=f"obj{k}", pos=(x, 0.0, PARKING_Z))
+    # Parked far from the bins and apart from each other (see Scene.parking_pose).
+    body = spec.worldbody.add_body(name=f"obj{k}", pos=(10.0 + 0.5 * k, 0.0, PARKING_Z))
     body.add_freejoint(name=f"obj{k}/joint")
     body.explicitinertial = True
     body.mass = obj.mass

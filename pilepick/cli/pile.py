@@ -1,21 +1,16 @@
-"""The ``pilepick`` command line.
-
-Subcommands:
-    pile    build one pile, write its images, annotations and an overlay, print its instances.
-"""
+"""``pilepick pile``: build one pile, write its images, annotations and overlay, print its instances."""
 
 from __future__ import annotations
 
 import argparse
-import sys
-from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import pilepick  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
-from pilepick.errors import PilepickError
+if TYPE_CHECKING:
+    from pilepick.sim.ground_truth import GroundTruth
 
 
-def _add_pile_parser(sub: argparse._SubParsersAction) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("pile", help="build one pile and write rgb.png, depth.png, annotations.json, overlay.png")
     p.add_argument("--seed", type=int, default=0, help="pile seed (default 0)")
     p.add_argument("--num-objects", type=int, default=12, help="objects in the pile (default 12)")
@@ -25,10 +20,10 @@ def _add_pile_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--height", type=int, default=None, help="image height, pixels (default 240)")
     p.add_argument("--assets", type=Path, default=None, help="catalog folder (default: the committed catalog)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.set_defaults(func=_run_pile)
+    p.set_defaults(func=run)
 
 
-def _run_pile(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     from pilepick.assets import load_catalog
     from pilepick.data.scenes import write_scene
     from pilepick.data.visualize import draw_overlay
@@ -52,7 +47,7 @@ def _run_pile(args: argparse.Namespace) -> int:
     return 0
 
 
-def format_instance_table(gt) -> str:  # noqa: ANN001 (GroundTruth; imported lazily)
+def format_instance_table(gt: GroundTruth) -> str:
     """A text table of the instances: class, occlusion ratio, occluders and supports."""
     names = [inst.name for inst in gt.instances]
     rows = [("#", "class", "visible px", "occluded", "occluded by", "rests on")]
@@ -68,24 +63,3 @@ def format_instance_table(gt) -> str:  # noqa: ANN001 (GroundTruth; imported laz
     lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(lines)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="pilepick", description=__doc__.split("\n")[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    _add_pile_parser(sub)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``pilepick`` console script."""
-    args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except PilepickError as exc:
-        print(f"pilepick {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

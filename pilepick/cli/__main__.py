@@ -1,0 +1,5 @@
+import sys
+
+from pilepick.cli import main
+
+sys.exit(main())
