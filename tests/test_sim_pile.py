@@ -102,4 +102,4 @@ def test_parked_objects_leave_the_pile_and_are_ignored_by_settling(catalog):
     assert scene.is_parked(2) and not scene.is_parked(0)
     settled, _ = settle(scene, pile.config)
     assert settled and objects_outside(scene) == []
-    assert scene.data.xipos[scene.instances[2].body_id][2] < -5  # still parked, resting on the shelf
+    assert scene.is_parked(2) and abs(scene.data.xipos[scene.instances[2].body_id][2]) < 0.3  # on the floor

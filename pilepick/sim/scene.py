@@ -33,8 +33,11 @@ IMPRATIO = 10.0
 OBJECT_CONDIM = 6
 OBJECT_FRICTION = (0.8, 0.01, 0.002)
 
-# Where objects wait while not part of the scene (far from every container), metres.
-PARKING_Z = -10.0
+# Where objects wait while not part of the scene: on the floor (whose collision plane is
+# infinite), behind the cameras, 0.5 m apart. Metres.
+PARKING_X = 10.0
+PARKING_SPACING = 0.5
+PARKING_Z = 0.3
 
 
 @dataclass(frozen=True)
@@ -106,20 +109,20 @@ class Scene:
         return self.data.qpos[adr:adr + 7].copy()
 
     def parking_pose(self, index: int) -> np.ndarray:
-        """(7,) pose far below the floor where instance ``index`` waits outside the scene.
+        """(7,) pose far from the workspace where instance ``index`` waits outside the scene.
 
-        Parked objects rest on a hidden shelf, 0.5 m apart; :func:`pilepick.sim.pile.settle`
-        ignores them.
+        Parked objects fall onto the floor far behind the cameras, apart from each other;
+        :func:`pilepick.sim.pile.settle` ignores them.
         """
-        return np.array([10.0 + 0.5 * index, 0.0, PARKING_Z, 1.0, 0.0, 0.0, 0.0])
+        return np.array([PARKING_X + PARKING_SPACING * index, 0.0, PARKING_Z, 1.0, 0.0, 0.0, 0.0])
 
     def park_object(self, index: int) -> None:
         """Take instance ``index`` out of the workspace (call mj_forward after)."""
         self.set_object_pose(index, self.parking_pose(index))
 
     def is_parked(self, index: int) -> bool:
-        """Whether instance ``index`` is out of the workspace (below the floor)."""
-        return bool(self.data.qpos[self.instances[index].qpos_adr + 2] < PARKING_Z / 2)
+        """Whether instance ``index`` is out of the workspace (in the parking area)."""
+        return bool(self.data.qpos[self.instances[index].qpos_adr] > PARKING_X - PARKING_SPACING)
 
     def set_object_pose(self, index: int, pose: np.ndarray) -> None:
         """Place instance ``index`` at a (7,) pose and zero its velocity (call mj_forward after)."""
@@ -173,7 +176,7 @@ def build_spec(
     *,
     offscreen_size: tuple[int, int] = (640, 480),
 ) -> mujoco.MjSpec:
-    """An ``MjSpec`` of the workspace with one free body per object, all parked below the floor.
+    """An ``MjSpec`` of the workspace with one free body per object, all parked (see Scene.parking_pose).
 
     Args:
         objects: Catalog entries, one per instance (the same class may appear twice).
@@ -198,10 +201,6 @@ def build_spec(
 
     spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=(2.0, 2.0, 0.05),
                             rgba=(0.82, 0.80, 0.76, 1.0), group=WORKSPACE_GROUP)
-    # A hidden shelf far below the floor that parked objects rest on instead of falling forever.
-    spec.worldbody.add_geom(name="parking_shelf", type=mujoco.mjtGeom.mjGEOM_BOX,
-                            pos=(10.0 + 0.25 * len(objects), 0.0, PARKING_Z - 0.5),
-                            size=(0.25 * len(objects) + 1.0, 1.0, 0.05), group=OBJECT_COLLISION_GROUP)
     for container in layout.containers:
         _add_container(spec, container)
     _add_lights(spec, layout)
@@ -225,8 +224,7 @@ def _add_object(spec: mujoco.MjSpec, k: int, obj: ObjectModel, physics: PhysicsC
             roles = [""] * int(mujoco.mjtTextureRole.mjNTEXROLE)
             roles[int(mujoco.mjtTextureRole.mjTEXROLE_RGB)] = f"{key}/texture"
             material.textures = roles
-    # Parked far from the bins and apart from each other (see Scene.parking_pose).
-    body = spec.worldbody.add_body(name=f"obj{k}", pos=(10.0 + 0.5 * k, 0.0, PARKING_Z))
+    body = spec.worldbody.add_body(name=f"obj{k}", pos=(PARKING_X + PARKING_SPACING * k, 0.0, PARKING_Z))
     body.add_freejoint(name=f"obj{k}/joint")
     body.explicitinertial = True
     body.mass = obj.mass
