@@ -60,14 +60,19 @@ def test_a_pile_is_a_pile(truth):
     assert any(i.occlusion_ratio >= 0.3 for i in truth.instances)
 
 
-def test_objects_on_top_are_almost_fully_visible(truth):
-    """Top-level objects differ from their silhouette only where touching surfaces z-fight."""
-    top = truth.occlusion.top_level()
-    assert top, "expected at least one object occluded by nobody"
-    for pos in top:
-        inst = truth.instances[pos]
-        if inst.visible.any():
-            assert inst.occlusion_ratio < 0.02, inst.name
+def test_hidden_pixels_are_mostly_behind_other_objects(truth):
+    """Occluded pixels are where another object is seen (a few are hidden by the bin's walls)."""
+    status = truth.occlusion
+    explained = status.overlap.sum(axis=0).sum()
+    assert explained >= 0.9 * status.occluded_area.sum()
+
+
+def test_a_lone_object_is_fully_visible(catalog):
+    pile = make_pile(0, classes=["tissue_box"], catalog=catalog)
+    with SceneRenderer(pile.scene) as r:
+        (inst,) = render_ground_truth(r).instances
+    assert inst.visible.sum() > 500
+    assert inst.occlusion_ratio < 0.01
 
 
 def test_boxes_enclose_masks(truth):

@@ -31,8 +31,18 @@ def test_every_object_settles_inside_the_bin(catalog, seed):
     for inst in scene.instances:
         com = scene.data.xipos[inst.body_id]
         assert com[2] > box.floor_z, f"{inst.name} went through the floor"
-        speed = np.linalg.norm(scene.data.qvel[inst.qvel_adr:inst.qvel_adr + 3])
-        assert speed < pile.config.linear_tol
+
+
+def test_a_settled_pile_stays_put(catalog):
+    import mujoco
+
+    pile = make_pile(2, 12, catalog=catalog)
+    model, data = pile.scene.model, pile.scene.data
+    before = data.xipos.copy()
+    for _ in range(int(0.5 / model.opt.timestep)):
+        mujoco.mj_step(model, data)
+    moved = np.linalg.norm(data.xipos - before, axis=1)
+    assert moved.max() < 0.005, moved.round(4)
 
 
 def test_classes_by_name_and_id_keep_order(catalog):

@@ -29,13 +29,18 @@ class PileConfig:
         clearance: Smallest allowed distance between a new object and anything else at its
             initial pose, metres (overlapping initial poses make objects tunnel).
         max_pose_tries: Rejected poses at one height before the drop height is raised.
+        wave_size: Objects are dropped in waves of this many, like pouring: each wave lands on
+            the previous one (tall columns of objects make them bounce out of the bin).
+        wave_time: Simulated time between waves, s.
         lift_step: How much the drop height rises after ``max_pose_tries`` rejections, metres.
-        linear_tol: An object is at rest below this speed, m/s.
-        angular_tol: ... and below this angular speed, rad/s.
-        rest_duration: Every object must stay at rest this long, s of sim time.
+        linear_tol: An object is at rest below this mean speed over ``rest_duration``, m/s.
+        angular_tol: ... and below this mean angular speed, rad/s.
+        rest_duration: The window over which rest is judged, s of sim time.
         min_settle_time: Simulate at least this long, s.
         max_settle_time: A pile not at rest by then is dropped again, s.
-        max_attempts: Drops tried before :class:`PileGenerationError`.
+        max_redrops: Times objects that ended outside the bin are dropped again onto the pile
+            before the whole pile is dropped anew.
+        max_attempts: Whole-pile drops tried before :class:`PileGenerationError`.
         fill_limit: The summed bounding-box volume of the objects may be at most this fraction
             of the bin's interior volume (otherwise the bin cannot hold them).
         allow_duplicates: Whether one class may appear more than once in a pile.
@@ -44,12 +49,15 @@ class PileConfig:
     drop_fraction: float = 0.5
     clearance: float = 0.002
     max_pose_tries: int = 20
+    wave_size: int = 4
+    wave_time: float = 0.25
     lift_step: float = 0.02
     linear_tol: float = 0.01
     angular_tol: float = 0.1
     rest_duration: float = 0.1
     min_settle_time: float = 0.3
     max_settle_time: float = 5.0
+    max_redrops: int = 2
     max_attempts: int = 5
     fill_limit: float = 1.0
     allow_duplicates: bool = False
@@ -57,6 +65,8 @@ class PileConfig:
     def __post_init__(self) -> None:
         if not 0 < self.drop_fraction <= 1:
             raise InvalidArgumentError(f"drop_fraction {self.drop_fraction} must be in (0, 1]")
+        if self.wave_size < 1:
+            raise InvalidArgumentError(f"wave_size {self.wave_size} must be >= 1")
         if self.max_attempts < 1:
             raise InvalidArgumentError(f"max_attempts {self.max_attempts} must be >= 1")
 
@@ -68,7 +78,7 @@ class Pile:
     Attributes:
         seed: The seed it was made with.
         scene: The compiled scene (model + data) holding the settled objects.
-        attempts: How many drops it took (1 when the first one settled inside the bin).
+        attempts: How many whole-pile drops it took (1 when the first one settled inside the bin).
         settle_time: Simulated time of the successful drop, s.
         wall_time: Wall-clock time to build and settle, s (not deterministic).
     """
@@ -152,55 +162,88 @@ def _penetrates(scene: Scene, index: int, margin: float) -> bool:
     return False
 
 
-def _drop_poses(scene: Scene, rng: np.random.Generator, config: PileConfig) -> None:
-    """Place every object, one after another, in a column above the bin (rejection sampling)."""
+def _radius(obj: ObjectModel) -> float:
+    """Radius of the object's bounding sphere about its centre of mass (approx.), metres."""
+    return 0.5 * float(np.linalg.norm(obj.size))
+
+
+def _pile_top(scene: Scene, exclude: int) -> float:
+    """Upper bound of the height of the objects in the workspace other than ``exclude``, metres."""
+    tops = [scene.data.qpos[i.qpos_adr + 2] + _radius(i.model) for i in scene.instances
+            if i.index != exclude and not scene.is_parked(i.index)]
+    return max(tops, default=0.0)
+
+
+def _place_above_pile(scene: Scene, k: int, rng: np.random.Generator, config: PileConfig) -> None:
+    """Put instance ``k`` at the lowest sampled pose above the bin that touches nothing."""
     box = scene.layout.source_bin
     half = np.array(box.inner_size) * config.drop_fraction / 2
+    radius = _radius(scene.instances[k].model)
+    z = max(box.floor_z + radius + config.clearance, _pile_top(scene, exclude=k) - radius)
+    while True:
+        for _ in range(config.max_pose_tries):
+            xy = np.array(box.center) + rng.uniform(-half, half)
+            scene.set_object_pose(k, np.concatenate([xy, [z], _random_quat(rng)]))
+            if not _penetrates(scene, k, config.clearance):
+                return
+        z += config.lift_step
+
+
+def _drop(scene: Scene, rng: np.random.Generator, config: PileConfig) -> None:
+    """Drop every object into the bin in waves of ``config.wave_size``, stepping in between."""
+    model, data = scene.model, scene.data
     for k in range(len(scene.instances)):
         scene.park_object(k)
-    for k, inst in enumerate(scene.instances):
-        radius = 0.5 * float(np.linalg.norm(inst.model.size))
-        z = box.floor_z + radius + config.clearance
-        while True:
-            for _ in range(config.max_pose_tries):
-                xy = np.array(box.center) + rng.uniform(-half, half)
-                scene.set_object_pose(k, np.concatenate([xy, [z], _random_quat(rng)]))
-                if not _penetrates(scene, k, config.clearance):
-                    break
-            else:
-                z += config.lift_step
-                continue
-            break
+    order = list(range(len(scene.instances)))
+    for start in range(0, len(order), config.wave_size):
+        if start > 0:
+            for _ in range(int(round(config.wave_time / model.opt.timestep))):
+                mujoco.mj_step(model, data)
+        for k in order[start:start + config.wave_size]:
+            _place_above_pile(scene, k, rng, config)
+        mujoco.mj_forward(model, data)
 
 
-def _velocity_index(scene: Scene) -> np.ndarray:
-    """(N, 6) int: the qvel entries of the free joint of each object in the workspace (not parked)."""
-    active = [i for i in scene.instances if not scene.is_parked(i.index)]
-    return np.array([np.arange(i.qvel_adr, i.qvel_adr + 6) for i in active], dtype=np.int64).reshape(-1, 6)
+def _active_poses(scene: Scene) -> np.ndarray:
+    """(N, 7) poses of the objects in the workspace (not parked)."""
+    return np.array([scene.object_pose(i.index) for i in scene.instances
+                     if not scene.is_parked(i.index)]).reshape(-1, 7)
+
+
+def _moved(before: np.ndarray, after: np.ndarray) -> tuple[float, float]:
+    """Largest translation (m) and rotation (rad) of any object between two (N, 7) pose arrays."""
+    if len(before) == 0:
+        return 0.0, 0.0
+    shift = np.linalg.norm(after[:, :3] - before[:, :3], axis=1).max()
+    dots = np.abs(np.einsum("ij,ij->i", after[:, 3:], before[:, 3:])).clip(0.0, 1.0)
+    return float(shift), float(2 * np.arccos(dots).max())
 
 
 def settle(scene: Scene, config: PileConfig = PileConfig()) -> tuple[bool, float]:
-    """Step the physics until every object in the workspace has been at rest for ``rest_duration``.
+    """Step the physics until every object in the workspace is at rest.
 
-    Parked objects (see :meth:`Scene.park_object`) are ignored.
+    At rest means: over a window of ``rest_duration`` no object moved more than
+    ``linear_tol * rest_duration`` nor turned more than ``angular_tol * rest_duration``. Judging
+    by displacement rather than instantaneous velocity lets light, thin objects that jitter in
+    place (cloths, cards) count as resting. Parked objects (see :meth:`Scene.park_object`) are
+    ignored.
 
     Returns:
         (settled, simulated time in s).
     """
     model, data = scene.model, scene.data
-    dt = model.opt.timestep
-    rest_steps_needed = max(1, int(round(config.rest_duration / dt)))
-    rest_steps = 0
+    window = max(1, int(round(config.rest_duration / model.opt.timestep)))
     start = data.time
-    index = _velocity_index(scene)
+    before = _active_poses(scene)
     while data.time - start < config.max_settle_time:
-        mujoco.mj_step(model, data)
-        v = data.qvel[index]
-        at_rest = len(v) == 0 or (np.einsum("ij,ij->i", v[:, :3], v[:, :3]).max() < config.linear_tol ** 2
-                   and np.einsum("ij,ij->i", v[:, 3:], v[:, 3:]).max() < config.angular_tol ** 2)
-        rest_steps = rest_steps + 1 if at_rest else 0
-        if rest_steps >= rest_steps_needed and data.time - start >= config.min_settle_time:
+        for _ in range(window):
+            mujoco.mj_step(model, data)
+        after = _active_poses(scene)
+        shift, turn = _moved(before, after)
+        if (shift < config.linear_tol * config.rest_duration and turn < config.angular_tol * config.rest_duration
+                and data.time - start >= config.min_settle_time):
             return True, data.time - start
+        before = after
     return False, data.time - start
 
 
@@ -254,9 +297,18 @@ def make_pile(
     for attempt in range(1, config.max_attempts + 1):
         scene.data.qpos[:], scene.data.qvel[:] = initial
         scene.data.time = 0.0
-        _drop_poses(scene, rng, config)
-        mujoco.mj_forward(scene.model, scene.data)
-        settled, sim_time = settle(scene, config)
+        _drop(scene, rng, config)
+        settled, _ = settle(scene, config)
+        for _ in range(config.max_redrops):
+            escaped = objects_outside(scene)
+            if not settled or not escaped:
+                break
+            for k in escaped:
+                scene.park_object(k)
+                _place_above_pile(scene, k, rng, config)
+            mujoco.mj_forward(scene.model, scene.data)
+            settled, _ = settle(scene, config)
+        sim_time = scene.data.time
         if settled and not objects_outside(scene):
             scene.data.time = 0.0
             mujoco.mj_forward(scene.model, scene.data)
