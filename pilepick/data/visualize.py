@@ -57,17 +57,18 @@ def draw_overlay(rgb: np.ndarray, visible: np.ndarray, occluded: np.ndarray,
     out = out.clip(0, 255).astype(np.uint8)
     for k in range(n):
         color = tuple(int(c) for c in colors[k])
-        for mask, thickness in ((visible[k], 1), (occluded[k] | visible[k], 1)):
+        for mask in (visible[k], occluded[k] | visible[k]):  # visible outline, then the silhouette's
             contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-            cv2.drawContours(out, contours, -1, color, thickness)
-    scale = max(0.3, rgb.shape[0] / 800)
+            cv2.drawContours(out, contours, -1, color, 1)
+    scale = max(0.3, rgb.shape[0] / 1200)
     for k in range(n):
         if not visible[k].any():
             continue
         dist = cv2.distanceTransform(np.pad(visible[k], 1).astype(np.uint8), cv2.DIST_L2, 3)[1:-1, 1:-1]
         r, c = np.unravel_index(int(np.argmax(dist)), dist.shape)
-        (tw, th), _ = cv2.getTextSize(labels[k], cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
-        org = (int(np.clip(c - tw // 2, 0, rgb.shape[1] - tw)), int(np.clip(r + th // 2, th, rgb.shape[0] - 1)))
-        cv2.putText(out, labels[k], org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 2, cv2.LINE_AA)
-        cv2.putText(out, labels[k], org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
+        (tw, th), base = cv2.getTextSize(labels[k], cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
+        x0 = int(np.clip(c - tw // 2, 0, max(rgb.shape[1] - tw, 0)))
+        y0 = int(np.clip(r + th // 2, th + 1, rgb.shape[0] - base - 1))
+        cv2.rectangle(out, (x0 - 1, y0 - th - 1), (x0 + tw + 1, y0 + base), (0, 0, 0), cv2.FILLED)
+        cv2.putText(out, labels[k], (x0, y0), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
     return out
