@@ -97,9 +97,28 @@ class SupportGraph:
                 "on_container": [int(i) for i in np.flatnonzero(self.on_container)]}
 
 
+def _all_contacts(scene: Scene) -> mujoco.MjData:
+    """A copy of the scene's data with every contact computed.
+
+    MuJoCo skips collisions between sleeping bodies, and a forward pass with sleeping off would
+    wake the pile and change what happens next; so contacts are computed on a scratch copy.
+    """
+    model = scene.model
+    scratch = mujoco.MjData(model)
+    mujoco.mj_copyData(scratch, model, scene.data)
+    flags = model.opt.enableflags
+    model.opt.enableflags = flags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+    try:
+        mujoco.mj_forward(model, scratch)
+    finally:
+        model.opt.enableflags = flags
+    return scratch
+
+
 def support_graph(scene: Scene) -> SupportGraph:
-    """Support relations from the current contacts (call after mj_forward or mj_step)."""
-    model, data = scene.model, scene.data
+    """Support relations from the contacts of the current state (leaves the scene's data unchanged)."""
+    model = scene.model
+    data = _all_contacts(scene)
     n = len(scene.instances)
     geom_inst = scene.geom_to_instance()
     rests_on = np.zeros((n, n), dtype=bool)

@@ -16,7 +16,7 @@ import numpy as np
 from pilepick.assets import Catalog, ObjectModel, load_catalog
 from pilepick.errors import InvalidArgumentError, PileGenerationError, UnknownNameError
 from pilepick.sim.layout import WorkspaceLayout
-from pilepick.sim.scene import PhysicsConfig, Scene, build_scene
+from pilepick.sim.scene import PhysicsConfig, RobotConfig, Scene, build_scene
 
 
 @dataclass(frozen=True)
@@ -193,7 +193,7 @@ def _drop(scene: Scene, rng: np.random.Generator, config: PileConfig) -> None:
     """Drop every object into the bin in waves of ``config.wave_size``, stepping in between."""
     model, data = scene.model, scene.data
     for k in range(len(scene.instances)):
-        scene.park_object(k)
+        scene.set_object_pose(k, scene.parking_pose(k))
     order = list(range(len(scene.instances)))
     for start in range(0, len(order), config.wave_size):
         if start > 0:
@@ -201,7 +201,7 @@ def _drop(scene: Scene, rng: np.random.Generator, config: PileConfig) -> None:
                 mujoco.mj_step(model, data)
         for k in order[start:start + config.wave_size]:
             _place_above_pile(scene, k, rng, config)
-        mujoco.mj_forward(model, data)
+        scene.wake()
 
 
 def _active_poses(scene: Scene) -> np.ndarray:
@@ -263,6 +263,7 @@ def make_pile(
     layout: WorkspaceLayout | None = None,
     physics: PhysicsConfig | None = None,
     config: PileConfig | None = None,
+    robot: RobotConfig | None = None,
 ) -> Pile:
     """Drop objects into the source bin and simulate until all are at rest inside it.
 
@@ -274,6 +275,7 @@ def make_pile(
         layout: Workspace geometry.
         physics: Solver settings.
         config: Drop and settling settings.
+        robot: A robot to add to the scene (it waits at home, out of the way, while the pile drops).
 
     Raises:
         InvalidArgumentError: Bad counts, duplicate classes, a pile too big for the bin.
@@ -292,7 +294,7 @@ def make_pile(
     rng = np.random.default_rng(seed)
     objects = choose_objects(rng, catalog, num_objects, classes, config.allow_duplicates)
     _check_count(objects, layout, config)
-    scene = build_scene(objects, layout, physics)
+    scene = build_scene(objects, layout, physics, robot)
     initial = (scene.data.qpos.copy(), scene.data.qvel.copy())
     for attempt in range(1, config.max_attempts + 1):
         scene.data.qpos[:], scene.data.qvel[:] = initial
@@ -306,7 +308,7 @@ def make_pile(
             for k in escaped:
                 scene.park_object(k)
                 _place_above_pile(scene, k, rng, config)
-            mujoco.mj_forward(scene.model, scene.data)
+            scene.wake()
             settled, _ = settle(scene, config)
         sim_time = scene.data.time
         if settled and not objects_outside(scene):

@@ -6,6 +6,7 @@ robot to it), :func:`compile_scene` compiles it into a :class:`Scene`.
 Geom groups (what the default ``MjvOption`` renders is groups 0-2):
 
 * 0: workspace (floor, bins, box), rendered and colliding;
+* 1: robot (arm or floating cup), rendered;
 * 2: object visual meshes, rendered, never colliding;
 * 3: object collision parts, colliding, hidden;
 * 5: used transiently to render one object alone (amodal masks).
@@ -20,6 +21,8 @@ import mujoco
 import numpy as np
 
 from pilepick.assets import ObjectModel
+from pilepick.assets.robot import ArmConfig, FloatingCupConfig, add_arm, add_floating_cup
+from pilepick.errors import InvalidArgumentError
 from pilepick.sim.layout import CameraLayout, Container, WorkspaceLayout
 
 WORKSPACE_GROUP = 0
@@ -42,13 +45,24 @@ PARKING_Z = 0.3
 
 @dataclass(frozen=True)
 class PhysicsConfig:
-    """Solver settings of the scene (MuJoCo ``<option>``)."""
+    """Solver settings of the scene (MuJoCo ``<option>``).
+
+    Attributes:
+        sleep_tolerance: When positive, MuJoCo's sleeping is on: bodies (islands of touching
+            bodies) that stay slower than this (m/s, rad/s) are put to sleep and skipped by the
+            solver until something awake touches them. A resting pile then costs almost nothing
+            to simulate while the robot moves. 0 turns sleeping off.
+    """
 
     timestep: float = TIMESTEP
     impratio: float = IMPRATIO
     elliptic_cone: bool = True
+    sleep_tolerance: float = 0.01
     condim: int = OBJECT_CONDIM
     friction: tuple[float, float, float] = OBJECT_FRICTION
+
+
+RobotConfig = ArmConfig | FloatingCupConfig
 
 
 @dataclass(frozen=True)
@@ -91,6 +105,7 @@ class Scene:
     layout: WorkspaceLayout
     instances: tuple[InstanceHandle, ...]
     workspace_geoms: dict[str, tuple[int, ...]] = field(default_factory=dict)
+    robot: RobotConfig | None = None
 
     def body_to_instance(self) -> np.ndarray:
         """(nbody,) int array: the instance index of each body, -1 for non-object bodies."""
@@ -117,15 +132,29 @@ class Scene:
         return np.array([PARKING_X + PARKING_SPACING * index, 0.0, PARKING_Z, 1.0, 0.0, 0.0, 0.0])
 
     def park_object(self, index: int) -> None:
-        """Take instance ``index`` out of the workspace (call mj_forward after)."""
+        """Take instance ``index`` out of the workspace (wakes the scene, see :meth:`wake`)."""
         self.set_object_pose(index, self.parking_pose(index))
+        self.wake()
+
+    def wake(self) -> None:
+        """Wake every sleeping body and update the kinematics (a forward pass with sleeping off).
+
+        MuJoCo does not wake a sleeping body whose pose is set by hand: call this after moving
+        objects with :meth:`set_object_pose`.
+        """
+        flags = self.model.opt.enableflags
+        self.model.opt.enableflags = flags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+        try:
+            mujoco.mj_forward(self.model, self.data)
+        finally:
+            self.model.opt.enableflags = flags
 
     def is_parked(self, index: int) -> bool:
         """Whether instance ``index`` is out of the workspace (in the parking area)."""
         return bool(self.data.qpos[self.instances[index].qpos_adr] > PARKING_X - PARKING_SPACING)
 
     def set_object_pose(self, index: int, pose: np.ndarray) -> None:
-        """Place instance ``index`` at a (7,) pose and zero its velocity (call mj_forward after)."""
+        """Place instance ``index`` at a (7,) pose and zero its velocity (call :meth:`wake` after)."""
         inst = self.instances[index]
         self.data.qpos[inst.qpos_adr:inst.qpos_adr + 7] = pose
         self.data.qvel[inst.qvel_adr:inst.qvel_adr + 6] = 0.0
@@ -173,6 +202,7 @@ def build_spec(
     objects: Sequence[ObjectModel],
     layout: WorkspaceLayout | None = None,
     physics: PhysicsConfig | None = None,
+    robot: RobotConfig | None = None,
     *,
     offscreen_size: tuple[int, int] = (640, 480),
 ) -> mujoco.MjSpec:
@@ -182,6 +212,8 @@ def build_spec(
         objects: Catalog entries, one per instance (the same class may appear twice).
         layout: Workspace geometry; the default layout when None.
         physics: Solver settings; :class:`PhysicsConfig` defaults when None.
+        robot: The arm (:class:`ArmConfig`), the floating cup (:class:`FloatingCupConfig`), or
+            None for a scene without robot.
         offscreen_size: Largest (width, height) the offscreen renderer will be asked for.
 
     Instance ``k``'s body is named ``obj{k}`` and its geoms ``obj{k}/visual`` and ``obj{k}/col{p}``.
@@ -190,10 +222,14 @@ def build_spec(
     physics = physics or PhysicsConfig()
     spec = mujoco.MjSpec()
     spec.modelname = "pilepick"
+    spec.compiler.degree = False  # angles in radians throughout
     spec.option.timestep = physics.timestep
     spec.option.impratio = physics.impratio
     if physics.elliptic_cone:
         spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    if physics.sleep_tolerance > 0:
+        spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+        spec.option.sleep_tolerance = physics.sleep_tolerance
     spec.visual.quality.offsamples = 0  # no MSAA: 4-5x faster, segmentation is unchanged
     spec.visual.global_.offwidth, spec.visual.global_.offheight = offscreen_size
     spec.stat.center = (layout.source_bin.center[0], 0.0, 0.2)
@@ -207,12 +243,22 @@ def build_spec(
     _add_camera(spec, layout.top_camera)
     _add_camera(spec, layout.oblique_camera)
     for k, obj in enumerate(objects):
-        _add_object(spec, k, obj, physics)
+        add_object(spec, k, obj, physics)
+    if isinstance(robot, ArmConfig):
+        add_arm(spec, robot)
+    elif isinstance(robot, FloatingCupConfig):
+        add_floating_cup(spec, robot)
+    elif robot is not None:
+        raise InvalidArgumentError(f"robot {robot!r} must be an ArmConfig, a FloatingCupConfig or None")
     return spec
 
 
-def _add_object(spec: mujoco.MjSpec, k: int, obj: ObjectModel, physics: PhysicsConfig) -> None:
-    """Mesh assets (deduplicated by class), a material, and a free body for instance ``k``."""
+def add_object(spec: mujoco.MjSpec, k: int, obj: ObjectModel, physics: PhysicsConfig) -> None:
+    """Mesh assets (deduplicated by class), a material, and a free body for instance ``k``.
+
+    The body ``obj{k}`` starts parked (see :meth:`Scene.parking_pose`); its geoms are
+    ``obj{k}/visual`` (group 2) and ``obj{k}/col{p}`` (group 3).
+    """
     key = f"{obj.name}_{obj.class_id}"
     if spec.mesh(f"{key}/visual") is None:
         spec.add_mesh(name=f"{key}/visual", file=str(obj.visual_mesh))
@@ -240,8 +286,11 @@ def _add_object(spec: mujoco.MjSpec, k: int, obj: ObjectModel, physics: PhysicsC
 
 
 def compile_scene(spec: mujoco.MjSpec, objects: Sequence[ObjectModel],
-                  layout: WorkspaceLayout | None = None) -> Scene:
-    """Compile ``spec`` (from :func:`build_spec` with the same objects) into a :class:`Scene`."""
+                  layout: WorkspaceLayout | None = None, robot: RobotConfig | None = None) -> Scene:
+    """Compile ``spec`` (from :func:`build_spec` with the same objects and robot) into a :class:`Scene`.
+
+    An arm starts at its home pose, with its position actuators holding it there.
+    """
     layout = layout or WorkspaceLayout()
     model = spec.compile()
     data = mujoco.MjData(model)
@@ -259,12 +308,17 @@ def compile_scene(spec: mujoco.MjSpec, objects: Sequence[ObjectModel],
         for c in layout.containers
     }
     workspace["floor"] = (model.geom("floor").id,)
+    if isinstance(robot, ArmConfig):
+        for i, q in enumerate(robot.home, start=1):
+            data.qpos[model.joint(f"arm/joint{i}").qposadr[0]] = q
+            data.ctrl[model.actuator(f"arm/act{i}").id] = q
     mujoco.mj_forward(model, data)
-    return Scene(model=model, data=data, layout=layout, instances=tuple(instances), workspace_geoms=workspace)
+    return Scene(model=model, data=data, layout=layout, instances=tuple(instances), workspace_geoms=workspace,
+                 robot=robot)
 
 
 def build_scene(objects: Sequence[ObjectModel], layout: WorkspaceLayout | None = None,
-                physics: PhysicsConfig | None = None) -> Scene:
+                physics: PhysicsConfig | None = None, robot: RobotConfig | None = None) -> Scene:
     """:func:`build_spec` then :func:`compile_scene`: the scene with every object parked."""
     layout = layout or WorkspaceLayout()
-    return compile_scene(build_spec(objects, layout, physics), objects, layout)
+    return compile_scene(build_spec(objects, layout, physics, robot), objects, layout, robot)

@@ -1,0 +1,36 @@
+"""Where on an object to put the suction cup: an interior point of its top surface that is flat in depth."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from pilepick.errors import InvalidArgumentError
+
+
+def pick_pixel(visible: np.ndarray, depth: np.ndarray, top_band: float = 0.03,
+               flat_tol: float = 0.003) -> tuple[int, int]:
+    """The (row, col) to pick an object at.
+
+    Among the object's visible pixels within ``top_band`` metres of its highest one (its top
+    surface), keep those whose depth changes by less than ``flat_tol`` metres to their neighbours
+    (flat), and return the one farthest from the region's border (distance-transform maximum).
+    Falls back to the top surface, then the whole visible mask, when a set is empty.
+
+    Args:
+        visible: (H, W) bool visible mask; must have at least one pixel.
+        depth: (H, W) float depth, metres.
+    """
+    visible = np.asarray(visible, bool)
+    if visible.shape != depth.shape or visible.ndim != 2:
+        raise InvalidArgumentError(f"visible {visible.shape} and depth {depth.shape} must be equal (H, W) shapes")
+    if not visible.any():
+        raise InvalidArgumentError("the visible mask is empty: nothing to pick")
+    d = np.where(np.isfinite(depth), depth, np.inf).astype(np.float32)
+    top = visible & (d <= d[visible].min() + top_band)
+    grad = np.maximum(np.abs(cv2.Sobel(d, cv2.CV_32F, 1, 0, ksize=3)), np.abs(cv2.Sobel(d, cv2.CV_32F, 0, 1, ksize=3)))
+    flat = top & (grad / 4.0 < flat_tol)  # Sobel 3x3 sums 4 unit differences
+    region = next(r for r in (flat, top, visible) if r.any())
+    dist = cv2.distanceTransform(np.pad(region, 1).astype(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
+    row, col = np.unravel_index(int(np.argmax(dist)), dist.shape)
+    return int(row), int(col)
