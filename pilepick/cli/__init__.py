@@ -1,7 +1,8 @@
 """The ``pilepick`` command line: one module per subcommand, each with a ``register(subparsers)``.
 
 Subcommands:
-    pile    build one pile, write its images, annotations and an overlay, print its instances.
+    pile       build one pile, write its images, annotations and an overlay, print its instances.
+    pick-demo  pick the top-most object of a pile several times; write picks.json and pick.gif.
 """
 
 from __future__ import annotations
@@ -11,10 +12,10 @@ import sys
 from collections.abc import Sequence
 
 import pilepick  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
-from pilepick.cli import pile
+from pilepick.cli import pick_demo, pile
 from pilepick.errors import PilepickError
 
-COMMANDS = (pile,)
+COMMANDS = (pile, pick_demo)
 
 
 def build_parser() -> argparse.ArgumentParser:

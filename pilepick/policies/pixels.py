@@ -1,4 +1,5 @@
-"""Where on an object to put the suction cup: an interior point of its top surface that is flat in depth."""
+"""Where on an object to put the suction cup (an interior point of its top surface, flat in depth),
+and how high an object stands (from depth)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,8 @@ def pick_pixel(visible: np.ndarray, depth: np.ndarray, top_band: float = 0.03,
 
     Among the object's visible pixels within ``top_band`` metres of its highest one (its top
     surface), keep those whose depth changes by less than ``flat_tol`` metres to their neighbours
-    (flat), and return the one farthest from the region's border (distance-transform maximum).
+    (flat), and return the one farthest from the region's border (distance-transform maximum;
+    of a ridge of maxima, the pixel nearest the ridge's middle).
     Falls back to the top surface, then the whole visible mask, when a set is empty.
 
     Args:
@@ -32,5 +34,17 @@ def pick_pixel(visible: np.ndarray, depth: np.ndarray, top_band: float = 0.03,
     flat = top & (grad / 4.0 < flat_tol)  # Sobel 3x3 sums 4 unit differences
     region = next(r for r in (flat, top, visible) if r.any())
     dist = cv2.distanceTransform(np.pad(region, 1).astype(np.uint8), cv2.DIST_L2, 5)[1:-1, 1:-1]
-    row, col = np.unravel_index(int(np.argmax(dist)), dist.shape)
-    return int(row), int(col)
+    # The maximum is often a ridge (an elongated region): take the ridge pixel nearest its middle.
+    rows, cols = np.nonzero(dist >= dist.max() - 0.5)
+    k = int(np.argmin((rows - rows.mean()) ** 2 + (cols - cols.mean()) ** 2))
+    return int(rows[k]), int(cols[k])
+
+
+def top_depth(visible: np.ndarray, depth: np.ndarray, quantile: float = 0.1) -> float:
+    """Depth (m) of an object's top: a low quantile of the depth over its visible pixels.
+
+    A smaller value means a higher object (the top camera looks down). A quantile rather than
+    the minimum ignores single stray pixels. ``inf`` for an empty mask.
+    """
+    values = depth[np.asarray(visible, bool)]
+    return float(np.quantile(values, quantile)) if values.size else float("inf")

@@ -8,6 +8,7 @@ actuator on the cup, see :mod:`pilepick.assets.robot`) and report the cup's cont
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -36,6 +37,7 @@ class SuctionRobot(ABC):
         self.margin = float(model.geom_margin[self.lip_geom])
         self._geom_instance = scene.geom_to_instance()
         self.physics_steps = 0
+        self.tick_callbacks: list[Callable[[SuctionRobot], None]] = []  # e.g. a video recorder
 
     @property
     def sim_time(self) -> float:
@@ -51,6 +53,8 @@ class SuctionRobot(ABC):
         for _ in range(self.substeps):
             mujoco.mj_step(self.scene.model, self.scene.data)
         self.physics_steps += self.substeps
+        for callback in self.tick_callbacks:
+            callback(self)
 
     def set_suction(self, on: bool) -> None:
         self.scene.data.ctrl[self.suction_actuator] = 1.0 if on else 0.0

@@ -116,7 +116,7 @@ def _default_top_camera() -> CameraLayout:
 
 
 def _default_oblique_camera() -> CameraLayout:
-    return CameraLayout("oblique", position=(1.35, 0.35, 0.95), look_at=(0.42, 0.0, 0.08),
+    return CameraLayout("oblique", position=(1.55, 0.6, 1.2), look_at=(0.3, 0.0, 0.22),
                         up=(0.0, 0.0, 1.0), fovy=50.0)
 
 

@@ -235,7 +235,7 @@ def build_spec(
     spec.stat.center = (layout.source_bin.center[0], 0.0, 0.2)
     spec.stat.extent = 1.5
 
-    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=(2.0, 2.0, 0.05),
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=(4.0, 4.0, 0.05),
                             rgba=(0.82, 0.80, 0.76, 1.0), group=WORKSPACE_GROUP)
     for container in layout.containers:
         _add_container(spec, container)
