@@ -70,10 +70,10 @@ class SuctionConfig:
         mass: Cup mass, kg.
     """
 
-    radius: float = 0.02
+    radius: float = 0.015
     length: float = 0.08
     gain: float = 60.0
-    margin: float = 0.005
+    margin: float = 0.004
     mass: float = 0.1
 
 

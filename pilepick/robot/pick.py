@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, field
+from collections.abc import Callable
 from enum import Enum
 
 import mujoco
@@ -45,15 +46,15 @@ class PickConfig:
     press_depth: float = 0.006  # pressing on after first touch, for a seal
     suction_wait: float = 0.1
     carry_clearance: float = 0.12  # above the highest wall, for the object's lower end
-    release_height: float = 0.08  # above the destination's walls
+    release_clearance: float = 0.03  # lowest end of the held object above the destination's floor
     release_wait: float = 0.3
     settle_wait: float = 0.3
-    max_tilt_deg: float = 50.0  # approach directions tilted more than this from vertical are clamped
+    max_tilt_deg: float = 30.0  # approach directions tilted more than this from vertical are clamped
     normal_window: int = 5  # pixels either side for the normal estimate
 
 
 # The floating cup has no arm dynamics to respect: it moves faster and waits less.
-FLOATING_PICK = PickConfig(transit_speed=1.4, descend_speed=0.3, lift_speed=1.0, suction_wait=0.04,
+FLOATING_PICK = PickConfig(transit_speed=1.0, descend_speed=0.3, lift_speed=0.8, suction_wait=0.04,
                            release_wait=0.16, settle_wait=0.1)
 
 
@@ -70,7 +71,8 @@ class PickResult:
         success: The lifted object ended in the destination.
         picked: Instance index of the lifted object, or None.
         picked_name: Its class name.
-        destination: Container the object was meant for.
+        destination: Container the object was meant for ("" when nothing was lifted and the
+            destination was to be chosen from the lifted object).
         placed_in: Container it ended in (``source_bin``, ``obstacle_bin``, ``target_box``), ``floor``,
             or None when nothing was lifted.
         dragged: Other instances that left the source bin during the pick.
@@ -183,7 +185,7 @@ def _wait(robot: SuctionRobot, seconds: float) -> None:
 
 
 def pick(robot: SuctionRobot, pixel: tuple[int, int], depth: np.ndarray, camera: CameraModel,
-         destination: str = "obstacle_bin", config: PickConfig | None = None) -> PickResult:
+         destination: str | Callable[[int], str] = "obstacle_bin", config: PickConfig | None = None) -> PickResult:
     """Pick whatever is at ``pixel`` of the top camera and place it in ``destination``.
 
     Args:
@@ -191,7 +193,9 @@ def pick(robot: SuctionRobot, pixel: tuple[int, int], depth: np.ndarray, camera:
         pixel: (row, col) of the top camera image.
         depth: (H, W) float32 depth, metres, from ``camera``.
         camera: The camera model of the depth image.
-        destination: ``obstacle_bin`` or ``target_box`` (any container name of the layout).
+        destination: ``obstacle_bin`` or ``target_box`` (any container name of the layout but the
+            source bin), or a function of the lifted instance's index that returns one, called once
+            the object is held (e.g. the target to the box, everything else to the obstacle bin).
         config: Speeds and distances (default: :func:`default_pick_config`).
 
     Raises:
@@ -200,16 +204,25 @@ def pick(robot: SuctionRobot, pixel: tuple[int, int], depth: np.ndarray, camera:
     """
     config = config or default_pick_config(robot)
     t0, sim0, steps0, ik0 = time.perf_counter(), robot.sim_time, robot.physics_steps, robot.ik_iterations
-    containers: dict[str, Container] = {c.name: c for c in robot.scene.layout.containers}
-    if destination not in containers or destination == "source_bin":
-        raise InvalidArgumentError(
-            f"destination {destination!r} must be one of {sorted(set(containers) - {'source_bin'})}")
+    containers: dict[str, Container] = {c.name: c for c in robot.scene.layout.containers
+                                        if c.name != robot.scene.layout.source_bin.name}
+    choose = destination if callable(destination) else (lambda _index: destination)
+    if not callable(destination):
+        _check_destination(destination, containers)
     row, col = camera.check_pixel(*pixel)
     point, normal = surface_at_pixel(depth, camera, row, col, config.normal_window)
     before = _in_source(robot)
-    result = PickResult(success=False, picked=None, picked_name=None, destination=destination, placed_in=None,
+    result = PickResult(success=False, picked=None, picked_name=None, destination="", placed_in=None,
                         dragged=[], failure=None, pixel=(row, col), point=point.tolist(), normal=normal.tolist())
-    result.failure = _execute(robot, point, normal, containers[destination], config, result)
+
+    def destination_of(index: int) -> Container:
+        result.destination = _check_destination(choose(index), containers)
+        return containers[result.destination]
+
+    if not callable(destination):
+        result.destination = destination
+    result.failure = _execute(robot, point, normal, destination_of, config, result)
+    destination = result.destination
     mujoco.mj_forward(robot.scene.model, robot.scene.data)
     if result.picked is not None:
         result.placed_in = _where(robot, result.picked)
@@ -224,8 +237,14 @@ def pick(robot: SuctionRobot, pixel: tuple[int, int], depth: np.ndarray, camera:
     return result
 
 
-def _execute(robot: SuctionRobot, point: np.ndarray, normal: np.ndarray, box: Container,
-             config: PickConfig, result: PickResult) -> str | None:
+def _check_destination(name: str, containers: dict[str, Container]) -> str:
+    if name not in containers:
+        raise InvalidArgumentError(f"destination {name!r} must be one of {sorted(containers)}")
+    return name
+
+
+def _execute(robot: SuctionRobot, point: np.ndarray, normal: np.ndarray,
+             destination_of: Callable[[int], Container], config: PickConfig, result: PickResult) -> str | None:
     """Run the motion sequence; return a failure value or None. Always ends at home, suction off."""
     rotation = approach_rotation(normal, config.max_tilt_deg, reference_x=robot.tool_pose()[1][:, 0])
     axis = rotation[:, 2]  # into the surface
@@ -265,11 +284,13 @@ def _execute(robot: SuctionRobot, point: np.ndarray, normal: np.ndarray, box: Co
         return Failure.NOT_LIFTED.value
     result.picked = held[0]
     result.picked_name = robot.scene.instances[held[0]].name
+    box = destination_of(result.picked)
     drop = np.array([box.center[0], box.center[1], lift_z])
     move_linear(robot, drop, rotation, config.transit_speed,
                 stop=lambda: result.picked not in robot.touched_instances(max_distance=robot.margin))
     if result.picked in robot.touched_instances(max_distance=robot.margin):
-        move_linear(robot, [drop[0], drop[1], box.wall_height + config.release_height + 0.1], rotation,
+        reach = max(robot.scene.instances[result.picked].model.size)  # how far it can hang below the cup
+        move_linear(robot, [drop[0], drop[1], box.floor_z + reach + config.release_clearance], rotation,
                     config.lift_speed)
     robot.set_suction(False)
     _wait(robot, config.release_wait)

@@ -23,7 +23,9 @@ class Container:
         center: (x, y) of the container's centre on the floor, metres.
         inner_size: (length along x, width along y) of the interior, metres.
         wall_height: Height of the walls above the floor, metres.
-        wall_thickness: Thickness of walls and floor slab, metres.
+        wall_thickness: Thickness of the walls, metres.
+        floor_thickness: Thickness of the floor slab, metres (thick enough that thin objects
+            dropped into the container do not tunnel through it in one 5 ms step).
         rgba: Colour of the container.
     """
 
@@ -32,19 +34,20 @@ class Container:
     inner_size: tuple[float, float]
     wall_height: float
     wall_thickness: float = 0.01
+    floor_thickness: float = 0.03
     rgba: tuple[float, float, float, float] = (0.2, 0.35, 0.6, 1.0)
 
     def __post_init__(self) -> None:
-        if min(self.inner_size) <= 0 or self.wall_height <= self.wall_thickness:
+        if min(self.inner_size) <= 0 or self.wall_height <= self.floor_thickness:
             raise InvalidArgumentError(
                 f"container {self.name!r}: inner_size {self.inner_size} must be positive and "
-                f"wall_height {self.wall_height} must exceed wall_thickness {self.wall_thickness}"
+                f"wall_height {self.wall_height} must exceed floor_thickness {self.floor_thickness}"
             )
 
     @property
     def floor_z(self) -> float:
         """Height of the top of the container's floor slab, metres."""
-        return self.wall_thickness
+        return self.floor_thickness
 
     def contains(self, point: np.ndarray, margin: float = 0.0) -> bool:
         """Whether a world point (3,) lies inside the interior, shrunk by ``margin`` metres.
@@ -100,13 +103,13 @@ def _default_source_bin() -> Container:
 
 
 def _default_obstacle_bin() -> Container:
-    return Container("obstacle_bin", center=(0.35, -0.45), inner_size=(0.36, 0.28), wall_height=0.10,
+    return Container("obstacle_bin", center=(0.35, -0.47), inner_size=(0.40, 0.30), wall_height=0.10,
                      rgba=(0.55, 0.55, 0.58, 1.0))
 
 
 def _default_target_box() -> Container:
-    return Container("target_box", center=(0.35, 0.45), inner_size=(0.30, 0.24), wall_height=0.12,
-                     wall_thickness=0.006, rgba=(0.70, 0.55, 0.36, 1.0))
+    return Container("target_box", center=(0.35, 0.47), inner_size=(0.36, 0.30), wall_height=0.12,
+                     rgba=(0.70, 0.55, 0.36, 1.0))
 
 
 def _default_top_camera() -> CameraLayout:

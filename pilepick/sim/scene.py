@@ -164,9 +164,9 @@ def _add_container(spec: mujoco.MjSpec, box: Container) -> None:
     """A floor slab and four walls, as static box geoms of the world body."""
     cx, cy = box.center
     lx, ly = box.inner_size
-    t, h = box.wall_thickness, box.wall_height
+    t, h, f = box.wall_thickness, box.wall_height, box.floor_thickness
     slabs = {
-        "floor": ((cx, cy, t / 2), (lx / 2 + t, ly / 2 + t, t / 2)),
+        "floor": ((cx, cy, f / 2), (lx / 2 + t, ly / 2 + t, f / 2)),
         "wall_xneg": ((cx - lx / 2 - t / 2, cy, h / 2), (t / 2, ly / 2 + t, h / 2)),
         "wall_xpos": ((cx + lx / 2 + t / 2, cy, h / 2), (t / 2, ly / 2 + t, h / 2)),
         "wall_yneg": ((cx, cy - ly / 2 - t / 2, h / 2), (lx / 2, t / 2, h / 2)),

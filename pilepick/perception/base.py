@@ -1,0 +1,70 @@
+"""The interface between seeing and acting: instances with class, score, visible and occluded masks,
+and their occlusion status, computed by :func:`pilepick.sim.occlusion.occlusion_status` whether the
+masks come from ground truth or from a model.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from pilepick.errors import InvalidArgumentError
+from pilepick.sim.occlusion import DEFAULT_INTER_THRESHOLD, DEFAULT_OCCLUDED_THRESHOLD, OcclusionStatus, occlusion_status
+
+
+@dataclass(frozen=True)
+class PerceivedInstance:
+    """One object as perceived.
+
+    Attributes:
+        class_id: Catalog class id.
+        score: Confidence in [0, 1] (1 for ground truth).
+        visible: (H, W) bool visible mask.
+        occluded: (H, W) bool occluded mask (hidden part of the silhouette).
+    """
+
+    class_id: int
+    score: float
+    visible: np.ndarray
+    occluded: np.ndarray
+
+
+@dataclass(frozen=True)
+class Perceived:
+    """All instances of one observation and their occlusion status (indices agree)."""
+
+    instances: tuple[PerceivedInstance, ...]
+    status: OcclusionStatus
+
+    def of_class(self, class_id: int) -> list[int]:
+        """Indices of the instances of a class, most confident first."""
+        found = [k for k, inst in enumerate(self.instances) if inst.class_id == class_id]
+        return sorted(found, key=lambda k: -self.instances[k].score)
+
+
+def perceived_from_masks(class_ids: np.ndarray, scores: np.ndarray, visible: np.ndarray, occluded: np.ndarray,
+                         inter_threshold: float = DEFAULT_INTER_THRESHOLD,
+                         occluded_threshold: float = DEFAULT_OCCLUDED_THRESHOLD) -> Perceived:
+    """Build a :class:`Perceived` from (N,) class ids, (N,) scores and (N, H, W) masks."""
+    class_ids, scores = np.asarray(class_ids), np.asarray(scores)
+    if not (len(class_ids) == len(scores) == len(visible) == len(occluded)):
+        raise InvalidArgumentError(
+            f"class_ids {len(class_ids)}, scores {len(scores)}, visible {len(visible)} and occluded "
+            f"{len(occluded)} must have the same length")
+    status = occlusion_status(visible, occluded, inter_threshold=inter_threshold,
+                              occluded_threshold=occluded_threshold)
+    instances = tuple(PerceivedInstance(int(c), float(s), np.asarray(v, bool), np.asarray(o, bool))
+                      for c, s, v, o in zip(class_ids, scores, visible, occluded))
+    return Perceived(instances=instances, status=status)
+
+
+class Perception(ABC):
+    """Turns an observation (and, for the oracle only, the env's privileged info) into instances."""
+
+    name: str = "perception"
+
+    @abstractmethod
+    def perceive(self, observation: dict, info: dict) -> Perceived:
+        """Instances seen in ``observation`` (``rgb`` (H, W, 3) uint8, ``depth`` (H, W) float32 m)."""

@@ -1,0 +1,159 @@
+"""Picking policies: from an observation and what a :class:`~pilepick.perception.Perception` made of
+it, the pixel to pick. Policies never see the simulator's state, so oracle and learned perception
+are exchangeable.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from pilepick.errors import InvalidArgumentError, UnknownNameError
+from pilepick.perception.base import Perceived
+from pilepick.policies.pixels import pick_pixel, top_depth
+
+
+class Policy(ABC):
+    """Chooses which object to pick next.
+
+    Subclasses implement :meth:`choose` (an instance index, or None when nothing is seen); the
+    pixel is then the instance's :func:`~pilepick.policies.pixels.pick_pixel`, away from the
+    pixels already picked in this episode (so a failed pick is retried elsewhere).
+    """
+
+    name: str = "policy"
+    retry_radius: int = 6  # pixels around an earlier pick pixel that are not tried again
+
+    def __init__(self) -> None:
+        self.rng = np.random.default_rng(0)
+        self.tried: list[tuple[int, int]] = []
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start an episode; ``seed`` makes random choices repeatable."""
+        self.rng = np.random.default_rng(seed)
+        self.tried = []
+
+    @abstractmethod
+    def choose(self, observation: dict, perceived: Perceived) -> int | None:
+        """Index into ``perceived.instances`` of the object to pick."""
+
+    def act(self, observation: dict, perceived: Perceived) -> np.ndarray:
+        """(2,) int64 action: the (row, col) to pick; the image centre when nothing is seen."""
+        depth = observation["depth"]
+        choice = self.choose(observation, perceived)
+        if choice is None:
+            return np.array([depth.shape[0] // 2, depth.shape[1] // 2], dtype=np.int64)
+        pixel = pick_pixel(self._untried(perceived.instances[choice].visible), depth)
+        self.tried.append(pixel)
+        return np.array(pixel, dtype=np.int64)
+
+    def _untried(self, visible: np.ndarray) -> np.ndarray:
+        """The mask without disks around pixels already picked this episode (a pick that left the
+        object there failed: try elsewhere on it). The whole mask when nothing would be left."""
+        if not self.tried:
+            return visible
+        rows, cols = np.ogrid[:visible.shape[0], :visible.shape[1]]
+        keep = visible.copy()
+        for r, c in self.tried:
+            keep &= (rows - r) ** 2 + (cols - c) ** 2 > self.retry_radius ** 2
+        return keep if keep.any() else visible
+
+
+def visible_instances(perceived: Perceived) -> list[int]:
+    return [k for k, inst in enumerate(perceived.instances) if inst.visible.any()]
+
+
+def highest(perceived: Perceived, depth: np.ndarray, among: list[int] | None = None) -> int | None:
+    """The instance whose top is nearest the camera (highest in the pile), or None."""
+    among = visible_instances(perceived) if among is None else among
+    if not among:
+        return None
+    return min(among, key=lambda k: top_depth(perceived.instances[k].visible, depth))
+
+
+def target_instance(observation: dict, perceived: Perceived, visible_only: bool = True) -> int | None:
+    """The most confident instance of the target class (with visible pixels, unless
+    ``visible_only`` is False: an oracle also reports buried objects), or None."""
+    found = [k for k in perceived.of_class(int(observation["target"]))
+             if perceived.instances[k].visible.any() or not visible_only]
+    return found[0] if found else None
+
+
+class RandomPolicy(Policy):
+    """Pick a random visible object."""
+
+    name = "random"
+
+    def choose(self, observation: dict, perceived: Perceived) -> int | None:
+        seen = visible_instances(perceived)
+        return int(self.rng.choice(seen)) if seen else None
+
+
+class GreedyPolicy(Policy):
+    """Pick the target wherever it is visible; when it is not seen, dig: pick the highest object."""
+
+    name = "greedy"
+
+    def choose(self, observation: dict, perceived: Perceived) -> int | None:
+        target = target_instance(observation, perceived)
+        return target if target is not None else highest(perceived, observation["depth"])
+
+
+class HeightPolicy(Policy):
+    """The paper's height-order baseline: always pick the highest object (from depth).
+
+    The episode ends when the target has been picked, so the target is picked when it is the
+    highest object.
+    """
+
+    name = "height"
+
+    def choose(self, observation: dict, perceived: Perceived) -> int | None:
+        return highest(perceived, observation["depth"])
+
+
+class OcclusionPolicy(Policy):
+    """The paper's occlusion-aware planner.
+
+    If the target is occluded (it has occluders in the occlusion graph: inter-instance ratio
+    r(j over target) >= the status's threshold, 0.1 by default), pick an obstacle: among the
+    target's ancestors in the graph (occluders, their occluders, ... up to ``max_depth`` levels, as
+    the authors' code), one that nothing occludes, the highest first; then the target.
+    When the target is not perceived at all (or is buried with no known occluder), pick the
+    highest object.
+
+    Args:
+        max_depth: Recursion depth of the obstacle search (the authors' code uses 3).
+    """
+
+    name = "occlusion"
+
+    def __init__(self, max_depth: int = 3) -> None:
+        super().__init__()
+        if max_depth < 1:
+            raise InvalidArgumentError(f"max_depth {max_depth} must be >= 1")
+        self.max_depth = max_depth
+
+    def choose(self, observation: dict, perceived: Perceived) -> int | None:
+        depth = observation["depth"]
+        target = target_instance(observation, perceived, visible_only=False)
+        if target is None:
+            return highest(perceived, depth)
+        status = perceived.status
+        ancestors = status.ancestors(target, max_depth=self.max_depth)
+        if not ancestors:
+            return target if perceived.instances[target].visible.any() else highest(perceived, depth)
+        free = [k for k in ancestors if not status.occluders(k)]
+        return highest(perceived, depth, among=free or ancestors)
+
+
+POLICIES: dict[str, type[Policy]] = {p.name: p for p in (RandomPolicy, GreedyPolicy, HeightPolicy, OcclusionPolicy)}
+
+
+def make_policy(name: str) -> Policy:
+    """A policy by name: one of ``random``, ``greedy``, ``height``, ``occlusion``."""
+    try:
+        return POLICIES[name]()
+    except KeyError:
+        raise UnknownNameError(f"unknown policy {name!r}; expected one of {sorted(POLICIES)}") from None
