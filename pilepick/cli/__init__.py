@@ -3,6 +3,9 @@
 Subcommands:
     pile       build one pile, write its images, annotations and an overlay, print its instances.
     pick-demo  pick the top-most object of a pile several times; write picks.json and pick.gif.
+    bench      compare picking policies on the same seeded piles (the main job).
+    dataset    build training data: sim piles, instance images, foreground masks, synthetic piles.
+    show       draw one image of a dataset with its visible and occluded masks.
 """
 
 from __future__ import annotations
@@ -12,10 +15,10 @@ import sys
 from collections.abc import Sequence
 
 import pilepick  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
-from pilepick.cli import pick_demo, pile
+from pilepick.cli import bench, dataset, pick_demo, pile, show
 from pilepick.errors import PilepickError
 
-COMMANDS = (pile, pick_demo)
+COMMANDS = (pile, pick_demo, bench, dataset, show)
 
 
 def build_parser() -> argparse.ArgumentParser:

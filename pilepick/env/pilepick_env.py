@@ -239,6 +239,16 @@ class PilePickEnv(gym.Env):
             "scores": ep.scores.to_dict(),
         }
 
+    @property
+    def robot(self) -> SuctionRobot:
+        """The current episode's robot (e.g. to attach a recorder to its ticks)."""
+        return self._require_episode().robot
+
+    @property
+    def renderer(self) -> SceneRenderer:
+        """The current episode's renderer."""
+        return self._require_episode().renderer
+
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None

@@ -1,0 +1,1 @@
+"""Benchmarks of picking policies on seeded piles: run, summarise, report."""

@@ -1,0 +1,40 @@
+"""``pilepick bench``: compare picking policies on the same seeded piles (the main job)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="compare picking policies on the same seeded piles (runs on all cores)")
+    p.add_argument("--episodes", type=int, default=40, help="episodes per policy (default 40)")
+    p.add_argument("--policies", type=str, default="random,greedy,height,occlusion",
+                   help="comma-separated policies (default random,greedy,height,occlusion)")
+    p.add_argument("--perception", type=str, default="oracle", help="oracle (default)")
+    p.add_argument("--difficulty", choices=("any", "occluded"), default="occluded",
+                   help="occluded: the target starts >= 30 %% occluded (default)")
+    p.add_argument("--robot", choices=("arm", "floating"), default="arm", help="arm (default) or floating cup")
+    p.add_argument("--num-objects", type=int, default=10, help="objects per pile (default 10)")
+    p.add_argument("--seed", type=int, default=0, help="seed of episode 0 (default 0)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--no-gifs", action="store_true", help="skip the per-policy GIFs")
+    p.add_argument("--out", type=Path, default=Path("out/bench"), help="output folder (default out/bench)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pilepick.bench.report import markdown_table, write_report
+    from pilepick.bench.runner import BenchConfig, run_benchmark
+
+    config = BenchConfig(episodes=args.episodes, policies=tuple(p.strip() for p in args.policies.split(",")),
+                         perception=args.perception, difficulty=args.difficulty, robot=args.robot,
+                         seed=args.seed, num_objects=args.num_objects, workers=args.workers)
+    t0 = time.perf_counter()
+    rows = run_benchmark(config)
+    summaries = write_report(args.out, config, rows, gifs=not args.no_gifs)
+    print(markdown_table(summaries))
+    print(f"\n{len(rows)} episodes in {time.perf_counter() - t0:.0f} s; wrote {args.out}/results.json, results.md, "
+          f"success.png{'' if args.no_gifs else ' and one GIF per policy'}")
+    return 0
