@@ -116,7 +116,7 @@ def bar_chart(path: Path, summaries: list[PolicySummary], title: str) -> None:
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("rate (95 % CI)")
     ax.set_title(title, fontsize=9)
-    ax.legend(loc="upper left", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     fig.tight_layout()
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".png")
     os.close(fd)

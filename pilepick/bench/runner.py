@@ -91,15 +91,15 @@ def run_episode(env: PilePickEnv, policy: Policy, perception: Perception, seed: 
     policy.reset(seed)
     gt = info["ground_truth"]
     target_pos = info["target_index"]
-    occ = gt["occluded"][target_pos].sum() / max(1, (gt["occluded"][target_pos] | gt["visible"][target_pos]).sum())
-    row = EpisodeRow(policy=policy.name, episode=episode, seed=seed, target=gt["names"][target_pos],
-                     initial_occlusion=float(occ), scores={}, wall_time=0.0)
+    row = EpisodeRow(policy=policy.name, episode=episode, seed=seed, target=gt.names[target_pos],
+                     initial_occlusion=float(gt.occlusion.occlusion_ratio[target_pos]), scores={}, wall_time=0.0)
     done = False
     while not done:
         action = policy.act(obs, perception.perceive(obs, info))
         obs, _, terminated, truncated, info = env.step(action)
         pick = info["pick"]
-        row.picks.append({k: pick[k] for k in ("picked_name", "destination", "placed_in", "failure", "pixel")})
+        row.picks.append({"picked": pick.picked_name, "destination": pick.destination, "placed_in": pick.placed_in,
+                          "failure": pick.failure, "pixel": list(pick.pixel), "dragged": len(pick.dragged)})
         done = terminated or truncated
     row.scores = info["scores"]
     row.wall_time = time.perf_counter() - t0

@@ -7,7 +7,6 @@ target lies in the box, and is truncated after the pick budget or when the sourc
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,9 +18,10 @@ from pilepick.assets import Catalog, load_catalog
 from pilepick.assets.robot import ArmConfig, FloatingCupConfig
 from pilepick.env.scoring import EpisodeScores, judge_pick
 from pilepick.errors import InvalidArgumentError, PileGenerationError, UnknownNameError
-from pilepick.robot.pick import pick
+from pilepick.robot.pick import PickResult, pick
 from pilepick.robot.robots import SuctionRobot, make_robot
-from pilepick.sim.ground_truth import GroundTruth, render_ground_truth
+from pilepick.sim.ground_truth import GroundTruth, SupportGraph, render_ground_truth
+from pilepick.sim.occlusion import OcclusionStatus
 from pilepick.sim.pile import Pile, make_pile
 from pilepick.sim.render import DEFAULT_SIZE, SceneRenderer
 
@@ -67,6 +67,50 @@ class EnvConfig:
             raise InvalidArgumentError(f"num_objects {self.num_objects} must be >= 1")
 
 
+@dataclass(frozen=True, eq=False)
+class StateTruth:
+    """Privileged ground truth of the objects still in the source bin, for oracles and analysis.
+
+    (An object, not a dict of arrays, so that vector environments keep it whole: the number of
+    objects differs between environments.)
+
+    Attributes:
+        indices: (N,) scene indices of the objects.
+        class_ids: (N,) catalog class ids.
+        names: N class names.
+        visible: (N, H, W) bool visible masks (top camera).
+        occluded: (N, H, W) bool occluded masks.
+        occlusion: Occlusion status of these masks (indices are positions 0..N-1).
+        support: Which object rests on which (same positions).
+    """
+
+    indices: np.ndarray
+    class_ids: np.ndarray
+    names: tuple[str, ...]
+    visible: np.ndarray
+    occluded: np.ndarray
+    occlusion: OcclusionStatus
+    support: SupportGraph
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, StateTruth):
+            return NotImplemented
+        arrays = ("indices", "class_ids", "visible", "occluded")
+        return (self.names == other.names
+                and all(np.array_equal(getattr(self, a), getattr(other, a)) for a in arrays)
+                and self.occlusion.to_dict() == other.occlusion.to_dict()
+                and self.support.to_dict() == other.support.to_dict())
+
+    __hash__ = None  # type: ignore[assignment]
+
+    @classmethod
+    def of(cls, truth: GroundTruth) -> StateTruth:
+        return cls(indices=np.array([i.index for i in truth.instances], dtype=np.int64),
+                   class_ids=np.array([i.class_id for i in truth.instances], dtype=np.int64),
+                   names=tuple(i.name for i in truth.instances), visible=truth.visible_masks,
+                   occluded=truth.occluded_masks, occlusion=truth.occlusion, support=truth.support)
+
+
 @dataclass
 class _Episode:
     pile: Pile
@@ -77,7 +121,7 @@ class _Episode:
     pile_seed: int
     scores: EpisodeScores = field(default_factory=EpisodeScores)
     truth: GroundTruth | None = None
-    last_pick: dict | None = None
+    last_pick: PickResult | None = None
 
 
 class PilePickEnv(gym.Env):
@@ -90,10 +134,12 @@ class PilePickEnv(gym.Env):
     ``reset(seed=..., options={...})`` options: ``num_objects``, ``classes`` (names or ids),
     ``target`` (a class name or id among the pile's), ``difficulty`` (``any`` | ``occluded``).
 
-    ``info``: ``ground_truth`` (privileged state of the objects still in the source bin:
-    ``indices`` (scene), ``class_ids``, ``names``, ``visible`` and ``occluded`` (N, H, W) bool,
-    ``occlusion`` and ``support`` dicts), ``target_index`` (position of the target in it, or
-    -1 when it has left the bin), ``pick`` (the last PickResult as a dict), ``scores``.
+    ``info``: ``ground_truth`` (a :class:`StateTruth`: privileged state of the objects still in
+    the source bin), ``target_index`` (position of the target in it, or -1 when it has left the
+    bin), ``pile_seed``, ``pick`` (the last :class:`~pilepick.robot.pick.PickResult`), ``scores``
+    (see :mod:`pilepick.env.scoring`). Everything in ``info`` and the observation is
+    deterministic given the reset seed and the actions (the pick's ``wall_time`` is left out of
+    its equality).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -172,8 +218,6 @@ class PilePickEnv(gym.Env):
         positions = {inst.index: p for p, inst in enumerate(truth.instances)}
         target_pos = positions.get(ep.target)
         seen = int(truth.instance_map[row, col])
-        t0 = time.perf_counter()
-        target_class = ep.pile.scene.instances[ep.target].class_id
         result = pick(ep.robot, (row, col), truth.depth, truth.camera,
                       destination=lambda k: "target_box" if k == ep.target else "obstacle_bin")
         in_box = ep.pile.scene.layout.target_box.contains(
@@ -181,8 +225,8 @@ class PilePickEnv(gym.Env):
         if target_pos is not None:
             judgement = judge_pick(truth.occlusion, target_pos, positions.get(result.picked) if result.picked is not None
                                    else None, positions.get(seen))
-            ep.scores.add(judgement, len(result.dragged), result.sim_time, time.perf_counter() - t0, in_box)
-        ep.last_pick = {**result.to_dict(), "target_class": target_class}
+            ep.scores.add(judgement, len(result.dragged), result.sim_time, in_box)
+        ep.last_pick = result
         remaining = self._in_source_bin()
         ep.truth = render_ground_truth(ep.renderer, indices=remaining)
         reward = (self.config.success_reward if in_box else 0.0) - self.config.pick_cost
@@ -226,13 +270,7 @@ class PilePickEnv(gym.Env):
         assert truth is not None
         indices = [i.index for i in truth.instances]
         return {
-            "ground_truth": {
-                "indices": np.array(indices, dtype=np.int64),
-                "class_ids": np.array([i.class_id for i in truth.instances], dtype=np.int64),
-                "names": [i.name for i in truth.instances],
-                "visible": truth.visible_masks, "occluded": truth.occluded_masks,
-                "occlusion": truth.occlusion.to_dict(), "support": truth.support.to_dict(),
-            },
+            "ground_truth": StateTruth.of(truth),
             "target_index": indices.index(ep.target) if ep.target in indices else -1,
             "pile_seed": ep.pile_seed,
             "pick": ep.last_pick,

@@ -11,6 +11,8 @@ its occluders, ...). The target is *occluded* while it has at least one occluder
 - ``unnecessary_picks``: picks that removed an object that was not a required obstacle.
 - ``premature_target_picks``: picks at the target (lifting it, or aimed at it) while it was occluded.
 - ``collateral``: objects that left the source bin without being the picked one.
+- ``sim_time``: simulated seconds of the picks. (Wall-clock time is not a score: it differs between
+  runs, and scores are deterministic given the seed and actions; :mod:`pilepick.bench` measures it.)
 """
 
 from __future__ import annotations
@@ -80,11 +82,9 @@ class EpisodeScores:
     premature_target_picks: int = 0
     collateral: int = 0
     sim_time: float = 0.0
-    wall_time: float = 0.0
     order_broken: bool = False
 
-    def add(self, judgement: PickJudgement, collateral: int, sim_time: float, wall_time: float,
-            target_in_box: bool) -> None:
+    def add(self, judgement: PickJudgement, collateral: int, sim_time: float, target_in_box: bool) -> None:
         """Account for one pick."""
         self.num_picks += 1
         self.failed_picks += judgement.failed
@@ -92,7 +92,6 @@ class EpisodeScores:
         self.premature_target_picks += judgement.attempted_target and judgement.target_occluded
         self.collateral += collateral
         self.sim_time += sim_time
-        self.wall_time += wall_time
         if not self.success:
             self.order_broken |= judgement.breaks_order
         self.success = target_in_box

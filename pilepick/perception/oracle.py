@@ -23,8 +23,7 @@ class OraclePerception(Perception):
             gt = info["ground_truth"]
         except KeyError as exc:
             raise InvalidArgumentError("OraclePerception needs info['ground_truth'] from PilePickEnv") from exc
-        visible, occluded = gt["visible"], gt["occluded"]
+        visible, occluded = gt.visible, gt.occluded
         amodal = (visible | occluded).reshape(len(visible), -1)
         keep = np.flatnonzero(amodal.any(axis=1))
-        return perceived_from_masks(np.asarray(gt["class_ids"])[keep], np.ones(len(keep)), visible[keep],
-                                    occluded[keep])
+        return perceived_from_masks(gt.class_ids[keep], np.ones(len(keep)), visible[keep], occluded[keep])

@@ -97,7 +97,7 @@ class PickResult:
     point: list[float]
     normal: list[float]
     sim_time: float = 0.0
-    wall_time: float = 0.0
+    wall_time: float = field(default=0.0, compare=False)  # differs between runs: not part of equality
     ik_iterations: int = 0
     physics_steps: int = 0
     extra: dict = field(default_factory=dict)

@@ -1,0 +1,173 @@
+from __future__ import annotations
+
+import functools
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import pilepick  # noqa: F401  (registers PilePick-v0)
+from pilepick.env import EnvConfig, PilePickEnv
+from pilepick.errors import InvalidArgumentError, UnknownNameError
+from pilepick.perception import OraclePerception
+from pilepick.policies import POLICIES, make_policy
+
+FAST = dict(robot="floating", num_objects=6)
+
+
+def test_make_by_id_and_by_module_path():
+    for env_id in ("PilePick-v0", "pilepick:PilePick-v0"):
+        env = gym.make(env_id, **FAST)
+        assert isinstance(env.unwrapped, PilePickEnv)
+        env.close()
+
+
+def test_passes_gymnasiums_env_checker_including_render():
+    env = PilePickEnv(render_mode="rgb_array", **FAST)
+    check_env(env, skip_render_check=False)
+    env.close()
+
+
+def _rollout(env: PilePickEnv, seed: int, actions: list[np.ndarray]) -> list:
+    obs, info = env.reset(seed=seed)
+    trace = [obs["rgb"].tobytes(), obs["depth"].tobytes(), int(obs["target"])]
+    for a in actions:
+        obs, reward, terminated, truncated, info = env.step(a)
+        trace += [obs["rgb"].tobytes(), reward, terminated, truncated, info["scores"]]
+        if terminated or truncated:
+            break
+    return trace
+
+
+def test_same_seed_same_actions_same_observations_and_scores():
+    actions = [np.array([120, 160]), np.array([100, 150]), np.array([140, 180])]
+    a = _rollout(PilePickEnv(**FAST), 5, actions)
+    b = _rollout(PilePickEnv(**FAST), 5, actions)
+    assert a == b
+
+
+def test_different_seeds_give_different_piles():
+    env = PilePickEnv(**FAST)
+    first, _ = env.reset(seed=1)
+    second, _ = env.reset(seed=2)
+    assert first["rgb"].tobytes() != second["rgb"].tobytes()
+
+
+@pytest.mark.parametrize("action, message", [
+    (np.array([240, 10]), "outside"), (np.array([-1, 10]), "outside"), (np.array([5, 320]), "outside"),
+    (np.array([1, 2, 3]), "shape"), (np.array([[1, 2]]), "shape"), (np.array([1.5, 2.0]), "dtype"),
+])
+def test_invalid_actions_raise(action, message):
+    env = PilePickEnv(**FAST)
+    env.reset(seed=0)
+    with pytest.raises(InvalidArgumentError, match=message):
+        env.step(action)
+
+
+def test_step_before_reset_and_bad_options():
+    env = PilePickEnv(**FAST)
+    with pytest.raises(InvalidArgumentError, match="reset"):
+        env.step(np.array([1, 1]))
+    with pytest.raises(InvalidArgumentError, match="bogus"):
+        env.reset(seed=0, options={"bogus": 1})
+    with pytest.raises(UnknownNameError, match="hard"):
+        env.reset(seed=0, options={"difficulty": "hard"})
+    with pytest.raises(UnknownNameError, match="kuka"):
+        PilePickEnv(robot="kuka")
+
+
+def test_reset_options_choose_the_pile_and_target():
+    env = PilePickEnv(**FAST)
+    obs, info = env.reset(seed=0, options={"classes": ["tissue_box", "duct_tape", "windex"], "target": "windex"})
+    assert sorted(info["ground_truth"].names) == ["duct_tape", "tissue_box", "windex"]
+    assert info["ground_truth"].names[info["target_index"]] == "windex"
+    assert int(obs["target"]) == env.catalog.get("windex").class_id
+    with pytest.raises(InvalidArgumentError, match="marbles"):
+        env.reset(seed=0, options={"classes": ["tissue_box", "duct_tape"], "target": "marbles"})
+
+
+def test_occluded_difficulty_gives_occluded_targets():
+    env = PilePickEnv(difficulty="occluded", robot="floating", num_objects=10)
+    for seed in range(3):
+        _, info = env.reset(seed=seed)
+        gt, k = info["ground_truth"], info["target_index"]
+        amodal = (gt.visible[k] | gt.occluded[k]).sum()
+        assert gt.occluded[k].sum() / amodal >= 0.3
+
+
+def test_info_carries_privileged_ground_truth():
+    env = PilePickEnv(**FAST)
+    obs, info = env.reset(seed=3)
+    gt = info["ground_truth"]
+    n = len(gt.names)
+    assert gt.visible.shape == gt.occluded.shape == (n, 240, 320)
+    assert not (gt.visible & gt.occluded).any()
+    assert gt.occlusion.occludes.shape == (n, n) and gt.support.rests_on.shape == (n, n)
+    np.testing.assert_array_equal(gt.class_ids, [env.catalog.get(name).class_id for name in gt.names])
+    assert info["pick"] is None and info["scores"]["num_picks"] == 0
+
+
+def test_picking_the_target_directly_ends_the_episode_with_success():
+    env = PilePickEnv(**FAST)
+    obs, info = env.reset(seed=0, options={"classes": ["tissue_box"], "target": "tissue_box"})
+    action = make_policy("greedy").act(obs, OraclePerception().perceive(obs, info))
+    obs, reward, terminated, truncated, info = env.step(action)
+    assert terminated and not truncated
+    assert info["scores"]["success"] and info["scores"]["order_correct"]
+    assert reward == pytest.approx(env.config.success_reward - env.config.pick_cost)
+
+
+def test_the_pick_budget_truncates():
+    env = PilePickEnv(pick_budget=1, **FAST)
+    env.reset(seed=0)
+    _, _, terminated, truncated, info = env.step(np.array([0, 0]))  # the floor outside the bin
+    assert truncated and not terminated and info["scores"]["num_picks"] == 1
+
+
+@pytest.mark.parametrize("policy", sorted(POLICIES))
+def test_every_policy_runs_a_headless_episode(policy):
+    env = PilePickEnv(**FAST)
+    perception, agent = OraclePerception(), make_policy(policy)
+    obs, info = env.reset(seed=11)
+    agent.reset(11)
+    for _ in range(env.config.num_objects):
+        obs, reward, terminated, truncated, info = env.step(agent.act(obs, perception.perceive(obs, info)))
+        assert env.observation_space.contains(obs)
+        if terminated or truncated:
+            break
+    assert terminated or truncated
+    assert info["scores"]["num_picks"] >= 1
+
+
+def test_arm_episode_with_the_occlusion_policy():
+    env = PilePickEnv(robot="arm", num_objects=6, difficulty="occluded")
+    perception, agent = OraclePerception(), make_policy("occlusion")
+    obs, info = env.reset(seed=2)
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(agent.act(obs, perception.perceive(obs, info)))
+        done = terminated or truncated
+    assert info["scores"]["success"] and info["scores"]["num_picks"] >= 1
+    assert info["pick"].ik_iterations > 0
+
+
+def test_async_vector_env_rollout():
+    # "spawn": workers forked from a process that already holds an OpenGL context can hang.
+    make = functools.partial(gym.make, "pilepick:PilePick-v0", **FAST)  # spawned workers import pilepick
+    envs = gym.vector.AsyncVectorEnv([make, make], context="spawn")
+    try:
+        obs, info = envs.reset(seed=[0, 1])
+        assert obs["rgb"].shape == (2, 240, 320, 3)
+        actions = np.array([[120, 160], [120, 160]])
+        obs, rewards, terminated, truncated, info = envs.step(actions)
+        assert rewards.shape == (2,) and obs["depth"].shape == (2, 240, 320)
+    finally:
+        envs.close()
+
+
+def test_env_config_validation():
+    with pytest.raises(UnknownNameError):
+        EnvConfig(difficulty="impossible")
+    with pytest.raises(InvalidArgumentError):
+        EnvConfig(num_objects=0)
