@@ -1,0 +1,49 @@
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from pilepick.bench.report import mean_interval, summarise, wilson_interval, write_report
+from pilepick.bench.runner import BenchConfig, run_benchmark
+from pilepick.errors import InvalidArgumentError, UnknownNameError
+
+
+def test_wilson_interval_by_hand():
+    lo, hi = wilson_interval(8, 10)
+    assert lo == pytest.approx(0.4902, abs=1e-3) and hi == pytest.approx(0.9433, abs=1e-3)
+    assert wilson_interval(0, 5)[0] == 0.0 and wilson_interval(5, 5)[1] == 1.0
+
+
+def test_mean_interval():
+    mean, lo, hi = mean_interval([1.0, 2.0, 3.0])
+    assert mean == 2.0 and lo < 2.0 < hi
+
+
+def test_config_validation():
+    with pytest.raises(UnknownNameError, match="magic"):
+        BenchConfig(policies=("magic",))
+    with pytest.raises(UnknownNameError, match="xray"):
+        BenchConfig(perception="xray")
+    with pytest.raises(InvalidArgumentError):
+        BenchConfig(episodes=0)
+
+
+def test_a_small_benchmark_writes_its_report(tmp_path):
+    config = BenchConfig(episodes=2, policies=("greedy", "occlusion"), robot="floating", num_objects=6,
+                         difficulty="occluded", workers=1)
+    rows = run_benchmark(config, progress=False)
+    assert [(r.policy, r.episode) for r in rows] == [("greedy", 0), ("greedy", 1), ("occlusion", 0), ("occlusion", 1)]
+    # Same piles for every policy: the same targets, episode by episode.
+    assert [r.target for r in rows[:2]] == [r.target for r in rows[2:]]
+    again = run_benchmark(BenchConfig(**{**config.__dict__, "workers": 2}), progress=False)  # worker processes
+    assert [r.scores for r in again] == [r.scores for r in rows]
+    summaries = write_report(tmp_path, BenchConfig(**{**config.__dict__, "policies": ("occlusion",)}),
+                             [r for r in rows if r.policy == "occlusion"])
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert data["summary"][0]["policy"] == "occlusion" and len(data["episodes"]) == 2
+    assert "| occlusion |" in (tmp_path / "results.md").read_text()
+    assert (tmp_path / "success.png").stat().st_size > 1000
+    assert (tmp_path / "episode_occlusion.gif").stat().st_size > 1000
+    assert summaries[0].episodes == 2 and 0.0 <= summaries[0].success <= 1.0
+    assert summarise(rows, "greedy").episodes == 2
