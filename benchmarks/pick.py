@@ -19,7 +19,7 @@ import numpy as np
 
 import pilepick  # noqa: F401  (headless default)
 from pilepick.assets.robot import ArmConfig, FloatingCupConfig
-from pilepick.policies.pixels import pick_pixel, top_depth
+from pilepick.policies.pixels import highest_mask, pick_pixel
 from pilepick.robot.ik import ArmIK
 from pilepick.robot.pick import pick
 from pilepick.robot.robots import DOWN, make_robot
@@ -64,8 +64,7 @@ def bench_robot(name: str, config, piles: int, num_objects: int) -> str:
         robot = make_robot(pile.scene)
         with SceneRenderer(pile.scene) as renderer:
             gt = render_ground_truth(renderer)
-        candidates = [p for p, inst in enumerate(gt.instances) if inst.visible.sum() > 50]
-        top = min(candidates, key=lambda p: top_depth(gt.instances[p].visible, gt.depth))
+        top = highest_mask(gt.visible_masks, gt.depth, min_pixels=50)
         step = raw_step_time(pile.scene.model, pile.scene.data.qpos)
         result = pick(robot, pick_pixel(gt.instances[top].visible, gt.depth), gt.depth, gt.camera)
         successes += result.success

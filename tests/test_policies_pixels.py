@@ -37,3 +37,18 @@ def test_top_depth():
     depth = np.linspace(0.5, 1.0, 100).reshape(10, 10)
     assert top_depth(np.ones((10, 10), bool), depth, quantile=0.0) == pytest.approx(0.5)
     assert top_depth(np.zeros((10, 10), bool), depth) == float("inf")
+
+
+def test_highest_mask_ignores_small_masks():
+    depth = np.full((10, 10), 1.0)
+    depth[0, 0] = 0.2  # one stray high pixel
+    depth[5:, 5:] = 0.6
+    masks = np.zeros((3, 10, 10), bool)
+    masks[0, 0, 0] = True
+    masks[1, 5:, 5:] = True
+    masks[2, :3, 5:] = True
+    from pilepick.policies.pixels import highest_mask
+
+    assert highest_mask(masks, depth) == 0
+    assert highest_mask(masks, depth, min_pixels=5) == 1
+    assert highest_mask(np.zeros((2, 10, 10), bool), depth) is None

@@ -7,7 +7,7 @@ import pytest
 
 from pilepick.assets.robot import ArmConfig, FloatingCupConfig, SuctionConfig
 from pilepick.errors import InvalidArgumentError
-from pilepick.policies.pixels import pick_pixel, top_depth
+from pilepick.policies.pixels import highest_mask, pick_pixel
 from pilepick.robot.pick import Failure, PickResult, pick
 from pilepick.robot.robots import ArmRobot, make_robot
 from pilepick.sim.ground_truth import render_ground_truth
@@ -22,8 +22,7 @@ def _pick_top(seed: int, robot_config, num_objects: int = 10) -> tuple[PickResul
     robot = make_robot(pile.scene)
     with SceneRenderer(pile.scene) as renderer:
         gt = render_ground_truth(renderer)
-    candidates = [p for p, inst in enumerate(gt.instances) if inst.visible.sum() > 50]
-    top = min(candidates, key=lambda p: top_depth(gt.instances[p].visible, gt.depth))
+    top = highest_mask(gt.visible_masks, gt.depth, min_pixels=50)
     pixel = pick_pixel(gt.instances[top].visible, gt.depth)
     return pick(robot, pixel, gt.depth, gt.camera, "obstacle_bin"), gt.instances[top].index
 

@@ -21,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pilepick.assets.robot import ArmConfig, FloatingCupConfig
     from pilepick.errors import InvalidArgumentError
-    from pilepick.policies.pixels import pick_pixel, top_depth
+    from pilepick.policies.pixels import highest_mask, pick_pixel
     from pilepick.robot.pick import pick
     from pilepick.robot.recording import FrameRecorder, write_gif
     from pilepick.robot.robots import make_robot
@@ -42,10 +42,9 @@ def run(args: argparse.Namespace) -> int:
             remaining = [i.index for i in pile.scene.instances
                          if pile.scene.layout.source_bin.contains(pile.scene.data.xipos[i.body_id])]
             gt = render_ground_truth(renderer, indices=remaining)
-            candidates = [p for p, inst in enumerate(gt.instances) if inst.visible.any()]
-            if not candidates:
+            top = highest_mask(gt.visible_masks, gt.depth)
+            if top is None:
                 break
-            top = min(candidates, key=lambda p: top_depth(gt.instances[p].visible, gt.depth))
             pixel = pick_pixel(gt.instances[top].visible, gt.depth)
             result = pick(robot, pixel, gt.depth, gt.camera, "obstacle_bin")
             results.append(result.to_dict())

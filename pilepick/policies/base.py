@@ -11,7 +11,7 @@ import numpy as np
 
 from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perceived
-from pilepick.policies.pixels import pick_pixel, top_depth
+from pilepick.policies.pixels import highest_mask, pick_pixel
 
 
 class Policy(ABC):
@@ -67,9 +67,8 @@ def visible_instances(perceived: Perceived) -> list[int]:
 def highest(perceived: Perceived, depth: np.ndarray, among: list[int] | None = None) -> int | None:
     """The instance whose top is nearest the camera (highest in the pile), or None."""
     among = visible_instances(perceived) if among is None else among
-    if not among:
-        return None
-    return min(among, key=lambda k: top_depth(perceived.instances[k].visible, depth))
+    best = highest_mask([perceived.instances[k].visible for k in among], depth)
+    return None if best is None else among[best]
 
 
 def target_instance(observation: dict, perceived: Perceived, visible_only: bool = True) -> int | None:

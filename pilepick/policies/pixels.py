@@ -48,3 +48,12 @@ def top_depth(visible: np.ndarray, depth: np.ndarray, quantile: float = 0.1) -> 
     """
     values = depth[np.asarray(visible, bool)]
     return float(np.quantile(values, quantile)) if values.size else float("inf")
+
+
+def highest_mask(masks: list[np.ndarray] | np.ndarray, depth: np.ndarray, min_pixels: int = 1) -> int | None:
+    """Index of the mask whose object stands highest (smallest :func:`top_depth`), among masks of
+    at least ``min_pixels`` pixels; None when there is none."""
+    candidates = [k for k, m in enumerate(masks) if int(np.count_nonzero(m)) >= min_pixels]
+    if not candidates:
+        return None
+    return min(candidates, key=lambda k: top_depth(masks[k], depth))
