@@ -1,0 +1,279 @@
+"""torch datasets over pilepick data: any annotation file on disk, and synthesis on the fly.
+
+Both return samples in one format, ready for detection training:
+
+* ``image``: (3, H, W) float32 tensor in [0, 1], RGB.
+* ``target``: dict with
+    - ``boxes``: (N, 4) float32 ``[x0, y0, x1, y1]`` pixel-edge coordinates of the **amodal**
+      (whole-object) boxes, as in COCO's ``bbox`` of our files: the paper's model segments the
+      visible and occluded regions inside one box per object, so the box covers both;
+    - ``labels``: (N,) int64 category ids (0 is background);
+    - ``visible_masks``: (N, H, W) uint8 0/1;
+    - ``occluded_masks``: (N, H, W) uint8 0/1 (amodal and not visible);
+    - ``image_id``: int, the image's id in its annotation file (the stream index + 1 for
+      synthesis on the fly).
+
+``collate_fn`` keeps a batch as a tuple of images and a tuple of targets (sizes may differ).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset, IterableDataset, get_worker_info
+
+from pilepick.data.coco import AnnotationSet, Category, ImageRecord, read_annotations, read_rgb
+from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+
+__all__ = [
+    "Compose",
+    "PileDataset",
+    "RandomHorizontalFlip",
+    "SyntheticPileDataset",
+    "Target",
+    "collate_fn",
+    "image_to_tensor",
+    "read_dataset_info",
+    "record_to_target",
+    "resolve_annotations",
+]
+
+ANNOTATIONS_FILE = "annotations.json"
+Target = dict[str, Any]
+Transform = Callable[[torch.Tensor, Target], tuple[torch.Tensor, Target]]
+
+
+def resolve_annotations(path: Path | str, split: str | None = None) -> Path:
+    """The annotation file meant by ``path`` (a file, a dataset folder or a split folder).
+
+    Args:
+        path: ``annotations.json`` itself; a folder holding one; or a dataset folder with split
+            subfolders (``DIR/<split>/annotations.json``).
+        split: Split subfolder to use; required when ``path`` has only split subfolders.
+
+    Raises:
+        AssetFileError: nothing matching exists; the message lists what was looked for.
+        InvalidArgumentError: ``split`` given for a file, or needed and missing.
+    """
+    path = Path(path)
+    if path.is_file():
+        if split is not None:
+            raise InvalidArgumentError(f"split {split!r} given, but {str(path)!r} is an annotation file")
+        return path
+    if not path.exists():
+        raise AssetFileError(f"dataset path {str(path)!r} does not exist")
+    if split is not None:
+        candidate = path / split / ANNOTATIONS_FILE
+        if not candidate.is_file():
+            present = sorted(p.name for p in path.iterdir() if (p / ANNOTATIONS_FILE).is_file())
+            raise AssetFileError(f"annotation file {str(candidate)!r} does not exist (split {split!r}; "
+                                 f"splits in {str(path)!r}: {present or 'none'})")
+        return candidate
+    if (path / ANNOTATIONS_FILE).is_file():
+        return path / ANNOTATIONS_FILE
+    splits = sorted(p.name for p in path.iterdir() if (p / ANNOTATIONS_FILE).is_file())
+    if splits:
+        raise InvalidArgumentError(f"{str(path)!r} holds the splits {splits}; choose one (split=, or --split)")
+    raise AssetFileError(f"no annotation file in {str(path)!r}: expected {ANNOTATIONS_FILE} there or in a "
+                         "split subfolder")
+
+
+def record_to_target(record: ImageRecord) -> Target:
+    """The target dict (see the module docstring) of one :class:`ImageRecord`."""
+    n, h, w = len(record.instances), record.height, record.width
+    boxes = np.zeros((n, 4), np.float32)
+    visible = np.zeros((n, h, w), np.uint8)
+    occluded = np.zeros((n, h, w), np.uint8)
+    for k, inst in enumerate(record.instances):
+        rows, cols = np.flatnonzero(inst.amodal.any(axis=1)), np.flatnonzero(inst.amodal.any(axis=0))
+        if rows.size:
+            boxes[k] = (cols[0], rows[0], cols[-1] + 1, rows[-1] + 1)
+        visible[k] = inst.visible
+        occluded[k] = inst.occluded
+    return {"boxes": torch.from_numpy(boxes),
+            "labels": torch.tensor([inst.category_id for inst in record.instances], dtype=torch.int64),
+            "visible_masks": torch.from_numpy(visible), "occluded_masks": torch.from_numpy(occluded),
+            "image_id": int(record.id) if record.id is not None else 0}
+
+
+def image_to_tensor(rgb: np.ndarray) -> torch.Tensor:
+    """(H, W, 3) uint8 -> (3, H, W) float32 in [0, 1]."""
+    return torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1))).float().div_(255.0)
+
+
+class PileDataset(Dataset):
+    """Any pilepick dataset on disk (sim splits, synthetic images, single scenes) as a torch Dataset.
+
+    Args:
+        root_or_annotations_json: An annotation file, or a folder (see :func:`resolve_annotations`).
+        split: Split subfolder (``train``, ``val``, ``test``) of a dataset folder.
+        transforms: Callable ``(image, target) -> (image, target)`` applied to each sample,
+            e.g. :class:`RandomHorizontalFlip`.
+
+    The annotation file is read (and validated) at construction; images are read per sample.
+    Errors name the offending file: AssetFileError for a missing one, CorruptFileError for one
+    that cannot be parsed or does not match its record.
+    """
+
+    def __init__(self, root_or_annotations_json: Path | str, split: str | None = None,
+                 transforms: Transform | None = None) -> None:
+        self.path = resolve_annotations(root_or_annotations_json, split)
+        self.annotations: AnnotationSet = read_annotations(self.path)
+        self.transforms = transforms
+        self.split = split
+
+    @property
+    def categories(self) -> list[Category]:
+        return self.annotations.categories
+
+    @property
+    def class_names(self) -> dict[int, str]:
+        """Category id -> name."""
+        return {c.id: c.name for c in self.annotations.categories}
+
+    def __len__(self) -> int:
+        return len(self.annotations.images)
+
+    def record(self, index: int) -> ImageRecord:
+        """The :class:`ImageRecord` of sample ``index`` (masks as bool arrays)."""
+        if not -len(self) <= index < len(self):
+            raise IndexError(f"sample index {index} out of range for {len(self)} images in {str(self.path)!r}")
+        return self.annotations.images[index]
+
+    def rgb(self, index: int) -> np.ndarray:
+        """(H, W, 3) uint8 image of sample ``index``, checked against its record's size."""
+        record = self.record(index)
+        path = self.annotations.image_path(record)
+        rgb = read_rgb(path)
+        if rgb.shape[:2] != (record.height, record.width):
+            raise CorruptFileError(f"image {str(path)!r} is {rgb.shape[1]}x{rgb.shape[0]}, but {str(self.path)!r} "
+                                   f"says {record.width}x{record.height}")
+        return rgb
+
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, Target]:
+        image, target = image_to_tensor(self.rgb(index)), record_to_target(self.record(index))
+        if self.transforms is not None:
+            image, target = self.transforms(image, target)
+        return image, target
+
+
+def collate_fn(batch: Sequence[tuple[torch.Tensor, Target]]) -> tuple[tuple[torch.Tensor, ...], tuple[Target, ...]]:
+    """Batch of (image, target) pairs -> (images, targets), tuples of the per-sample items."""
+    images, targets = zip(*batch) if batch else ((), ())
+    return tuple(images), tuple(targets)
+
+
+# --- transforms ------------------------------------------------------------------------------
+
+
+class Compose:
+    """Apply transforms ``(image, target) -> (image, target)`` in order."""
+
+    def __init__(self, transforms: Sequence[Transform]) -> None:
+        self.transforms = list(transforms)
+
+    def __call__(self, image: torch.Tensor, target: Target) -> tuple[torch.Tensor, Target]:
+        for t in self.transforms:
+            image, target = t(image, target)
+        return image, target
+
+
+class RandomHorizontalFlip:
+    """Mirror the image, boxes and masks left-right with probability ``p``.
+
+    Draws come from a ``torch.Generator`` seeded with ``seed`` and, in a DataLoader worker, the
+    worker's id, so that workers do not repeat each other's flips; the sequence of flips in a
+    process is deterministic given the seed.
+    """
+
+    def __init__(self, p: float = 0.5, seed: int = 0) -> None:
+        if not 0.0 <= p <= 1.0:
+            raise InvalidArgumentError(f"flip probability {p} must be in [0, 1]")
+        self.p, self.seed = p, seed
+        self._generator: torch.Generator | None = None
+        self._worker: int | None = None
+
+    def _gen(self) -> torch.Generator:
+        info = get_worker_info()
+        worker = -1 if info is None else info.id
+        if self._generator is None or worker != self._worker:
+            self._worker = worker
+            state = np.random.SeedSequence([self.seed, worker + 1]).generate_state(1, np.uint64)[0]
+            self._generator = torch.Generator().manual_seed(int(state) >> 1)
+        return self._generator
+
+    def __call__(self, image: torch.Tensor, target: Target) -> tuple[torch.Tensor, Target]:
+        if float(torch.rand((), generator=self._gen())) >= self.p:
+            return image, target
+        width = image.shape[-1]
+        target = dict(target)
+        boxes = target["boxes"].clone()
+        boxes[:, [0, 2]] = width - target["boxes"][:, [2, 0]]
+        target["boxes"] = boxes
+        for key in ("visible_masks", "occluded_masks"):
+            target[key] = target[key].flip(-1)
+        return image.flip(-1), target
+
+
+# --- synthesis on the fly --------------------------------------------------------------------
+
+
+class SyntheticPileDataset(IterableDataset):
+    """An endless (or ``length``-long) stream of synthetic piles for on-the-fly training.
+
+    Sample ``i`` is ``synthesizer.image(seed, i)``, so the stream is deterministic given the seed
+    and independent of batching. With DataLoader workers, worker ``w`` of ``W`` yields samples
+    ``w, w + W, w + 2W, ...``: together the workers produce each index once.
+
+    Args:
+        synthesizer: A :class:`pilepick.data.synthesis.Synthesizer` (plain NumPy state, so it
+            pickles into worker processes).
+        seed: Stream seed.
+        transforms: As for :class:`PileDataset`.
+        length: Number of samples, or None for an endless stream.
+    """
+
+    def __init__(self, synthesizer: Any, seed: int = 0, transforms: Transform | None = None,
+                 length: int | None = None) -> None:
+        if length is not None and length < 0:
+            raise InvalidArgumentError(f"length {length} must be >= 0 or None")
+        self.synthesizer, self.seed, self.transforms, self.length = synthesizer, seed, transforms, length
+
+    @property
+    def categories(self) -> list[Category]:
+        return self.synthesizer.categories
+
+    def sample(self, index: int) -> tuple[torch.Tensor, Target]:
+        """Sample ``index`` of the stream."""
+        image = self.synthesizer.image(self.seed, index)
+        record = self.synthesizer.to_record(image, image_id=index + 1)
+        tensor, target = image_to_tensor(image.rgb), record_to_target(record)
+        if self.transforms is not None:
+            tensor, target = self.transforms(tensor, target)
+        return tensor, target
+
+    def __iter__(self) -> Iterator[tuple[torch.Tensor, Target]]:
+        info = get_worker_info()
+        index, step = (0, 1) if info is None else (info.id, info.num_workers)
+        while self.length is None or index < self.length:
+            yield self.sample(index)
+            index += step
+
+
+def read_dataset_info(root: Path | str) -> dict[str, Any]:
+    """The ``dataset.json`` of a dataset folder (sim or synthetic), or {} when it has none."""
+    path = Path(root) / "dataset.json"
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CorruptFileError(f"dataset file {str(path)!r} is not valid JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise CorruptFileError(f"dataset file {str(path)!r}: expected a JSON object, got {type(data).__name__}")
+    return data

@@ -1,0 +1,129 @@
+"""Tests for pilepick.data.sim_dataset."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from pycocotools.coco import COCO
+
+from pilepick.assets import Catalog
+from pilepick.data.coco import read_annotations, read_depth, read_rgb
+from pilepick.data.sim_dataset import (SPLITS, TEST_SEED_BASE, RenderPool, SimDatasetConfig, build_sim_dataset,
+                                       split_seeds, split_sizes)
+from pilepick.errors import InvalidArgumentError
+from pilepick.sim.ground_truth import render_ground_truth
+from pilepick.sim.layout import WorkspaceLayout
+from pilepick.sim.render import SceneRenderer
+
+pytestmark = pytest.mark.filterwarnings("ignore:__array__ implementation:DeprecationWarning")
+
+CONFIG = SimDatasetConfig(num_scenes=3, frames_per_scene=3, num_objects=4, width=160, height=120, seed=2)
+
+
+@pytest.fixture(scope="module")
+def dataset(catalog: Catalog, tmp_path_factory: pytest.TempPathFactory):
+    out = tmp_path_factory.mktemp("sim")
+    summary = build_sim_dataset(out, CONFIG, catalog=catalog, progress=False)
+    return out, summary
+
+
+def test_layout_and_splits(dataset):
+    out, summary = dataset
+    meta = json.loads((out / "dataset.json").read_text())
+    seeds = {}
+    for split in SPLITS:
+        ann = read_annotations(out / split / "annotations.json")
+        seeds[split] = set(ann.info["pile_seeds"])
+        assert ann.info["split"] == split and seeds[split] == set(meta["splits"][split]["pile_seeds"])
+        assert {im.extra["pile_seed"] for im in ann.images} == seeds[split]
+        assert len(ann.images) == summary.splits[split].num_images
+        for im in ann.images:
+            assert (im.width, im.height) == (160, 120)
+            assert read_rgb(ann.image_path(im)).shape == (120, 160, 3)
+            depth = read_depth(ann.depth_path(im))
+            assert 0.5 < float(np.median(depth)) < 1.2  # the top camera is 1 m above the floor
+    assert all(len(s) == 1 for s in seeds.values())  # 3 piles: one per split
+    assert not (seeds["train"] | seeds["val"]) & seeds["test"] and not seeds["train"] & seeds["val"]
+    assert all(TEST_SEED_BASE <= s < 2 * TEST_SEED_BASE for s in seeds["test"])
+    assert all(s < TEST_SEED_BASE for s in seeds["train"] | seeds["val"])
+    assert meta["test_seed_range"] == [TEST_SEED_BASE, 2 * TEST_SEED_BASE]
+
+
+def test_seed_draws_are_disjoint_unique_and_reproducible():
+    config = SimDatasetConfig(num_scenes=200, seed=11)
+    seeds = split_seeds(config)
+    assert split_sizes(200, 0.1, 0.1) == {"train": 160, "val": 20, "test": 20}
+    assert {k: len(v) for k, v in seeds.items()} == {"train": 160, "val": 20, "test": 20}
+    everything = [s for v in seeds.values() for s in v]
+    assert len(set(everything)) == 200
+    assert min(seeds["test"]) >= TEST_SEED_BASE > max(seeds["train"] + seeds["val"])
+    assert split_seeds(config) == seeds
+    # test piles of one dataset are never training piles of another
+    other = split_seeds(SimDatasetConfig(num_scenes=200, seed=12))
+    assert not set(other["train"]) & set(seeds["test"])
+    assert split_sizes(2, 0.1, 0.1) == {"train": 2, "val": 0, "test": 0}
+
+
+def test_frames_remove_an_unoccluded_object_from_the_top(dataset):
+    out, _ = dataset
+    ann = read_annotations(out / "train" / "annotations.json")
+    frames = sorted(ann.images, key=lambda im: im.extra["frame"])
+    assert [im.extra["frame"] for im in frames] == [0, 1, 2]
+    for before, after in zip(frames, frames[1:]):
+        (gone,) = set(after.extra["removed"]) - set(before.extra["removed"])
+        shown = {inst.extra["instance"]: inst for inst in before.instances}
+        assert gone not in {inst.extra["instance"] for inst in after.instances}
+        if gone in shown:  # nobody occluded the object that was taken out
+            assert shown[gone].occluded_by == []
+        assert len(after.instances) <= len(before.instances)
+
+
+def test_annotation_invariants_and_pycocotools(dataset):
+    out, _ = dataset
+    for split in SPLITS:
+        path = out / split / "annotations.json"
+        ann = read_annotations(path)
+        ids = [inst.id for im in ann.images for inst in im.instances]
+        assert len(ids) == len(set(ids))
+        coco = COCO(str(path))
+        for im in ann.images:
+            visible = np.stack([inst.visible for inst in im.instances])
+            assert (visible.sum(0) <= 1).all()
+            for inst in im.instances:
+                assert not (inst.visible & ~inst.amodal).any()
+                np.testing.assert_array_equal(coco.annToMask(coco.anns[inst.id]).astype(bool), inst.amodal)
+
+
+def test_same_config_gives_the_same_bytes(catalog: Catalog, tmp_path):
+    config = SimDatasetConfig(num_scenes=1, num_objects=3, width=96, height=72, seed=5, write_depth=False)
+    for name in ("a", "b"):
+        build_sim_dataset(tmp_path / name, config, catalog=catalog, progress=False)
+    for rel in ("dataset.json", "train/annotations.json", "train/images/000000.png"):
+        assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel
+    with pytest.raises(InvalidArgumentError, match="already holds"):
+        build_sim_dataset(tmp_path / "a", config, catalog=catalog, progress=False)
+    build_sim_dataset(tmp_path / "a", config, catalog=catalog, overwrite=True, progress=False)
+
+
+def test_the_render_pool_renders_what_the_pile_scene_renders(catalog: Catalog, pile12):
+    scene = pile12.scene
+    with SceneRenderer(scene, 160, 120) as own:
+        direct = render_ground_truth(own)
+    with RenderPool(catalog, WorkspaceLayout(), 160, 120) as pool:
+        pooled = pool.render(scene, list(range(len(scene.instances))))
+    np.testing.assert_array_equal(direct.rgb, pooled.rgb)
+    for a, b in zip(direct.instances, pooled.instances):
+        assert (a.index, a.class_id) == (b.index, b.class_id)
+        np.testing.assert_array_equal(a.visible, b.visible)
+        np.testing.assert_array_equal(a.amodal, b.amodal)
+
+
+def test_bad_configs_are_rejected(catalog: Catalog, tmp_path):
+    with pytest.raises(InvalidArgumentError, match="num_scenes"):
+        SimDatasetConfig(num_scenes=0)
+    with pytest.raises(InvalidArgumentError, match="fraction"):
+        SimDatasetConfig(val_fraction=0.6, test_fraction=0.5)
+    with pytest.raises(InvalidArgumentError, match="num_objects 41"):
+        build_sim_dataset(tmp_path, SimDatasetConfig(num_objects=41), catalog=catalog, progress=False)
