@@ -36,7 +36,7 @@ def test_a_small_benchmark_writes_its_report(tmp_path):
     assert [(r.policy, r.episode) for r in rows] == [("greedy", 0), ("greedy", 1), ("occlusion", 0), ("occlusion", 1)]
     # Same piles for every policy: the same targets, episode by episode.
     assert [r.target for r in rows[:2]] == [r.target for r in rows[2:]]
-    again = run_benchmark(BenchConfig(**{**config.__dict__, "workers": 2}), progress=False)  # worker processes
+    again = run_benchmark(config, progress=False)
     assert [r.scores for r in again] == [r.scores for r in rows]
     summaries = write_report(tmp_path, BenchConfig(**{**config.__dict__, "policies": ("occlusion",)}),
                              [r for r in rows if r.policy == "occlusion"])
@@ -47,3 +47,26 @@ def test_a_small_benchmark_writes_its_report(tmp_path):
     assert (tmp_path / "episode_occlusion.gif").stat().st_size > 1000
     assert summaries[0].episodes == 2 and 0.0 <= summaries[0].success <= 1.0
     assert summarise(rows, "greedy").episodes == 2
+
+
+PARALLEL_SCRIPT = """
+from pilepick.bench.runner import BenchConfig, run_benchmark
+if __name__ == "__main__":
+    config = BenchConfig(episodes=2, policies=("occlusion",), robot="floating", num_objects=6, workers=1)
+    # Worker processes first: this process must not hold an OpenGL context when they start.
+    parallel = run_benchmark(BenchConfig(**{**config.__dict__, "workers": 2}), progress=False)
+    serial = run_benchmark(config, progress=False)
+    assert [r.scores for r in serial] == [r.scores for r in parallel]
+    print("parallel ok")
+"""
+
+
+def test_worker_processes_give_the_serial_results(tmp_path):
+    """Run from a fresh interpreter (see test_env.test_async_vector_env_rollout)."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "parallel.py"
+    script.write_text(PARALLEL_SCRIPT)
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and "parallel ok" in done.stdout, done.stderr[-2000:]

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
-import functools
+import subprocess
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -152,18 +153,28 @@ def test_arm_episode_with_the_occlusion_policy():
     assert info["pick"].ik_iterations > 0
 
 
-def test_async_vector_env_rollout():
-    # "spawn": workers forked from a process that already holds an OpenGL context can hang.
-    make = functools.partial(gym.make, "pilepick:PilePick-v0", **FAST)  # spawned workers import pilepick
+VECTOR_SCRIPT = """
+import functools, numpy as np, gymnasium as gym
+make = functools.partial(gym.make, "pilepick:PilePick-v0", robot="floating", num_objects=6)
+if __name__ == "__main__":
     envs = gym.vector.AsyncVectorEnv([make, make], context="spawn")
-    try:
-        obs, info = envs.reset(seed=[0, 1])
-        assert obs["rgb"].shape == (2, 240, 320, 3)
-        actions = np.array([[120, 160], [120, 160]])
-        obs, rewards, terminated, truncated, info = envs.step(actions)
-        assert rewards.shape == (2,) and obs["depth"].shape == (2, 240, 320)
-    finally:
-        envs.close()
+    obs, info = envs.reset(seed=[0, 1])
+    assert obs["rgb"].shape == (2, 240, 320, 3), obs["rgb"].shape
+    obs, rewards, terminated, truncated, info = envs.step(np.array([[120, 160], [120, 160]]))
+    assert rewards.shape == (2,) and obs["depth"].shape == (2, 240, 320)
+    assert len(info["ground_truth"]) == 2
+    envs.close()
+    print("vector ok")
+"""
+
+
+def test_async_vector_env_rollout(tmp_path):
+    """Two environments in worker processes. Run from a fresh interpreter: worker processes
+    started from a process that already holds OpenGL contexts (this test process) can hang."""
+    script = tmp_path / "vector.py"
+    script.write_text(VECTOR_SCRIPT)
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0 and "vector ok" in done.stdout, done.stderr[-2000:]
 
 
 def test_env_config_validation():
