@@ -14,7 +14,7 @@ from pilepick.data.items import ItemsConfig, read_mask, render_items
 from pilepick.errors import AssetFileError, InvalidArgumentError
 
 # A small, quick network: enough to show it learns the foreground, not the default's quality.
-QUICK = CNNConfig(crop_size=48, channels=8, iterations=120, batch_size=8, seed=0)
+QUICK = CNNConfig(crop_size=48, channels=8, iterations=120, batch_size=8, seed=0, threads=1)
 
 
 def disc_image(rng: np.random.Generator, size: int = 64, level: int = 12) -> tuple[np.ndarray, np.ndarray]:
@@ -77,9 +77,9 @@ def test_cnn_learns_from_noisy_labels_and_is_deterministic():
     pairs = [disc_image(rng) for _ in range(6)]
     images = [p[0] for p in pairs]
     labels = [p[1] for p in pairs]
-    a = train_foreground_cnn(images, labels, CNNConfig(crop_size=48, channels=8, iterations=60))
+    a = train_foreground_cnn(images, labels, CNNConfig(crop_size=48, channels=8, iterations=60, threads=1))
     assert np.mean(a.losses[-10:]) < 0.5 * np.mean(a.losses[:5])
-    few = CNNConfig(crop_size=48, channels=8, iterations=5, seed=7)
+    few = CNNConfig(crop_size=48, channels=8, iterations=5, seed=7, threads=1)
     assert train_foreground_cnn(images, labels, few).losses == train_foreground_cnn(images, labels, few).losses
     image, mask = disc_image(rng)
     assert mask_iou(a.predict(image), mask) > 0.9

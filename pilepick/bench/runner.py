@@ -1,7 +1,8 @@
 """Run picking policies on the same seeded piles, in parallel worker processes.
 
 Episode ``i`` of every policy resets the environment with seed ``seed + i``, so all policies
-face the same piles and targets.
+face the same piles and targets. Workers are started with "spawn"; start them before the calling
+process renders anything (a process holding an OpenGL context can hang its children on start).
 """
 
 from __future__ import annotations

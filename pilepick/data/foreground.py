@@ -411,15 +411,13 @@ def train_foreground_cnn(images: Sequence[np.ndarray], labels: Sequence[np.ndarr
         torch.manual_seed(config.seed)  # nn.Module initialisation draws from torch's default generator
         net = ForegroundNet(config.channels)
         adam = _Adam(list(net.parameters()), config.weight_decay)
-        # Foreground is the minority class; weight it up towards the background's share.
-        pos = min(max(float(sum(y.sum() for y in ys) / sum(y.numel() for y in ys)), 0.02), 0.98)
-        pos_weight = torch.tensor((1.0 - pos) / pos).sqrt()
         losses = []
         net.train()
         for step in tqdm(range(config.iterations), desc="foreground cnn", unit="it", disable=not progress):
             x, y = _crops(gen, xs, ys, config.batch_size, config.crop_size)
             x, y = _augment(gen, x, y, config.darken)
-            loss = F.binary_cross_entropy_with_logits(net(x), y, pos_weight=pos_weight)
+            # Unweighted, so that p > 0.5 is the calibrated cut-off (a foreground weight grows the masks).
+            loss = F.binary_cross_entropy_with_logits(net(x), y)
             net.zero_grad(set_to_none=True)
             loss.backward()
             adam.step(_one_cycle(step, config.iterations, config.lr))

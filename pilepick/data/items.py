@@ -46,6 +46,7 @@ __all__ = [
     "ItemsConfig",
     "atomic_write_bytes",
     "items_from_photos",
+    "photo_files",
     "read_items",
     "read_mask",
     "render_items",

@@ -509,6 +509,8 @@ def build_synth_dataset(out_dir: Path | str, num_images: int, items: ItemSet, co
 
     Image ``i`` is :meth:`Synthesizer.image` ``(seed, i)``, so the files are byte-identical for the
     same items, config and seed. ``DIR/dataset.json`` records the seed, config and item source.
+    ``synthesizer`` (built from ``items`` and ``config`` when None) lets a caller reuse one, or
+    give its own background; its config then replaces ``config``.
     """
     from pilepick.data.sim_dataset import DATASET_FILE
 
