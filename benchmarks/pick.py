@@ -14,7 +14,6 @@ import argparse
 import statistics
 import time
 
-import mujoco
 import numpy as np
 
 import pilepick  # noqa: F401  (headless default)
@@ -27,21 +26,7 @@ from pilepick.sim.ground_truth import render_ground_truth
 from pilepick.sim.pile import make_pile
 from pilepick.sim.render import SceneRenderer
 
-
-def raw_step_time(model: mujoco.MjModel, qpos: np.ndarray, steps: int = 1000) -> float:
-    """Seconds per mj_step of a scene, awake (sleeping off): the cost of a step while things move."""
-    data = mujoco.MjData(model)
-    data.qpos[:] = qpos
-    flags = model.opt.enableflags
-    model.opt.enableflags = flags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
-    try:
-        mujoco.mj_forward(model, data)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            mujoco.mj_step(model, data)
-        return (time.perf_counter() - t0) / steps
-    finally:
-        model.opt.enableflags = flags
+from common import raw_step_time  # benchmarks/common.py
 
 
 def ik_solve_time(repeats: int = 200) -> float:

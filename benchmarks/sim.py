@@ -24,6 +24,8 @@ from pilepick.sim.ground_truth import render_ground_truth
 from pilepick.sim.pile import Pile, make_pile
 from pilepick.sim.render import SceneRenderer
 
+from common import raw_step_time  # benchmarks/common.py
+
 
 def median_time(fn: Callable[[], object], repeats: int) -> float:
     """Median wall time of ``fn()`` in seconds (one warm-up call first)."""
@@ -34,17 +36,6 @@ def median_time(fn: Callable[[], object], repeats: int) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
-
-
-def raw_step_time(pile: Pile, steps: int = 2000) -> float:
-    """Seconds per ``mj_step`` on a copy of the settled scene."""
-    model, data = pile.scene.model, mujoco.MjData(pile.scene.model)
-    data.qpos[:] = pile.scene.data.qpos
-    mujoco.mj_forward(model, data)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        mujoco.mj_step(model, data)
-    return (time.perf_counter() - t0) / steps
 
 
 def pile_rows(catalog, piles: int, seed: int) -> tuple[list[str], Pile]:
@@ -61,7 +52,8 @@ def pile_rows(catalog, piles: int, seed: int) -> tuple[list[str], Pile]:
             occluded.append(np.mean([i.occlusion_ratio >= 0.3 for i in gt.instances]))
             if n == 12 and reference is None:
                 reference = pile
-        step = raw_step_time(reference if n == 12 else pile)
+        ref = reference if n == 12 else pile
+        step = raw_step_time(ref.scene.model, ref.scene.data.qpos)
         rows.append(f"| {n} objects | {statistics.median(walls) * 1e3:.0f} ms | "
                     f"{np.mean(attempts):.2f} | {statistics.median(steps):.0f} | "
                     f"{statistics.median(walls) / (statistics.median(steps) * step):.1f}x | "
@@ -90,8 +82,8 @@ def main() -> None:
     args = parser.parse_args()
     catalog = load_catalog()
     rows, reference = pile_rows(catalog, args.piles, args.seed)
-    step = raw_step_time(reference)
-    print(f"MuJoCo {mujoco.__version__}, raw mj_step on the settled 12-object pile: "
+    step = raw_step_time(reference.scene.model, reference.scene.data.qpos)
+    print(f"MuJoCo {mujoco.__version__}, raw mj_step on the settled 12-object pile, all bodies awake: "
           f"{1 / step:,.0f} steps/s ({step * 1e6:.0f} us/step)\n")
     print("| pile | build + settle (median) | drops per pile | physics steps | wall / raw steps | "
           "objects >= 30 % occluded |")
