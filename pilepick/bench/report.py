@@ -3,16 +3,16 @@ a bar chart and one GIF per policy."""
 
 from __future__ import annotations
 
+import io
 import json
 import math
-import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from pilepick.bench.runner import BenchConfig, EpisodeRow, make_perception
+from pilepick.data.coco import atomic_write_bytes
 from pilepick.env.pilepick_env import PilePickEnv
 from pilepick.policies.base import make_policy
 from pilepick.robot.recording import FrameRecorder, write_gif
@@ -91,11 +91,7 @@ def markdown_table(summaries: list[PolicySummary]) -> str:
 
 
 def _atomic_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=path.suffix)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+    atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def bar_chart(path: Path, summaries: list[PolicySummary], title: str) -> None:
@@ -118,12 +114,10 @@ def bar_chart(path: Path, summaries: list[PolicySummary], title: str) -> None:
     ax.set_title(title, fontsize=9)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8)
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".png")
-    os.close(fd)
-    fig.savefig(tmp)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png")
     plt.close(fig)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+    atomic_write_bytes(path, buffer.getvalue())
 
 
 def record_episode_gif(path: Path, config: BenchConfig, policy_name: str, episode: int = 0, every: int = 6) -> None:

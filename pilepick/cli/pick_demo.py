@@ -20,6 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from pilepick.assets.robot import ArmConfig, FloatingCupConfig
+    from pilepick.data.coco import atomic_write_bytes
     from pilepick.errors import InvalidArgumentError
     from pilepick.policies.pixels import highest_mask, pick_pixel
     from pilepick.robot.pick import pick
@@ -52,10 +53,8 @@ def run(args: argparse.Namespace) -> int:
                   f"{'ok' if result.success else result.failure} ({result.placed_in}); "
                   f"{result.sim_time:.2f} s sim, {result.wall_time:.3f} s wall, {result.ik_iterations} IK solves")
         recorder.detach(robot)
-    args.out.mkdir(parents=True, exist_ok=True)
-    tmp = args.out / "picks.json.tmp"
-    tmp.write_text(json.dumps({"seed": args.seed, "robot": args.robot, "picks": results}, indent=2))
-    tmp.replace(args.out / "picks.json")
+    atomic_write_bytes(args.out / "picks.json",
+                       json.dumps({"seed": args.seed, "robot": args.robot, "picks": results}, indent=2).encode())
     write_gif(args.out / "pick.gif", recorder.frames)
     print(f"wrote {args.out}/picks.json and {args.out}/pick.gif ({len(recorder.frames)} frames)")
     return 0

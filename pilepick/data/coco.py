@@ -382,7 +382,7 @@ def write_annotations(path: PathLike, annotations: AnnotationSet) -> None:
     """
     data = annotations_to_coco(annotations)
     text = json.dumps(data, allow_nan=False, separators=(",", ":"), default=_json_default)
-    _atomic_write_bytes(Path(path), text.encode("utf-8"))
+    atomic_write_bytes(Path(path), text.encode("utf-8"))
 
 
 def _categories_to_coco(categories: list[Category]) -> list[dict[str, Any]]:
@@ -789,7 +789,7 @@ def write_rgb(path: PathLike, rgb: np.ndarray) -> None:
     is_rgb = isinstance(rgb, np.ndarray) and rgb.ndim == 3 and rgb.shape[2] == 3
     if not is_rgb or rgb.dtype != np.uint8:
         raise InvalidArgumentError(f"rgb must be an (H, W, 3) uint8 array, got {_describe(rgb)}")
-    _atomic_write_bytes(path, _encode_png(path, np.ascontiguousarray(rgb[..., ::-1])))
+    atomic_write_bytes(path, _encode_png(path, np.ascontiguousarray(rgb[..., ::-1])))
 
 
 def read_rgb(path: PathLike) -> np.ndarray:
@@ -841,7 +841,7 @@ def write_depth(path: PathLike, depth: np.ndarray) -> None:
             f"depth must be <= {MAX_DEPTH_M} m to fit a 16-bit millimetre PNG, "
             f"got a maximum of {metres.max()} m"
         )
-    _atomic_write_bytes(path, _encode_png(path, millimetres.astype(np.uint16)))
+    atomic_write_bytes(path, _encode_png(path, millimetres.astype(np.uint16)))
 
 
 def read_depth(path: PathLike) -> np.ndarray:
@@ -888,8 +888,11 @@ def _read_image(path: Path) -> np.ndarray:
 # --- helpers ---------------------------------------------------------------------------------
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file next to ``path``, then rename it over ``path``."""
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to a temporary file next to ``path``, then rename it over ``path``.
+
+    The one atomic writer of the project: a file is either the old one or the complete new one.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
     try:

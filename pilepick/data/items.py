@@ -18,11 +18,9 @@ Photos a user brings (``items_from_photos``) use the same layout, with masks ext
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
-import secrets
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -34,7 +32,7 @@ import numpy as np
 from tqdm import tqdm
 
 from pilepick.assets import ObjectModel
-from pilepick.data.coco import Category, read_rgb, write_rgb
+from pilepick.data.coco import Category, atomic_write_bytes, read_rgb, write_rgb
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.sim.scene import PhysicsConfig, add_object
 
@@ -44,7 +42,6 @@ __all__ = [
     "ItemSet",
     "ItemView",
     "ItemsConfig",
-    "atomic_write_bytes",
     "items_from_photos",
     "photo_files",
     "read_items",
@@ -376,19 +373,6 @@ def read_mask(path: Path | str) -> np.ndarray:
         raise CorruptFileError(f"mask file {str(path)!r} is {image.dtype} with shape {image.shape}, "
                                "expected a single-channel 8-bit PNG")
     return image >= 128
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path``, then rename it over ``path`` (parents made)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-    try:
-        tmp.write_bytes(data)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
 
 
 # --- item folders ----------------------------------------------------------------------------

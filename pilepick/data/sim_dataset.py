@@ -34,8 +34,8 @@ import numpy as np
 from tqdm import tqdm
 
 from pilepick.assets import Catalog, ObjectModel, load_catalog
-from pilepick.data.coco import AnnotationSet, ImageRecord, write_annotations, write_depth, write_rgb
-from pilepick.data.items import atomic_write_bytes
+from pilepick.data.coco import (AnnotationSet, ImageRecord, atomic_write_bytes, write_annotations, write_depth,
+                                write_rgb)
 from pilepick.data.scenes import categories_of, truth_to_record
 from pilepick.errors import InvalidArgumentError, PileGenerationError
 from pilepick.sim.ground_truth import GroundTruth, render_ground_truth

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import imageio.v3 as iio
 import numpy as np
 
+from pilepick.data.coco import atomic_write_bytes
 from pilepick.robot.robots import SuctionRobot
 from pilepick.sim.render import SceneRenderer
 
@@ -45,14 +44,5 @@ class FrameRecorder:
 
 def write_gif(path: Path | str, frames: list[np.ndarray], fps: float = 10.0) -> None:
     """Write (H, W, 3) uint8 frames as a looping GIF, atomically (temporary file, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".gif", dir=path.parent)
-    os.close(fd)
-    try:
-        iio.imwrite(tmp, np.stack(frames), extension=".gif", duration=1000.0 / fps, loop=0)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    data = iio.imwrite("<bytes>", np.stack(frames), extension=".gif", duration=1000.0 / fps, loop=0)
+    atomic_write_bytes(Path(path), data)

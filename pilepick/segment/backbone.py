@@ -1,0 +1,127 @@
+"""ResNet C4 trunk (conv1 .. res4, stride 16) and the res5 RoI head, from torchvision blocks.
+
+At the standard width (``base_width=64``) the network is ``torchvision.models.resnetXX``
+(``weights=None``) with its norm layers swapped; narrower widths (for tests) are built
+from the same torchvision ``BasicBlock`` / ``Bottleneck`` classes. res5 (``layer4``) runs at
+stride 1, as in the authors' code: 7x7 RoI features in, 7x7 out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torchvision
+from torch import nn
+from torchvision.models.resnet import BasicBlock, Bottleneck
+
+from pilepick.errors import InvalidArgumentError
+
+__all__ = ["ResNetParts", "build_resnet_parts", "count_parameters", "norm_layer_factory"]
+
+_LAYERS: dict[str, tuple[type[nn.Module], tuple[int, int, int, int]]] = {
+    "resnet18": (BasicBlock, (2, 2, 2, 2)),
+    "resnet34": (BasicBlock, (3, 4, 6, 3)),
+    "resnet50": (Bottleneck, (3, 4, 6, 3)),
+    "resnet101": (Bottleneck, (3, 4, 23, 3)),
+}
+
+
+@dataclass
+class ResNetParts:
+    """The pieces of a ResNet used by the C4 Mask R-CNN.
+
+    Attributes:
+        trunk: conv1, norm, ReLU, max-pool, res2, res3, res4: ``(B, 3, H, W)`` ->
+            ``(B, c4_channels, H/16, W/16)``.
+        res5: ``(R, c4_channels, S, S)`` -> ``(R, res5_channels, S, S)`` (stride 1).
+        c4_channels, res5_channels: channel counts.
+    """
+
+    trunk: nn.Sequential
+    res5: nn.Sequential
+    c4_channels: int
+    res5_channels: int
+
+
+def norm_layer_factory(norm: str) -> Callable[[int], nn.Module]:
+    """``"group"`` -> GroupNorm with gcd(32, C) groups (32 for every standard width);
+    ``"batch"`` -> BatchNorm2d."""
+    if norm == "group":
+        return lambda channels: nn.GroupNorm(math.gcd(32, channels), channels)
+    if norm == "batch":
+        return nn.BatchNorm2d
+    raise InvalidArgumentError(f"norm must be 'group' or 'batch', got {norm!r}")
+
+
+def build_resnet_parts(backbone: str, base_width: int = 64, norm: str = "group") -> ResNetParts:
+    """Build the C4 trunk and the stride-1 res5 of ``backbone`` (random init)."""
+    if backbone not in _LAYERS:
+        raise InvalidArgumentError(f"backbone must be one of {tuple(_LAYERS)}, got {backbone!r}")
+    norm_layer = norm_layer_factory(norm)
+    if base_width == 64:
+        net = getattr(torchvision.models, backbone)(weights=None, norm_layer=norm_layer)
+    else:
+        net = _narrow_resnet(backbone, base_width, norm_layer)
+    _set_first_block_stride_1(net.layer4)
+    block, _ = _LAYERS[backbone]
+    expansion = block.expansion  # type: ignore[attr-defined]
+    trunk = nn.Sequential(net.conv1, net.bn1, net.relu, net.maxpool, net.layer1, net.layer2, net.layer3)
+    return ResNetParts(
+        trunk=trunk,
+        res5=net.layer4,
+        c4_channels=4 * base_width * expansion,
+        res5_channels=8 * base_width * expansion,
+    )
+
+
+class _Net(nn.Module):
+    """Holder with torchvision ResNet's attribute names."""
+
+
+def _narrow_resnet(backbone: str, width: int, norm_layer: Callable[[int], nn.Module]) -> nn.Module:
+    if width < 1:
+        raise InvalidArgumentError(f"base_width must be >= 1, got {width}")
+    block, layers = _LAYERS[backbone]
+    net = _Net()
+    net.conv1 = nn.Conv2d(3, width, kernel_size=7, stride=2, padding=3, bias=False)
+    net.bn1 = norm_layer(width)
+    net.relu = nn.ReLU(inplace=True)
+    net.maxpool = nn.MaxPool2d(kernel_size=3, stride=2, padding=1)
+    inplanes = width
+    for k, (blocks, stride) in enumerate(zip(layers, (1, 2, 2, 2))):
+        stage, inplanes = _stage(block, inplanes, width * 2**k, blocks, stride, norm_layer)
+        setattr(net, f"layer{k + 1}", stage)
+    for m in net.modules():  # torchvision ResNet's initialisation
+        if isinstance(m, nn.Conv2d):
+            nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
+    return net
+
+
+def _stage(
+    block: type[nn.Module], inplanes: int, planes: int, blocks: int, stride: int,
+    norm_layer: Callable[[int], nn.Module],
+) -> tuple[nn.Sequential, int]:
+    out = planes * block.expansion  # type: ignore[attr-defined]
+    downsample = None
+    if stride != 1 or inplanes != out:
+        downsample = nn.Sequential(
+            nn.Conv2d(inplanes, out, kernel_size=1, stride=stride, bias=False), norm_layer(out)
+        )
+    layers = [block(inplanes, planes, stride, downsample, norm_layer=norm_layer)]
+    layers += [block(out, planes, norm_layer=norm_layer) for _ in range(1, blocks)]
+    return nn.Sequential(*layers), out
+
+
+def _set_first_block_stride_1(stage: nn.Sequential) -> None:
+    """Make res5 keep its input size: its only strided convs are in the first block."""
+    for m in stage[0].modules():
+        if isinstance(m, nn.Conv2d) and m.stride != (1, 1):
+            m.stride = (1, 1)
+
+
+def count_parameters(module: nn.Module) -> int:
+    """Number of scalar parameters of ``module``."""
+    return sum(p.numel() for p in module.parameters())
+

@@ -1,0 +1,213 @@
+"""Configuration of the instance occlusion segmentation models (Mask R-CNN C4, 3-class masks).
+
+Two presets:
+
+* :meth:`SegmenterConfig.cpu` (the dataclass defaults): ResNet-18 C4 with GroupNorm, trained
+  from scratch on 320x240 images, anchors 16/32/64/128 px, 256 RoIs per image and fewer
+  RPN proposals, sized after the CPU measurements in the project's machine facts.
+* :meth:`SegmenterConfig.paper`: the paper's and the authors' code's values (ResNet-50 C4,
+  short side 600 / long side 1000, anchor scales (4, 8, 16, 32) x stride 16, RPN hidden 512,
+  512 RoIs, 12000/2000 train and 6000/1000 test proposals).
+
+Where the paper and the authors' code state a value, the field's comment says which one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+from pilepick.errors import InvalidArgumentError
+
+__all__ = ["BACKBONES", "NORMS", "VARIANTS", "SegmenterConfig"]
+
+#: Model variants: stage-1 softmax masks, the same with the mask loss doubled, and relook.
+VARIANTS = ("softmax", "softmax_x2", "relook")
+#: ResNet depths usable as the C4 backbone.
+BACKBONES = ("resnet18", "resnet34", "resnet50", "resnet101")
+#: Normalisation layers: GroupNorm (default; trains from scratch at batch 1-2) or BatchNorm.
+NORMS = ("group", "batch")
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+#: The C4 feature map has stride 16 (conv1 .. res4).
+FEATURE_STRIDE = 16
+
+
+@dataclass(frozen=True)
+class SegmenterConfig:
+    """Everything that fixes the model's structure and its train / test behaviour.
+
+    Attributes:
+        num_classes: foreground classes K; labels are 1..K (0 is background). The model's
+            label is used as the catalog class id.
+        variant: ``"softmax"``, ``"softmax_x2"`` (mask loss x2) or ``"relook"`` (paper).
+        backbone: ResNet depth of the C4 trunk (conv1..res4) and of the res5 head.
+        base_width: channels of conv1/res2 (64 = the standard ResNet); smaller values
+            narrow every stage proportionally (for tests).
+        norm: ``"group"`` (GroupNorm, gcd(32, channels) groups) or ``"batch"``. The authors
+            froze ImageNet BatchNorm; we train from scratch, so it is trainable here.
+        min_size, max_size: images are resized so the short side is ``min_size`` unless the
+            long side would exceed ``max_size`` (paper: 600 / 1000).
+        image_mean, image_std: per-channel RGB normalisation of [0, 1] images.
+        anchor_sizes: anchor side lengths in input pixels (code: scales (4, 8, 16, 32)
+            x stride 16 = 64..512 px; the paper only says four scales). ``aspect_ratios``:
+            code (0.5, 1, 2); the paper says three ratios.
+        rpn_hidden_channels: RPN 3x3 conv width (paper: 512, not Mask R-CNN's 1024).
+        rpn_pre_nms_train, rpn_post_nms_train, rpn_pre_nms_test, rpn_post_nms_test: proposals
+            kept before / after RPN NMS (code: 12000/2000 train, 6000/1000 test).
+        rpn_nms_thresh, rpn_fg_iou, rpn_bg_iou, rpn_batch_per_image, rpn_positive_fraction:
+            Faster R-CNN's RPN defaults (0.7, 0.7, 0.3, 256, 0.5).
+        rois_per_image, roi_positive_fraction, roi_fg_iou, roi_bg_iou: RoI sampling (paper
+            and code: 512 RoIs, foreground IoU >= 0.5). The positive fraction follows the
+            code, 25 %; the paper's "foreground:background = 1:4" is 0.2.
+        roi_size: RoIAlign output side for the box and mask heads (code: 7; res5 runs at
+            stride 1 so the mask deconv makes 14x14).
+        roi_sampling_ratio: RoIAlign bilinear samples per bin side.
+        mask_channels: channels of the 2x2 stride-2 mask deconv (code: 256).
+        score_thresh, nms_thresh, detections_per_img: inference (code: 0.05, 0.3, 100).
+        relook_stage1_loss: relook loss = CE(stage 1) + CE(stage 1 + stage 2) when True (the
+            authors' deployed code, default); False keeps only the loss on the fused result,
+            as the paper's text describes.
+    """
+
+    num_classes: int
+    variant: str = "relook"
+    backbone: str = "resnet18"
+    base_width: int = 64
+    norm: str = "group"
+    min_size: int = 240
+    max_size: int = 320
+    image_mean: tuple[float, ...] = IMAGENET_MEAN
+    image_std: tuple[float, ...] = IMAGENET_STD
+    anchor_sizes: tuple[int, ...] = (16, 32, 64, 128)
+    aspect_ratios: tuple[float, ...] = (0.5, 1.0, 2.0)
+    rpn_hidden_channels: int = 256
+    rpn_pre_nms_train: int = 2000
+    rpn_post_nms_train: int = 500
+    rpn_pre_nms_test: int = 1000
+    rpn_post_nms_test: int = 100
+    rpn_nms_thresh: float = 0.7
+    rpn_fg_iou: float = 0.7
+    rpn_bg_iou: float = 0.3
+    rpn_batch_per_image: int = 256
+    rpn_positive_fraction: float = 0.5
+    rois_per_image: int = 256
+    roi_positive_fraction: float = 0.25
+    roi_fg_iou: float = 0.5
+    roi_bg_iou: float = 0.5
+    roi_size: int = 7
+    roi_sampling_ratio: int = 2
+    mask_channels: int = 256
+    score_thresh: float = 0.05
+    nms_thresh: float = 0.3
+    detections_per_img: int = 100
+    relook_stage1_loss: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("image_mean", "image_std", "anchor_sizes", "aspect_ratios"):
+            object.__setattr__(self, name, tuple(getattr(self, name)))
+        _check_choice("variant", self.variant, VARIANTS)
+        _check_choice("backbone", self.backbone, BACKBONES)
+        _check_choice("norm", self.norm, NORMS)
+        for name in ("num_classes", "base_width", "min_size", "max_size", "rpn_hidden_channels",
+                     "rpn_pre_nms_train", "rpn_post_nms_train", "rpn_pre_nms_test",
+                     "rpn_post_nms_test", "rpn_batch_per_image", "rois_per_image", "roi_size",
+                     "roi_sampling_ratio", "mask_channels", "detections_per_img"):
+            _check_positive_int(name, getattr(self, name))
+        if not isinstance(self.relook_stage1_loss, bool):
+            raise InvalidArgumentError(
+                f"relook_stage1_loss must be a bool, got {self.relook_stage1_loss!r}")
+        if self.max_size < self.min_size:
+            raise InvalidArgumentError(
+                f"max_size {self.max_size} must be >= min_size {self.min_size}"
+            )
+        for name in ("rpn_nms_thresh", "rpn_fg_iou", "rpn_bg_iou", "rpn_positive_fraction",
+                     "roi_positive_fraction", "roi_fg_iou", "roi_bg_iou", "score_thresh",
+                     "nms_thresh"):
+            _check_fraction(name, getattr(self, name))
+        if len(self.image_mean) != 3 or len(self.image_std) != 3 or min(self.image_std) <= 0:
+            raise InvalidArgumentError(
+                f"image_mean {self.image_mean} and image_std {self.image_std} must hold 3 values "
+                "each, std > 0"
+            )
+        if not self.anchor_sizes or not self.aspect_ratios:
+            raise InvalidArgumentError("anchor_sizes and aspect_ratios must not be empty")
+        if min(self.anchor_sizes) <= 0 or min(self.aspect_ratios) <= 0:
+            raise InvalidArgumentError(
+                f"anchor_sizes {self.anchor_sizes} and aspect_ratios {self.aspect_ratios} "
+                "must be > 0"
+            )
+
+    @classmethod
+    def cpu(cls, num_classes: int, variant: str = "relook", **overrides: Any) -> SegmenterConfig:
+        """The CPU default (the dataclass defaults), with ``overrides`` applied."""
+        return cls(num_classes=num_classes, variant=variant, **overrides)
+
+    @classmethod
+    def paper(cls, num_classes: int, variant: str = "relook", **overrides: Any) -> SegmenterConfig:
+        """The paper's / authors' code's values (see the class docstring per field)."""
+        values: dict[str, Any] = dict(
+            backbone="resnet50",
+            min_size=600,
+            max_size=1000,
+            anchor_sizes=tuple(s * FEATURE_STRIDE for s in (4, 8, 16, 32)),
+            rpn_hidden_channels=512,
+            rpn_pre_nms_train=12000,
+            rpn_post_nms_train=2000,
+            rpn_pre_nms_test=6000,
+            rpn_post_nms_test=1000,
+            rois_per_image=512,
+        )
+        values.update(overrides)
+        return cls(num_classes=num_classes, variant=variant, **values)
+
+    @property
+    def mask_loss_weight(self) -> float:
+        """Weight of the stage-1 mask loss: 2 for ``softmax_x2``, else 1."""
+        return 2.0 if self.variant == "softmax_x2" else 1.0
+
+    @property
+    def relook(self) -> bool:
+        """Whether the model has the relook (density map) second stage."""
+        return self.variant == "relook"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable dict (tuples become lists)."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SegmenterConfig:
+        """Inverse of :meth:`to_dict`; unknown keys raise InvalidArgumentError."""
+        if not isinstance(data, dict):
+            raise InvalidArgumentError(f"config must be a dict, got {type(data).__name__}")
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise InvalidArgumentError(f"unknown config keys {unknown}; expected some of {sorted(known)}")
+        if "num_classes" not in data:
+            raise InvalidArgumentError("config has no 'num_classes'")
+        return cls(**data)
+
+    def replace(self, **changes: Any) -> SegmenterConfig:
+        """Copy with fields changed (validated again)."""
+        return replace(self, **changes)
+
+
+def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise InvalidArgumentError(f"{name} must be one of {choices}, got {value!r}")
+
+
+def _check_positive_int(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise InvalidArgumentError(f"{name} must be an int >= 1, got {value!r}")
+
+
+def _check_fraction(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+        math.isfinite(value) and 0.0 <= value <= 1.0
+    ):
+        raise InvalidArgumentError(f"{name} must be a number in [0, 1], got {value!r}")

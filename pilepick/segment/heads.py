@@ -1,0 +1,222 @@
+"""RoI heads of the C4 Mask R-CNN with 3-class softmax masks and the optional relook stage.
+
+Built on torchvision's :class:`~torchvision.models.detection.roi_heads.RoIHeads` (proposal
+matching, RoI sampling, box coding, the Fast R-CNN loss, per-class NMS); this module adds
+what the paper adds:
+
+* One res5 shared by the box branch and the mask branch (C4 design): RoIAlign 7x7 on the C4
+  map -> res5 (stride 1) -> mean pool -> class / box (``FastRCNNPredictor``), and for the
+  mask -> 2x2 stride-2 deconv to ``mask_channels`` at 14x14 + ReLU -> 1x1 conv to
+  ``num_classes * 3`` (class-specific; bg / visible / occluded). The label's 3 channels are
+  used: the GT label in training, the predicted label at test time.
+* Loss: softmax cross-entropy over the 3 channels on the positive RoIs (x2 for
+  ``softmax_x2``).
+* Relook: the stage-1 probabilities (detached) make an instance density map
+  (:func:`~pilepick.segment.masks.instance_density_map`), concatenated with the C4 map ->
+  3x3 conv to C4 channels + ReLU -> RoIAlign 7x7 on the same RoIs -> the SAME res5 and
+  deconv modules -> 1x1 conv to 3 channels (class-agnostic). Fused logits = stage 1 +
+  stage 2; loss = CE(stage 1) + CE(stage 1 + stage 2) (authors' code; the paper's text
+  puts the loss on the fused result only: ``relook_stage1_loss=False``). In training the
+  density map is made from all sampled positive RoIs (no NMS), at test time from the
+  detections after NMS, as the paper describes.
+* Inference: per-class NMS 0.3, score > 0.05, at most 100 detections (authors' code), then
+  the mask branch is run again on the detected boxes (the paper's "more accurate boxes").
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+from torchvision.models.detection.faster_rcnn import FastRCNNPredictor
+from torchvision.models.detection.roi_heads import RoIHeads, fastrcnn_loss
+from torchvision.ops import roi_align
+
+from pilepick.segment.config import FEATURE_STRIDE, SegmenterConfig
+from pilepick.segment.masks import NUM_MASK_CLASSES, instance_density_map, mask_targets
+
+__all__ = ["OcclusionRoIHeads"]
+
+
+class OcclusionRoIHeads(RoIHeads):
+    """Box + 3-class mask heads on the C4 feature map (see the module docstring).
+
+    Args:
+        config: the model configuration.
+        c4_channels: channels of the C4 feature map.
+        res5: the stride-1 res5 module, ``(R, c4_channels, S, S) -> (R, res5_channels, S, S)``.
+        res5_channels: its output channels.
+    """
+
+    def __init__(self, config: SegmenterConfig, c4_channels: int, res5: nn.Module,
+                 res5_channels: int) -> None:
+        super().__init__(
+            box_roi_pool=None,
+            box_head=None,
+            box_predictor=FastRCNNPredictor(res5_channels, config.num_classes + 1),
+            fg_iou_thresh=config.roi_fg_iou,
+            bg_iou_thresh=config.roi_bg_iou,
+            batch_size_per_image=config.rois_per_image,
+            positive_fraction=config.roi_positive_fraction,
+            bbox_reg_weights=None,
+            score_thresh=config.score_thresh,
+            nms_thresh=config.nms_thresh,
+            detections_per_img=config.detections_per_img,
+        )
+        self.num_classes = config.num_classes
+        self.roi_size = config.roi_size
+        self.sampling_ratio = config.roi_sampling_ratio
+        self.mask_loss_weight = config.mask_loss_weight
+        self.stage1_loss = not config.relook or config.relook_stage1_loss
+        self.res5 = res5
+        self.mask_deconv = nn.ConvTranspose2d(res5_channels, config.mask_channels, 2, stride=2)
+        self.mask_logits = nn.Conv2d(config.mask_channels, config.num_classes * NUM_MASK_CLASSES, 1)
+        hidden: list[nn.Module] = [self.mask_deconv]
+        outputs: list[nn.Module] = [self.mask_logits]
+        self.relook_conv: nn.Conv2d | None = None
+        self.relook_logits: nn.Conv2d | None = None
+        if config.relook:
+            self.relook_conv = nn.Conv2d(NUM_MASK_CLASSES + c4_channels, c4_channels, 3, padding=1)
+            self.relook_logits = nn.Conv2d(config.mask_channels, NUM_MASK_CLASSES, 1)
+            hidden.append(self.relook_conv)
+            outputs.append(self.relook_logits)
+        # Detectron's mask-head init: MSRA fill for hidden layers, std 0.001 for the logits.
+        for layer in hidden:
+            nn.init.kaiming_normal_(layer.weight, mode="fan_out", nonlinearity="relu")
+            nn.init.zeros_(layer.bias)
+        for layer in outputs:
+            nn.init.normal_(layer.weight, std=0.001)
+            nn.init.zeros_(layer.bias)
+
+    @property
+    def mask_size(self) -> int:
+        """Side M of the predicted masks (2 x ``roi_size``)."""
+        return 2 * self.roi_size
+
+    # --- pieces ----------------------------------------------------------------------------
+
+    def roi_features(self, features: Tensor, boxes: list[Tensor]) -> Tensor:
+        """RoIAlign ``(B, C, h, w)`` stride-16 features on per-image ``(R_i, 4)`` input-pixel
+        boxes -> ``(sum R_i, C, S, S)``."""
+        return roi_align(features, boxes, self.roi_size, spatial_scale=1.0 / FEATURE_STRIDE,
+                         sampling_ratio=self.sampling_ratio)
+
+    def box_outputs(self, res5_out: Tensor) -> tuple[Tensor, Tensor]:
+        """``(R, C5, S, S)`` -> class logits ``(R, K + 1)`` and box deltas ``(R, 4 (K + 1))``."""
+        return self.box_predictor(res5_out.mean(dim=(2, 3)))
+
+    def stage1_logits(self, res5_out: Tensor, labels: Tensor) -> Tensor:
+        """``(R, C5, S, S)`` res5 output and ``(R,)`` labels in 1..K -> ``(R, 3, M, M)``
+        mask logits of each RoI's label."""
+        x = self.mask_logits(F.relu(self.mask_deconv(res5_out)))
+        x = x.view(x.shape[0], self.num_classes, NUM_MASK_CLASSES, *x.shape[2:])
+        return x[torch.arange(x.shape[0], device=x.device), labels - 1]
+
+    def stage2_logits(self, features: Tensor, boxes: list[Tensor], logits1: Tensor) -> Tensor:
+        """Relook: ``(R, 3, M, M)`` class-agnostic logits from the density map of the RoIs'
+        stage-1 probabilities (``logits1``, ``(R, 3, M, M)``, detached here)."""
+        assert self.relook_conv is not None and self.relook_logits is not None
+        batch_index = torch.cat([
+            torch.full((len(b),), i, dtype=torch.int64, device=features.device)
+            for i, b in enumerate(boxes)
+        ])
+        density = instance_density_map(
+            F.softmax(logits1.detach(), dim=1), torch.cat(boxes), batch_index,
+            (features.shape[0], features.shape[2], features.shape[3]), 1.0 / FEATURE_STRIDE,
+        )
+        relook = F.relu(self.relook_conv(torch.cat([density, features], dim=1)))
+        x = self.res5(self.roi_features(relook, boxes))
+        return self.relook_logits(F.relu(self.mask_deconv(x)))
+
+    # --- forward ---------------------------------------------------------------------------
+
+    def forward(  # type: ignore[override]
+        self,
+        features: Tensor,
+        proposals: list[Tensor],
+        image_shapes: list[tuple[int, int]],
+        targets: list[dict[str, Tensor]] | None = None,
+    ) -> tuple[list[dict[str, Tensor]], dict[str, Tensor]]:
+        """Train: losses from sampled proposals. Eval: detections with fused mask logits.
+
+        Args:
+            features: ``(B, C4, h, w)`` C4 feature map.
+            proposals: per image ``(P_i, 4)`` RPN boxes in input pixels.
+            image_shapes: per image ``(H_i, W_i)`` before padding.
+            targets: training only: per image ``boxes (N, 4)``, ``labels (N,)`` and
+                ``masks (N, H, W) uint8`` label maps (0 / 1 / 2).
+
+        Returns:
+            ``(detections, losses)``. In eval, each detection dict holds ``boxes (D, 4)``,
+            ``scores (D,)``, ``labels (D,)`` and ``mask_logits (D, 3, M, M)``; in training the
+            list is empty and ``losses`` holds ``loss_classifier``, ``loss_box_reg``,
+            ``loss_mask`` (stage 1; left out for relook with ``relook_stage1_loss=False``)
+            and, for relook, ``loss_mask_relook`` (the fused logits).
+        """
+        if self.training:
+            if targets is None:
+                raise ValueError("targets are needed in training mode")
+            return [], self._losses(features, proposals, targets)
+        return self._detect(features, proposals, image_shapes), {}
+
+    def _losses(self, features: Tensor, proposals: list[Tensor],
+                targets: list[dict[str, Tensor]]) -> dict[str, Tensor]:
+        proposals, matched_idxs, labels, regression_targets = self.select_training_samples(
+            proposals, targets)
+        res5_out = self.res5(self.roi_features(features, proposals))
+        class_logits, box_regression = self.box_outputs(res5_out)
+        loss_classifier, loss_box_reg = fastrcnn_loss(class_logits, box_regression, labels,
+                                                      regression_targets)
+        positive = [torch.where(lab > 0)[0] for lab in labels]
+        offsets = torch.cumsum(torch.tensor([0] + [len(p) for p in proposals[:-1]]), 0).tolist()
+        flat = torch.cat([idx + off for idx, off in zip(positive, offsets)])
+        pos_boxes = [p[idx] for p, idx in zip(proposals, positive)]
+        pos_labels = torch.cat([lab[idx] for lab, idx in zip(labels, positive)])
+        gt = torch.cat([
+            mask_targets(t["masks"], b, m[idx], self.mask_size)
+            for t, b, m, idx in zip(targets, pos_boxes, matched_idxs, positive)
+        ])
+        logits1 = self.stage1_logits(res5_out[flat], pos_labels)
+        losses = {"loss_classifier": loss_classifier, "loss_box_reg": loss_box_reg}
+        if self.stage1_loss:
+            losses["loss_mask"] = self.mask_loss_weight * _mask_loss(logits1, gt)
+        if self.relook_conv is not None:
+            if flat.numel():
+                logits2 = self.stage2_logits(features, pos_boxes, logits1)
+                losses["loss_mask_relook"] = _mask_loss(logits1 + logits2, gt)
+            else:  # no GT in the batch: nothing to relook at
+                losses["loss_mask_relook"] = _mask_loss(logits1, gt)
+        return losses
+
+    def _detect(self, features: Tensor, proposals: list[Tensor],
+                image_shapes: list[tuple[int, int]]) -> list[dict[str, Tensor]]:
+        res5_out = self.res5(self.roi_features(features, proposals))
+        class_logits, box_regression = self.box_outputs(res5_out)
+        boxes, scores, labels = self.postprocess_detections(class_logits, box_regression,
+                                                            proposals, image_shapes)
+        logits = self.fused_mask_logits(features, boxes, labels)
+        counts = [len(b) for b in boxes]
+        return [
+            {"boxes": b, "scores": s, "labels": lab, "mask_logits": m}
+            for b, s, lab, m in zip(boxes, scores, labels, logits.split(counts))
+        ]
+
+    def fused_mask_logits(self, features: Tensor, boxes: list[Tensor], labels: list[Tensor]
+                          ) -> Tensor:
+        """Mask logits ``(sum D_i, 3, M, M)`` of per-image boxes ``(D_i, 4)`` with labels
+        ``(D_i,)``: stage 1 of each label, plus stage 2 for relook."""
+        m = self.mask_size
+        total = sum(len(b) for b in boxes)
+        if total == 0:
+            return features.new_zeros((0, NUM_MASK_CLASSES, m, m))
+        logits = self.stage1_logits(self.res5(self.roi_features(features, boxes)), torch.cat(labels))
+        if self.relook_conv is not None:
+            logits = logits + self.stage2_logits(features, boxes, logits)
+        return logits
+
+
+def _mask_loss(logits: Tensor, targets: Tensor) -> Tensor:
+    """Mean softmax cross-entropy over ``(P, 3, M, M)`` logits; 0 (with a graph) for P = 0."""
+    if logits.shape[0] == 0:
+        return logits.sum() * 0.0
+    return F.cross_entropy(logits, targets)

@@ -1,0 +1,262 @@
+"""Mask R-CNN (C4 ResNet) for instance occlusion segmentation: softmax, softmax_x2, relook.
+
+The model follows torchvision's detection API:
+
+* train mode: ``model(images, targets) -> dict of scalar losses``;
+* eval mode: ``model(images) -> list of per-image dicts`` with ``boxes (N, 4) float32``
+  (xyxy input pixels), ``labels (N,) int64`` (1..K), ``scores (N,) float32``,
+  ``visible_masks (N, H, W) bool`` and ``occluded_masks (N, H, W) bool``.
+
+``images`` is a list of ``(3, H, W)`` float tensors in [0, 1] (RGB). ``targets`` is a list
+of dicts with ``boxes (N, 4) float`` (amodal boxes, xyxy pixels), ``labels (N,) int64 >= 1``,
+``visible_masks (N, H, W) uint8/bool`` and ``occluded_masks (N, H, W) uint8/bool``
+(disjoint per instance). :func:`target_from_masks` builds one from masks.
+
+Pieces from torchvision: ``GeneralizedRCNNTransform`` (normalise, resize, batch),
+``AnchorGenerator``, ``RegionProposalNetwork``, ``RoIHeads`` (sampling, box coding, NMS),
+``roi_align``; the rest is in :mod:`pilepick.segment.heads` and :mod:`pilepick.segment.masks`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+from torchvision.models.detection.anchor_utils import AnchorGenerator
+from torchvision.models.detection.rpn import RegionProposalNetwork
+from torchvision.models.detection.transform import GeneralizedRCNNTransform, resize_boxes
+
+from pilepick.data.coco import ImageRecord
+from pilepick.errors import InvalidArgumentError
+from pilepick.perception.base import Perceived, perceived_from_masks
+from pilepick.segment.backbone import build_resnet_parts
+from pilepick.segment.config import SegmenterConfig
+from pilepick.segment.heads import OcclusionRoIHeads
+from pilepick.segment.masks import OCCLUDED, VISIBLE, label_maps, paste_mask_labels
+
+__all__ = [
+    "OcclusionMaskRCNN",
+    "RPNHiddenHead",
+    "build_model",
+    "image_to_tensor",
+    "predict_perceived",
+    "target_from_masks",
+    "target_from_record",
+]
+
+
+class RPNHiddenHead(nn.Module):
+    """RPN head with a configurable hidden width (paper: 512): 3x3 conv + ReLU, then 1x1
+    objectness ``(B, A, h, w)`` and box deltas ``(B, 4A, h, w)`` per feature level."""
+
+    def __init__(self, in_channels: int, hidden_channels: int, num_anchors: int) -> None:
+        super().__init__()
+        self.conv = nn.Conv2d(in_channels, hidden_channels, 3, padding=1)
+        self.cls_logits = nn.Conv2d(hidden_channels, num_anchors, 1)
+        self.bbox_pred = nn.Conv2d(hidden_channels, 4 * num_anchors, 1)
+        for layer in (self.conv, self.cls_logits, self.bbox_pred):
+            nn.init.normal_(layer.weight, std=0.01)
+            nn.init.zeros_(layer.bias)
+
+    def forward(self, features: list[Tensor]) -> tuple[list[Tensor], list[Tensor]]:
+        hidden = [torch.relu(self.conv(f)) for f in features]
+        return [self.cls_logits(h) for h in hidden], [self.bbox_pred(h) for h in hidden]
+
+
+class OcclusionMaskRCNN(nn.Module):
+    """Mask R-CNN C4 with bg / visible / occluded softmax masks (see the module docstring).
+
+    Attributes:
+        config: the :class:`SegmenterConfig` it was built from.
+        transform, backbone (C4 trunk), rpn, roi_heads (with ``res5`` shared by the box,
+        mask and relook branches).
+    """
+
+    def __init__(self, config: SegmenterConfig) -> None:
+        super().__init__()
+        if not isinstance(config, SegmenterConfig):
+            raise InvalidArgumentError(f"config must be a SegmenterConfig, got {type(config).__name__}")
+        self.config = config
+        parts = build_resnet_parts(config.backbone, config.base_width, config.norm)
+        self.transform = GeneralizedRCNNTransform(
+            config.min_size, config.max_size, list(config.image_mean), list(config.image_std),
+            size_divisible=32,
+        )
+        self.backbone = parts.trunk
+        anchors = AnchorGenerator(sizes=(config.anchor_sizes,), aspect_ratios=(config.aspect_ratios,))
+        self.rpn = RegionProposalNetwork(
+            anchors,
+            RPNHiddenHead(parts.c4_channels, config.rpn_hidden_channels,
+                          anchors.num_anchors_per_location()[0]),
+            fg_iou_thresh=config.rpn_fg_iou,
+            bg_iou_thresh=config.rpn_bg_iou,
+            batch_size_per_image=config.rpn_batch_per_image,
+            positive_fraction=config.rpn_positive_fraction,
+            pre_nms_top_n={"training": config.rpn_pre_nms_train, "testing": config.rpn_pre_nms_test},
+            post_nms_top_n={"training": config.rpn_post_nms_train, "testing": config.rpn_post_nms_test},
+            nms_thresh=config.rpn_nms_thresh,
+        )
+        self.roi_heads = OcclusionRoIHeads(config, parts.c4_channels, parts.res5, parts.res5_channels)
+
+    def forward(self, images: list[Tensor], targets: list[dict[str, Tensor]] | None = None
+                ) -> dict[str, Tensor] | list[dict[str, Tensor]]:
+        """Losses (train mode, ``targets`` required) or detections (eval mode)."""
+        _check_images(images)
+        if self.training:
+            if targets is None:
+                raise InvalidArgumentError("targets are required in train mode; call model.eval() to predict")
+            if len(targets) != len(images):
+                raise InvalidArgumentError(f"got {len(images)} images but {len(targets)} targets")
+            internal = [_internal_target(k, t, img, self.config.num_classes)
+                        for k, (t, img) in enumerate(zip(targets, images))]
+        else:
+            internal = None
+        original_sizes = [(int(img.shape[1]), int(img.shape[2])) for img in images]
+        batch, internal = self.transform(images, internal)
+        features = self.backbone(batch.tensors)
+        proposals, rpn_losses = self.rpn(batch, {"0": features}, internal)
+        detections, head_losses = self.roi_heads(features, proposals, batch.image_sizes, internal)
+        if self.training:
+            return {**rpn_losses, **head_losses}
+        return [_finish(d, size, original)
+                for d, size, original in zip(detections, batch.image_sizes, original_sizes)]
+
+
+def _finish(det: dict[str, Tensor], size: tuple[int, int], original: tuple[int, int]
+            ) -> dict[str, Tensor]:
+    """Boxes back to the caller's pixels; mask logits pasted and argmaxed at that size."""
+    boxes = resize_boxes(det["boxes"], list(size), list(original))
+    labels = paste_mask_labels(det["mask_logits"], boxes, original)
+    return {
+        "boxes": boxes,
+        "labels": det["labels"],
+        "scores": det["scores"],
+        "visible_masks": labels == VISIBLE,
+        "occluded_masks": labels == OCCLUDED,
+    }
+
+
+def build_model(config: SegmenterConfig, seed: int | None = None) -> OcclusionMaskRCNN:
+    """Build a randomly initialised model; with ``seed`` the weights depend on it alone
+    (the global torch RNG is left as it was)."""
+    if seed is None:
+        return OcclusionMaskRCNN(config)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return OcclusionMaskRCNN(config)
+
+
+# --- inputs ----------------------------------------------------------------------------------
+
+
+def _check_images(images: list[Tensor]) -> None:
+    if not isinstance(images, (list, tuple)) or not images:
+        raise InvalidArgumentError(f"images must be a non-empty list of (3, H, W) tensors, got {type(images).__name__}")
+    for k, img in enumerate(images):
+        if not isinstance(img, Tensor) or img.ndim != 3 or img.shape[0] != 3:
+            shape = tuple(img.shape) if isinstance(img, Tensor) else type(img).__name__
+            raise InvalidArgumentError(f"images[{k}] must be a (3, H, W) tensor, got {shape}")
+        if not img.is_floating_point():
+            raise InvalidArgumentError(f"images[{k}] must be float in [0, 1], got dtype {img.dtype}")
+
+
+def _internal_target(k: int, target: dict[str, Tensor], image: Tensor, num_classes: int
+                     ) -> dict[str, Tensor]:
+    """Validate a target; return ``boxes``, ``labels`` and ``masks`` (label maps 0/1/2)."""
+    missing = {"boxes", "labels", "visible_masks", "occluded_masks"} - set(target)
+    if missing:
+        raise InvalidArgumentError(f"targets[{k}] lacks {sorted(missing)}")
+    boxes, labels = target["boxes"], target["labels"]
+    vis, occ = target["visible_masks"], target["occluded_masks"]
+    n, (height, width) = len(labels), image.shape[1:]
+    if boxes.shape != (n, 4) or not boxes.is_floating_point():
+        raise InvalidArgumentError(f"targets[{k}]['boxes'] must be ({n}, 4) float, got {tuple(boxes.shape)} {boxes.dtype}")
+    if labels.dtype != torch.int64 or labels.ndim != 1:
+        raise InvalidArgumentError(f"targets[{k}]['labels'] must be (N,) int64, got {labels.dtype}")
+    if n and (int(labels.min()) < 1 or int(labels.max()) > num_classes):
+        raise InvalidArgumentError(
+            f"targets[{k}]['labels'] must be in 1..{num_classes}, got {labels.tolist()}")
+    for name, m in (("visible_masks", vis), ("occluded_masks", occ)):
+        if m.shape != (n, height, width):
+            raise InvalidArgumentError(
+                f"targets[{k}]['{name}'] must be ({n}, {height}, {width}), got {tuple(m.shape)}")
+    return {"boxes": boxes, "labels": labels, "masks": label_maps(vis, occ)}
+
+
+def target_from_masks(class_ids: np.ndarray | Tensor, visible: np.ndarray | Tensor,
+                      occluded: np.ndarray | Tensor) -> dict[str, Tensor]:
+    """Training target from ``(N,)`` class ids and ``(N, H, W)`` visible / occluded masks.
+
+    Boxes are the amodal (visible | occluded) bounding boxes, xyxy with exclusive max
+    (a single pixel at (x, y) gives ``[x, y, x + 1, y + 1]``). Instances with an empty
+    amodal mask are dropped.
+    """
+    vis = torch.as_tensor(np.asarray(visible, dtype=bool))
+    occ = torch.as_tensor(np.asarray(occluded, dtype=bool))
+    labels = torch.as_tensor(np.asarray(class_ids, dtype=np.int64)).reshape(-1)
+    if vis.ndim != 3 or vis.shape != occ.shape or len(labels) != vis.shape[0]:
+        raise InvalidArgumentError(
+            f"need (N,) class ids and (N, H, W) masks, got {tuple(labels.shape)}, "
+            f"{tuple(vis.shape)} and {tuple(occ.shape)}")
+    amodal = vis | occ
+    keep = amodal.flatten(1).any(dim=1)
+    amodal, vis, occ, labels = amodal[keep], vis[keep], occ[keep], labels[keep]
+    rows, cols = amodal.any(dim=2), amodal.any(dim=1)
+    boxes = torch.stack([_first(cols), _first(rows), _last(cols) + 1, _last(rows) + 1], dim=1)
+    return {"boxes": boxes.float(), "labels": labels,
+            "visible_masks": vis.to(torch.uint8), "occluded_masks": occ.to(torch.uint8)}
+
+
+def _first(flags: Tensor) -> Tensor:
+    return flags.float().argmax(dim=1)
+
+
+def _last(flags: Tensor) -> Tensor:
+    return flags.shape[1] - 1 - flags.flip(1).float().argmax(dim=1)
+
+
+def target_from_record(record: ImageRecord) -> dict[str, Tensor]:
+    """Training target of a :class:`pilepick.data.coco.ImageRecord` (label = category id)."""
+    h, w = record.height, record.width
+    insts = record.instances
+    return target_from_masks(
+        np.array([i.category_id for i in insts], dtype=np.int64),
+        np.stack([i.visible for i in insts]) if insts else np.zeros((0, h, w), bool),
+        np.stack([i.occluded for i in insts]) if insts else np.zeros((0, h, w), bool),
+    )
+
+
+def image_to_tensor(rgb: np.ndarray) -> Tensor:
+    """``(H, W, 3) uint8`` RGB -> ``(3, H, W) float32`` in [0, 1]."""
+    if not isinstance(rgb, np.ndarray) or rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        desc = f"shape {rgb.shape} dtype {rgb.dtype}" if isinstance(rgb, np.ndarray) else type(rgb).__name__
+        raise InvalidArgumentError(f"rgb must be an (H, W, 3) uint8 array, got {desc}")
+    return torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1).float().div_(255.0)
+
+
+# --- perception ------------------------------------------------------------------------------
+
+
+@torch.no_grad()
+def predict_perceived(model: OcclusionMaskRCNN, rgb: np.ndarray, *, score_threshold: float = 0.0
+                      ) -> Perceived:
+    """Run ``model`` on one ``(H, W, 3) uint8`` RGB image and return a :class:`Perceived`.
+
+    Detections with ``score >= score_threshold`` are kept (the model already drops those
+    <= ``config.score_thresh``). The model's label is the class id. The model's train/eval
+    mode is restored afterwards.
+    """
+    image = image_to_tensor(rgb)
+    was_training = model.training
+    model.eval()
+    try:
+        (det,) = model([image])
+    finally:
+        model.train(was_training)
+    keep = det["scores"] >= score_threshold
+    return perceived_from_masks(
+        det["labels"][keep].numpy(),
+        det["scores"][keep].numpy().astype(np.float64),
+        det["visible_masks"][keep].numpy(),
+        det["occluded_masks"][keep].numpy(),
+    )
