@@ -151,7 +151,8 @@ def build_model(config: SegmenterConfig, seed: int | None = None) -> OcclusionMa
 
 def _check_images(images: list[Tensor]) -> None:
     if not isinstance(images, (list, tuple)) or not images:
-        raise InvalidArgumentError(f"images must be a non-empty list of (3, H, W) tensors, got {type(images).__name__}")
+        raise InvalidArgumentError(
+            f"images must be a non-empty list of (3, H, W) tensors, got {type(images).__name__}")
     for k, img in enumerate(images):
         if not isinstance(img, Tensor) or img.ndim != 3 or img.shape[0] != 3:
             shape = tuple(img.shape) if isinstance(img, Tensor) else type(img).__name__
@@ -170,7 +171,8 @@ def _internal_target(k: int, target: dict[str, Tensor], image: Tensor, num_class
     vis, occ = target["visible_masks"], target["occluded_masks"]
     n, (height, width) = len(labels), image.shape[1:]
     if boxes.shape != (n, 4) or not boxes.is_floating_point():
-        raise InvalidArgumentError(f"targets[{k}]['boxes'] must be ({n}, 4) float, got {tuple(boxes.shape)} {boxes.dtype}")
+        raise InvalidArgumentError(
+            f"targets[{k}]['boxes'] must be ({n}, 4) float, got {tuple(boxes.shape)} {boxes.dtype}")
     if labels.dtype != torch.int64 or labels.ndim != 1:
         raise InvalidArgumentError(f"targets[{k}]['labels'] must be (N,) int64, got {labels.dtype}")
     if n and (int(labels.min()) < 1 or int(labels.max()) > num_classes):

@@ -1,0 +1,394 @@
+"""Tests for the instance occlusion segmentation models (pilepick.segment.model and helpers)."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+import torch
+import torchvision
+
+from pilepick.data.coco import ImageRecord, InstanceRecord
+from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.perception.base import Perceived
+from pilepick.segment.backbone import _narrow_resnet, build_resnet_parts, count_parameters, norm_layer_factory
+from pilepick.segment.config import SegmenterConfig
+from pilepick.segment.masks import instance_density_map, mask_targets, paste_mask_labels
+from pilepick.segment.metrics import OcclusionInstance, evaluate
+from pilepick.segment.model import (
+    OcclusionMaskRCNN,
+    build_model,
+    image_to_tensor,
+    predict_perceived,
+    target_from_masks,
+    target_from_record,
+)
+from pilepick.segment.training import train_step
+from pilepick.segment.weights import load_weights, save_weights
+
+torch.set_num_threads(2)
+
+H, W = 64, 64
+COLORS = np.array([[230, 40, 40], [40, 200, 60], [50, 80, 230]], np.uint8)
+
+
+def tiny_config(variant: str = "relook", **overrides: object) -> SegmenterConfig:
+    """ResNet-18 C4 at 1/8 width, 64x64 inputs, few proposals and RoIs."""
+    values: dict[str, object] = dict(
+        base_width=8, min_size=H, max_size=W, anchor_sizes=(16, 32, 64), rpn_hidden_channels=32,
+        mask_channels=32, rois_per_image=32, rpn_pre_nms_train=300, rpn_post_nms_train=60,
+        rpn_pre_nms_test=300, rpn_post_nms_test=30,
+    )
+    values.update(overrides)
+    return SegmenterConfig.cpu(3, variant=variant, **values)  # type: ignore[arg-type]
+
+
+@dataclass
+class Scene:
+    rgb: np.ndarray  # (H, W, 3) uint8
+    class_ids: np.ndarray  # (N,) int64
+    visible: np.ndarray  # (N, H, W) bool
+    occluded: np.ndarray  # (N, H, W) bool
+
+    def image(self) -> torch.Tensor:
+        return image_to_tensor(self.rgb)
+
+    def target(self) -> dict[str, torch.Tensor]:
+        return target_from_masks(self.class_ids, self.visible, self.occluded)
+
+    def gt(self) -> list[OcclusionInstance]:
+        return [OcclusionInstance(int(c), v, o)
+                for c, v, o in zip(self.class_ids, self.visible, self.occluded)]
+
+
+def make_scene(rng: np.random.Generator, n: int = 3, h: int = H, w: int = W) -> Scene:
+    """Coloured ellipses (colour = class) painted in order: later ones hide earlier ones."""
+    rgb = np.full((h, w, 3), 90, np.uint8)
+    yy, xx = np.mgrid[0:h, 0:w]
+    owner = np.full((h, w), -1)
+    amodal = np.zeros((n, h, w), bool)
+    class_ids = np.arange(n, dtype=np.int64) % 3 + 1
+    for i in range(n):
+        ry, rx = rng.uniform(h / 8, h / 4), rng.uniform(w / 8, w / 4)
+        cy, cx = rng.uniform(ry, h - ry), rng.uniform(rx, w - rx)
+        amodal[i] = ((yy - cy) / ry) ** 2 + ((xx - cx) / rx) ** 2 <= 1
+        owner[amodal[i]] = i
+        rgb[amodal[i]] = COLORS[class_ids[i] - 1]
+    visible = np.stack([owner == i for i in range(n)])
+    return Scene(rgb, class_ids, visible, amodal & ~visible)
+
+
+def two_scenes() -> list[Scene]:
+    rng = np.random.default_rng(0)
+    return [make_scene(rng) for _ in range(2)]
+
+
+def predictions(out: dict[str, torch.Tensor], min_score: float = 0.5) -> list[OcclusionInstance]:
+    keep = out["scores"] >= min_score
+    return [OcclusionInstance(int(c), v.numpy(), o.numpy(), float(s)) for c, v, o, s in zip(
+        out["labels"][keep], out["visible_masks"][keep], out["occluded_masks"][keep], out["scores"][keep])]
+
+
+@dataclass
+class Trained:
+    model: OcclusionMaskRCNN
+    scenes: list[Scene]
+    losses: list[float]
+
+
+@pytest.fixture(scope="module")
+def trained() -> Trained:
+    """The relook model overfit to two images: Adam, lr 1e-2 (10-step warm-up), 150 steps."""
+    scenes = two_scenes()
+    images, targets = [s.image() for s in scenes], [s.target() for s in scenes]
+    torch.manual_seed(0)
+    model = build_model(tiny_config(), seed=0)
+    optimizer = torch.optim.Adam(model.parameters(), lr=1e-2)
+    losses = [train_step(model, optimizer, images, targets, lr=1e-2 * min(1.0, (it + 1) / 10))["loss"]
+              for it in range(150)]
+    model.eval()
+    return Trained(model, scenes, losses)
+
+
+# --- shapes ----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("variant", ["softmax", "relook"])
+def test_train_forward_returns_scalar_losses(variant: str) -> None:
+    scenes = two_scenes()
+    model = build_model(tiny_config(variant), seed=0).train()
+    losses = model([s.image() for s in scenes], [s.target() for s in scenes])
+    expected = {"loss_objectness", "loss_rpn_box_reg", "loss_classifier", "loss_box_reg", "loss_mask"}
+    if variant == "relook":
+        expected.add("loss_mask_relook")
+    assert set(losses) == expected
+    for value in losses.values():
+        assert value.shape == () and torch.isfinite(value)
+    sum(losses.values()).backward()  # type: ignore[union-attr]
+    assert model.roi_heads.mask_logits.weight.grad is not None
+
+
+def test_train_on_an_image_without_objects_and_fused_only_loss() -> None:
+    scene = two_scenes()[0]
+    empty = target_from_masks(np.zeros(0, np.int64), np.zeros((0, H, W), bool), np.zeros((0, H, W), bool))
+    model = build_model(tiny_config(relook_stage1_loss=False), seed=0).train()
+    losses = model([scene.image(), scene.image()], [scene.target(), empty])
+    assert "loss_mask" not in losses and "loss_mask_relook" in losses
+    background_only = build_model(tiny_config(), seed=0).train()([scene.image()], [empty])
+    assert all(torch.isfinite(v) for v in background_only.values())
+    assert float(background_only["loss_mask"].detach()) == 0.0
+
+
+def test_eval_forward_shapes_at_the_callers_size() -> None:
+    rng = np.random.default_rng(1)
+    scene = make_scene(rng, h=80, w=120)  # resized to 64x96 inside, masks come back at 80x120
+    model = build_model(tiny_config(max_size=96), seed=0).eval()
+    with torch.no_grad():
+        (out,) = model([scene.image()])
+    n = len(out["scores"])
+    assert n > 0  # an untrained model's class scores (~1/4) pass the 0.05 threshold
+    assert out["boxes"].shape == (n, 4) and out["boxes"].dtype == torch.float32
+    assert out["labels"].dtype == torch.int64 and set(out["labels"].tolist()) <= {1, 2, 3}
+    assert out["visible_masks"].shape == out["occluded_masks"].shape == (n, 80, 120)
+    assert out["visible_masks"].dtype == out["occluded_masks"].dtype == torch.bool
+    assert not (out["visible_masks"] & out["occluded_masks"]).any()
+    assert float(out["boxes"][:, 2].max()) <= 120 and float(out["boxes"][:, 3].max()) <= 80
+    assert n <= 100 and bool((out["scores"][:-1] >= out["scores"][1:]).all())
+
+
+# --- the density map and mask helpers --------------------------------------------------------
+
+
+def test_density_map_equals_hand_computation() -> None:
+    def const(p: list[float]) -> torch.Tensor:
+        return torch.tensor(p)[:, None, None].expand(3, 2, 2)
+
+    p_d = torch.arange(12, dtype=torch.float32).reshape(3, 2, 2) / 12
+    p_c = torch.rand(3, 2, 2, generator=torch.Generator().manual_seed(0))
+    probs = torch.stack([const([0.2, 0.5, 0.3]), const([0.6, 0.1, 0.3]), p_c, p_d])
+    boxes = torch.tensor([
+        [0.0, 0.0, 32.0, 32.0],  # A: cells x 0-1, y 0-1
+        [16.0, 16.0, 64.0, 48.0],  # B: x floor(1)..ceil(4) -> 1-3, y 1-2
+        [32.0, 32.0, 64.0, 64.0],  # C (image 1): cells 2-3 x 2-3, its 2x2 probs unchanged
+        [8.0, 40.0, 12.0, 44.0],  # D: one cell (y 2, x 0): bilinear 2x2 -> 1x1 is the mean
+    ])
+    density = instance_density_map(probs, boxes, torch.tensor([0, 0, 1, 0]), (2, 4, 4), 1 / 16)
+    expected = torch.zeros(2, 3, 4, 4)
+    expected[0, :, 0:2, 0:2] += torch.tensor([0.2, 0.5, 0.3])[:, None, None]
+    expected[0, :, 1:3, 1:4] += torch.tensor([0.6, 0.1, 0.3])[:, None, None]
+    expected[0, :, 2, 0] += p_d.mean(dim=(1, 2))
+    expected[1, :, 2:4, 2:4] = p_c
+    torch.testing.assert_close(density, expected)
+    assert float(density[0, 0, 1, 1]) == pytest.approx(0.8)  # A and B overlap: summed, unnormalised
+
+
+def test_mask_targets_one_hot_resize_argmax() -> None:
+    labels = torch.zeros(1, 8, 8, dtype=torch.uint8)
+    labels[0, :, :4] = 1
+    labels[0, :, 4:] = 2
+    out = mask_targets(labels, torch.tensor([[0.0, 0.0, 8.0, 8.0]]), torch.tensor([0]), 4)
+    assert out.dtype == torch.int64
+    assert out[0].tolist() == [[1, 1, 2, 2]] * 4
+
+
+def test_paste_mask_labels() -> None:
+    logits = torch.zeros(1, 3, 2, 2)
+    for (y, x), label in {(0, 0): 1, (0, 1): 2, (1, 0): 0, (1, 1): 1}.items():
+        logits[0, label, y, x] = 10.0
+    out = paste_mask_labels(logits, torch.tensor([[2.0, 2.0, 6.0, 6.0]]), (8, 8))
+    expected = np.zeros((8, 8), np.uint8)
+    expected[2:4, 2:4], expected[2:4, 4:6], expected[4:6, 4:6] = 1, 2, 1
+    assert np.array_equal(out[0].numpy(), expected)
+
+
+# --- structure -------------------------------------------------------------------------------
+
+
+def test_relook_shares_res5_and_deconv_with_stage1() -> None:
+    relook = build_model(tiny_config("relook"), seed=0)
+    softmax = build_model(tiny_config("softmax"), seed=0)
+    heads = relook.roi_heads
+    assert heads.relook_conv is not None and heads.relook_logits is not None
+    extra = count_parameters(heads.relook_conv) + count_parameters(heads.relook_logits)
+    assert count_parameters(relook) == count_parameters(softmax) + extra
+    calls = {"res5": 0, "deconv": 0}
+    heads.res5.register_forward_hook(lambda *_: calls.__setitem__("res5", calls["res5"] + 1))
+    heads.mask_deconv.register_forward_hook(lambda *_: calls.__setitem__("deconv", calls["deconv"] + 1))
+    scene = two_scenes()[0]
+    with torch.no_grad():
+        relook.eval()([scene.image()])
+    # res5: box head, stage 1, stage 2; deconv: stage 1, stage 2 -- the same modules
+    assert calls == {"res5": 3, "deconv": 2}
+
+
+def test_narrow_resnet_matches_torchvision_layout() -> None:
+    norm = norm_layer_factory("group")
+    ours = _narrow_resnet("resnet18", 64, norm).state_dict()
+    ref = {k: v for k, v in torchvision.models.resnet18(weights=None, norm_layer=norm).state_dict().items()
+           if not k.startswith("fc.")}
+    assert {k: v.shape for k, v in ours.items()} == {k: v.shape for k, v in ref.items()}
+    parts = build_resnet_parts("resnet50", 8, "batch")
+    assert parts.trunk(torch.zeros(1, 3, 64, 96)).shape == (1, parts.c4_channels, 4, 6)
+    assert parts.res5(torch.zeros(2, parts.c4_channels, 7, 7)).shape == (2, parts.res5_channels, 7, 7)
+
+
+def test_softmax_x2_doubles_the_mask_loss_only() -> None:
+    scenes = two_scenes()
+    images, targets = [s.image() for s in scenes], [s.target() for s in scenes]
+    losses = {}
+    for variant in ("softmax", "softmax_x2"):
+        model = build_model(tiny_config(variant), seed=0).train()
+        torch.manual_seed(1)
+        losses[variant] = {k: float(v.detach()) for k, v in model(images, targets).items()}
+    one, two = losses["softmax"], losses["softmax_x2"]
+    assert two["loss_mask"] == pytest.approx(2 * one["loss_mask"], rel=1e-5)
+    assert {k: v for k, v in two.items() if k != "loss_mask"} == pytest.approx(
+        {k: v for k, v in one.items() if k != "loss_mask"}, rel=1e-5)
+
+
+def test_deterministic_given_a_seed() -> None:
+    scenes = two_scenes()
+    images, targets = [s.image() for s in scenes], [s.target() for s in scenes]
+
+    def run(seed: int) -> tuple[list[float], torch.Tensor]:
+        model = build_model(tiny_config(), seed=seed)
+        optimizer = torch.optim.SGD(model.parameters(), lr=0.01, momentum=0.9)
+        torch.manual_seed(seed)
+        losses = [train_step(model, optimizer, images, targets)["loss"] for _ in range(3)]
+        return losses, model.roi_heads.mask_logits.weight.detach().clone()
+
+    first, second, other = run(0), run(0), run(1)
+    assert first[0] == second[0] and torch.equal(first[1], second[1])
+    assert first[0] != other[0]
+
+
+# --- training --------------------------------------------------------------------------------
+
+
+def test_overfit_loss_decreases(trained: Trained) -> None:
+    losses = np.array(trained.losses)
+    assert np.isfinite(losses).all()
+    assert losses[-10:].mean() < 0.5 * losses[:10].mean()
+
+
+def test_overfit_two_images_reaches_mpq(trained: Trained) -> None:
+    with torch.no_grad():
+        outs = trained.model([s.image() for s in trained.scenes])
+    result = evaluate([(s.gt(), predictions(o)) for s, o in zip(trained.scenes, outs)]).overall
+    assert result.num_classes == 3
+    assert result.mpq > 0.5, result.table()
+
+
+def test_predict_perceived(trained: Trained) -> None:
+    scene = trained.scenes[0]
+    perceived = predict_perceived(trained.model, scene.rgb, score_threshold=0.5)
+    assert isinstance(perceived, Perceived)
+    assert len(perceived.instances) >= len(scene.class_ids)
+    assert perceived.status.num_instances == len(perceived.instances)
+    inst = perceived.instances[0]
+    assert inst.visible.shape == (H, W) and inst.visible.dtype == np.bool_
+    assert {i.class_id for i in perceived.instances} <= {1, 2, 3}
+    assert trained.model.training is False
+    empty = predict_perceived(trained.model, scene.rgb, score_threshold=1.01)
+    assert empty.instances == () and empty.status.num_instances == 0
+    with pytest.raises(InvalidArgumentError, match="uint8"):
+        predict_perceived(trained.model, scene.rgb.astype(np.float32))
+
+
+# --- weights ---------------------------------------------------------------------------------
+
+
+def test_save_load_round_trip(trained: Trained, tmp_path) -> None:
+    path = tmp_path / "weights" / "relook.pt"
+    save_weights(path, trained.model, trained.model.config, {"steps": 150, "note": "toy"})
+    assert os.listdir(path.parent) == ["relook.pt"]  # no temporary file left behind
+    model, config, metadata = load_weights(path)
+    assert config == trained.model.config and metadata == {"steps": 150, "note": "toy"}
+    assert not model.training
+    images = [s.image() for s in trained.scenes]
+    with torch.no_grad():
+        before, after = trained.model(images), model(images)
+    for a, b in zip(before, after):
+        assert a.keys() == b.keys()
+        for key in a:
+            assert torch.equal(a[key], b[key]), key
+
+
+def test_missing_and_corrupt_weight_files(tmp_path) -> None:
+    with pytest.raises(AssetFileError, match="pilepick train"):
+        load_weights(tmp_path / "none.pt")
+    garbage = tmp_path / "garbage.pt"
+    garbage.write_bytes(b"not a torch file")
+    with pytest.raises(CorruptFileError, match="garbage.pt"):
+        load_weights(garbage)
+    other = tmp_path / "other.pt"
+    torch.save({"weights": torch.zeros(2)}, other)
+    with pytest.raises(CorruptFileError, match="other.pt"):
+        load_weights(other)
+    model = build_model(tiny_config("softmax"), seed=0)
+    mismatched = tmp_path / "mismatched.pt"
+    save_weights(mismatched, model)
+    payload = torch.load(mismatched, weights_only=True)
+    payload["config"]["num_classes"] = 5
+    torch.save(payload, mismatched)
+    with pytest.raises(CorruptFileError, match="does not fit"):
+        load_weights(mismatched)
+    with pytest.raises(InvalidArgumentError, match="JSON"):
+        save_weights(tmp_path / "x.pt", model, metadata={"bad": object()})
+
+
+# --- inputs and configs ----------------------------------------------------------------------
+
+
+def test_invalid_targets_and_images() -> None:
+    scene = two_scenes()[0]
+    model = build_model(tiny_config("softmax"), seed=0).train()
+    target = scene.target()
+    with pytest.raises(InvalidArgumentError, match="targets are required"):
+        model([scene.image()])
+    bad = dict(target, occluded_masks=target["visible_masks"].clone())
+    with pytest.raises(InvalidArgumentError, match="both visible and occluded"):
+        model([scene.image()], [bad])
+    with pytest.raises(InvalidArgumentError, match="1..3"):
+        model([scene.image()], [dict(target, labels=torch.zeros_like(target["labels"]))])
+    with pytest.raises(InvalidArgumentError, match="lacks"):
+        model([scene.image()], [{"boxes": target["boxes"]}])
+    with pytest.raises(InvalidArgumentError, match="float"):
+        model([torch.zeros(3, H, W, dtype=torch.uint8)], [target])
+
+
+def test_target_from_masks_uses_amodal_boxes() -> None:
+    vis = np.zeros((2, 10, 12), bool)
+    occ = np.zeros((2, 10, 12), bool)
+    vis[0, 2:5, 3:7] = True
+    occ[0, 5:8, 3:9] = True  # amodal rows 2-7, cols 3-8
+    target = target_from_masks([2, 1], vis, occ)  # instance 1 is empty: dropped
+    assert target["boxes"].tolist() == [[3.0, 2.0, 9.0, 8.0]]
+    assert target["labels"].tolist() == [2]
+    assert target["visible_masks"].dtype == torch.uint8
+    record = ImageRecord("a.png", 12, 10, [InstanceRecord(2, vis[0] | occ[0], vis[0])])
+    from_record = target_from_record(record)
+    assert from_record["boxes"].tolist() == target["boxes"].tolist()
+    assert torch.equal(from_record["occluded_masks"], target["occluded_masks"])
+
+
+def test_config_presets_and_round_trip() -> None:
+    paper = SegmenterConfig.paper(40)
+    assert paper.backbone == "resnet50" and (paper.min_size, paper.max_size) == (600, 1000)
+    assert paper.anchor_sizes == (64, 128, 256, 512) and paper.rois_per_image == 512
+    assert (paper.rpn_pre_nms_train, paper.rpn_post_nms_train) == (12000, 2000)
+    assert (paper.rpn_pre_nms_test, paper.rpn_post_nms_test) == (6000, 1000)
+    assert (paper.nms_thresh, paper.score_thresh, paper.detections_per_img) == (0.3, 0.05, 100)
+    cpu = SegmenterConfig.cpu(10)
+    assert (cpu.backbone, cpu.norm, cpu.rois_per_image) == ("resnet18", "group", 256)
+    assert cpu.anchor_sizes == (16, 32, 64, 128) and cpu.rpn_pre_nms_train < paper.rpn_pre_nms_train
+    assert SegmenterConfig.from_dict(paper.to_dict()) == paper
+    assert SegmenterConfig.cpu(3, "softmax_x2").mask_loss_weight == 2.0
+    with pytest.raises(InvalidArgumentError, match="variant"):
+        SegmenterConfig(3, variant="sigmoid")
+    with pytest.raises(InvalidArgumentError, match="unknown config keys"):
+        SegmenterConfig.from_dict({"num_classes": 3, "depth": 50})
+    with pytest.raises(InvalidArgumentError, match="nms_thresh"):
+        SegmenterConfig(3, nms_thresh=1.5)
