@@ -11,15 +11,15 @@ It loads with ``torch.load(..., weights_only=True)``: no pickled code runs on lo
 
 from __future__ import annotations
 
-import contextlib
+import io
 import json
 import os
-import secrets
 from pathlib import Path
 from typing import Any
 
 import torch
 
+from pilepick.data.coco import atomic_write_bytes
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.model import OcclusionMaskRCNN
@@ -70,18 +70,9 @@ def save_weights(path: PathLike, model: OcclusionMaskRCNN, config: SegmenterConf
         "state_dict": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
     }
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-    try:
-        with open(tmp, "xb") as handle:
-            torch.save(payload, handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
     return path
 
 
