@@ -1,0 +1,1 @@
+"""Simulation: the MuJoCo scene, piles, rendering, ground truth and occlusion status."""
