@@ -1,6 +1,8 @@
 """Perception: what a policy knows of the pile, from ground truth (oracle) or from a model."""
 
 from pilepick.perception.base import Perceived, PerceivedInstance, Perception, perceived_from_masks
+from pilepick.perception.learned import LearnedPerception
 from pilepick.perception.oracle import OraclePerception
 
-__all__ = ["Perceived", "PerceivedInstance", "Perception", "perceived_from_masks", "OraclePerception"]
+__all__ = ["Perceived", "PerceivedInstance", "Perception", "perceived_from_masks", "LearnedPerception",
+           "OraclePerception"]
