@@ -217,7 +217,7 @@ def encode_rle(mask: np.ndarray) -> dict[str, Any]:
     Returns:
         ``{"size": [H, W], "counts": str}``.
     """
-    binary = _as_binary_mask("mask", mask)
+    binary = as_binary_mask("mask", mask)
     rle = mask_utils.encode(np.asfortranarray(binary, dtype=np.uint8))
     height, width = (int(v) for v in rle["size"])
     return {"size": [height, width], "counts": rle["counts"].decode("ascii")}
@@ -518,7 +518,7 @@ def _instance_mask(where: str, name: str, mask: Any, shape: tuple[int, int]) -> 
             f"expected the image's (height, width) {shape}"
         )
     try:
-        return _as_binary_mask(f"{name} mask", mask)
+        return as_binary_mask(f"{name} mask", mask)
     except InvalidArgumentError as err:
         raise InvalidArgumentError(f"{where}: {err}") from None
 
@@ -909,8 +909,13 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
-def _as_binary_mask(name: str, mask: Any) -> np.ndarray:
-    """Validate a ``(H, W)`` bool or integer 0/1 mask; return it as bool."""
+def as_binary_mask(name: str, mask: Any) -> np.ndarray:
+    """Validate a ``(H, W)`` bool or integer 0/1 mask (any array-like); return it as bool.
+
+    The one mask check of the project's formats and metrics.
+    """
+    if not isinstance(mask, np.ndarray) and isinstance(mask, (list, tuple)):
+        mask = np.asarray(mask)
     if not isinstance(mask, np.ndarray) or mask.ndim != 2:
         raise InvalidArgumentError(f"{name} must be an (H, W) array, got {_describe(mask)}")
     if mask.dtype == np.bool_:

@@ -52,7 +52,7 @@ from pycocotools import mask as mask_utils
 from pycocotools.coco import COCO
 from pycocotools.cocoeval import COCOeval
 
-from pilepick.data.coco import AnnotationSet, InstanceRecord
+from pilepick.data.coco import AnnotationSet, InstanceRecord, as_binary_mask
 from pilepick.errors import InvalidArgumentError
 
 __all__ = [
@@ -106,8 +106,8 @@ class OcclusionInstance:
         score = float(self.score)
         if not math.isfinite(score):
             raise InvalidArgumentError(f"score must be finite, got {self.score!r}")
-        visible = _binary_mask("visible", self.visible)
-        occluded = _binary_mask("occluded", self.occluded)
+        visible = as_binary_mask("visible", self.visible)
+        occluded = as_binary_mask("occluded", self.occluded)
         if visible.shape != occluded.shape:
             raise InvalidArgumentError(
                 f"visible {visible.shape} and occluded {occluded.shape} masks must have the same shape"
@@ -131,19 +131,6 @@ class OcclusionInstance:
     def shape(self) -> tuple[int, int]:
         """``(H, W)`` of the masks."""
         return self.visible.shape  # type: ignore[return-value]
-
-
-def _binary_mask(name: str, mask: Any) -> np.ndarray:
-    arr = np.asarray(mask)
-    if arr.ndim != 2:
-        raise InvalidArgumentError(f"{name} must be an (H, W) mask, got shape {arr.shape}")
-    if arr.dtype == np.bool_:
-        return arr
-    if not np.issubdtype(arr.dtype, np.integer):
-        raise InvalidArgumentError(f"{name} must be bool or integer 0/1, got dtype {arr.dtype}")
-    if arr.size and (arr.min() < 0 or arr.max() > 1):
-        raise InvalidArgumentError(f"{name} must contain only 0 and 1, got values {np.unique(arr)[:5]}")
-    return arr != 0
 
 
 def instances_from_records(
