@@ -382,7 +382,8 @@ def test_config_presets_and_round_trip() -> None:
     assert (paper.rpn_pre_nms_test, paper.rpn_post_nms_test) == (6000, 1000)
     assert (paper.nms_thresh, paper.score_thresh, paper.detections_per_img) == (0.3, 0.05, 100)
     cpu = SegmenterConfig.cpu(10)
-    assert (cpu.backbone, cpu.norm, cpu.rois_per_image) == ("resnet18", "group", 256)
+    assert (cpu.backbone, cpu.norm, cpu.rois_per_image, cpu.base_width) == ("resnet18", "group", 64, 32)
+    assert paper.base_width == 64
     assert cpu.anchor_sizes == (16, 32, 64, 128) and cpu.rpn_pre_nms_train < paper.rpn_pre_nms_train
     assert SegmenterConfig.from_dict(paper.to_dict()) == paper
     assert SegmenterConfig.cpu(3, "softmax_x2").mask_loss_weight == 2.0

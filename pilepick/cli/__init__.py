@@ -6,6 +6,8 @@ Subcommands:
     bench      compare picking policies on the same seeded piles (the main job).
     dataset    build training data: sim piles, instance images, foreground masks, synthetic piles.
     show       draw one image of a dataset with its visible and occluded masks.
+    train      train the relook (or softmax) segmenter on annotated or synthetic piles.
+    eval       score trained segmenter weights on a dataset split (mPQ, mSQ, mDQ, mAP).
 """
 
 from __future__ import annotations
@@ -15,10 +17,10 @@ import sys
 from collections.abc import Sequence
 
 import pilepick  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
-from pilepick.cli import bench, dataset, pick_demo, pile, show
+from pilepick.cli import bench, dataset, eval, pick_demo, pile, show, train
 from pilepick.errors import PilepickError
 
-COMMANDS = (pile, pick_demo, bench, dataset, show)
+COMMANDS = (pile, pick_demo, bench, dataset, show, train, eval)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -19,6 +19,7 @@ Both return samples in one format, ready for detection training:
 from __future__ import annotations
 
 import json
+from dataclasses import asdict
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,7 @@ __all__ = [
     "SyntheticPileDataset",
     "Target",
     "collate_fn",
+    "hflip",
     "image_to_tensor",
     "read_dataset_info",
     "record_to_target",
@@ -210,14 +212,19 @@ class RandomHorizontalFlip:
     def __call__(self, image: torch.Tensor, target: Target) -> tuple[torch.Tensor, Target]:
         if float(torch.rand((), generator=self._gen())) >= self.p:
             return image, target
-        width = image.shape[-1]
-        target = dict(target)
-        boxes = target["boxes"].clone()
-        boxes[:, [0, 2]] = width - target["boxes"][:, [2, 0]]
-        target["boxes"] = boxes
-        for key in ("visible_masks", "occluded_masks"):
-            target[key] = target[key].flip(-1)
-        return image.flip(-1), target
+        return hflip(image, target)
+
+
+def hflip(image: torch.Tensor, target: Target) -> tuple[torch.Tensor, Target]:
+    """Mirror a sample left-right: the ``(3, H, W)`` image, its boxes and its masks."""
+    width = image.shape[-1]
+    target = dict(target)
+    boxes = target["boxes"].clone()
+    boxes[:, [0, 2]] = width - target["boxes"][:, [2, 0]]
+    target["boxes"] = boxes
+    for key in ("visible_masks", "occluded_masks"):
+        target[key] = target[key].flip(-1)
+    return image.flip(-1), target
 
 
 # --- synthesis on the fly --------------------------------------------------------------------
@@ -256,6 +263,13 @@ class SyntheticPileDataset(IterableDataset):
         if self.transforms is not None:
             tensor, target = self.transforms(tensor, target)
         return tensor, target
+
+    def describe(self) -> dict[str, Any]:
+        """JSON description of the stream (for training records)."""
+        synth = self.synthesizer
+        return {"kind": "synthetic", "seed": self.seed, "length": self.length,
+                "synth_config": json.loads(json.dumps(asdict(synth.config), default=str)),
+                "categories": [c.name for c in synth.categories]}
 
     def __iter__(self) -> Iterator[tuple[torch.Tensor, Target]]:
         info = get_worker_info()

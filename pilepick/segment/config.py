@@ -2,11 +2,12 @@
 
 Two presets:
 
-* :meth:`SegmenterConfig.cpu` (the dataclass defaults): ResNet-18 C4 with GroupNorm, trained
-  from scratch on 320x240 images, anchors 16/32/64/128 px, 256 RoIs per image and fewer
-  RPN proposals, sized after the CPU measurements in the project's machine facts.
-* :meth:`SegmenterConfig.paper`: the paper's and the authors' code's values (ResNet-50 C4,
-  short side 600 / long side 1000, anchor scales (4, 8, 16, 32) x stride 16, RPN hidden 512,
+* :meth:`SegmenterConfig.cpu` (the dataclass defaults): ResNet-18 C4 at half width (32
+  channels in conv1/res2, 256 in res5) with GroupNorm, trained from scratch on 320x240 images,
+  anchors 16/32/64/128 px, 64 RoIs per image, fewer RPN proposals and at most 50 detections,
+  sized so that training fits 2 hours and inference 0.3 s per image on a 2-core CPU.
+* :meth:`SegmenterConfig.paper`: the paper's and the authors' code's values (ResNet-50 C4 at
+  full width, short side 600 / long side 1000, anchor scales (4, 8, 16, 32) x stride 16, RPN hidden 512,
   512 RoIs, 12000/2000 train and 6000/1000 test proposals).
 
 Where the paper and the authors' code state a value, the field's comment says which one.
@@ -46,7 +47,7 @@ class SegmenterConfig:
         variant: ``"softmax"``, ``"softmax_x2"`` (mask loss x2) or ``"relook"`` (paper).
         backbone: ResNet depth of the C4 trunk (conv1..res4) and of the res5 head.
         base_width: channels of conv1/res2 (64 = the standard ResNet); smaller values
-            narrow every stage proportionally (for tests).
+            narrow every stage proportionally (CPU default 32; tests use less).
         norm: ``"group"`` (GroupNorm, gcd(32, channels) groups) or ``"batch"``. The authors
             froze ImageNet BatchNorm; we train from scratch, so it is trainable here.
         min_size, max_size: images are resized so the short side is ``min_size`` unless the
@@ -76,7 +77,7 @@ class SegmenterConfig:
     num_classes: int
     variant: str = "relook"
     backbone: str = "resnet18"
-    base_width: int = 64
+    base_width: int = 32
     norm: str = "group"
     min_size: int = 240
     max_size: int = 320
@@ -94,7 +95,7 @@ class SegmenterConfig:
     rpn_bg_iou: float = 0.3
     rpn_batch_per_image: int = 256
     rpn_positive_fraction: float = 0.5
-    rois_per_image: int = 256
+    rois_per_image: int = 64
     roi_positive_fraction: float = 0.25
     roi_fg_iou: float = 0.5
     roi_bg_iou: float = 0.5
@@ -103,7 +104,7 @@ class SegmenterConfig:
     mask_channels: int = 256
     score_thresh: float = 0.05
     nms_thresh: float = 0.3
-    detections_per_img: int = 100
+    detections_per_img: int = 50
     relook_stage1_loss: bool = True
 
     def __post_init__(self) -> None:
@@ -151,6 +152,7 @@ class SegmenterConfig:
         """The paper's / authors' code's values (see the class docstring per field)."""
         values: dict[str, Any] = dict(
             backbone="resnet50",
+            base_width=64,
             min_size=600,
             max_size=1000,
             anchor_sizes=tuple(s * FEATURE_STRIDE for s in (4, 8, 16, 32)),
@@ -160,6 +162,7 @@ class SegmenterConfig:
             rpn_pre_nms_test=6000,
             rpn_post_nms_test=1000,
             rois_per_image=512,
+            detections_per_img=100,
         )
         values.update(overrides)
         return cls(num_classes=num_classes, variant=variant, **values)

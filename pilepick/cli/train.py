@@ -1,0 +1,100 @@
+"""``pilepick train``: train a segmenter (softmax, softmax_x2 or relook) on annotated or synthetic piles."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from pilepick.segment.config import BACKBONES, VARIANTS
+
+    p = sub.add_parser("train", help="train the relook (or softmax) segmenter; writes OUT/best.pt")
+    p.add_argument("--model", choices=VARIANTS, default="relook", help="model variant (default relook)")
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--data", type=Path, help="dataset folder with a train split (pilepick dataset sim), or "
+                                                  "an annotations.json / image folder (pilepick dataset synth)")
+    source.add_argument("--synthetic", action="store_true",
+                        help="synthesise piles on the fly from instance images (the paper's 2D synthesis)")
+    p.add_argument("--items", type=Path, default=None,
+                   help="with --synthetic: item folder (default: render the committed catalog's items)")
+    p.add_argument("--val", type=Path, default=None,
+                   help="validation data (default: the val split of --data; none for --synthetic)")
+    p.add_argument("--out", type=Path, required=True, help="output folder (best.pt, last.pt, checkpoint.pt, ...)")
+    p.add_argument("--iters", type=int, default=5000, help="training iterations (default 5000: under 2 h on 2 cores)")
+    p.add_argument("--batch-size", type=int, default=2, help="images per iteration (default 2)")
+    p.add_argument("--lr", type=float, default=0.02, help="peak learning rate (default 0.02)")
+    p.add_argument("--seed", type=int, default=0, help="seed of weights, data order and sampling (default 0)")
+    p.add_argument("--val-every", type=int, default=500, help="validate every N iterations (default 500)")
+    p.add_argument("--val-images", type=int, default=None, help="validate on the first N images (default all)")
+    p.add_argument("--checkpoint-every", type=int, default=100, help="checkpoint every N iterations (default 100)")
+    p.add_argument("--preset", choices=("cpu", "paper"), default="cpu",
+                   help="model size: cpu (ResNet-18 C4, 320x240; default) or paper (ResNet-50 C4, 600 px)")
+    p.add_argument("--backbone", choices=BACKBONES, default=None, help="override the preset's backbone")
+    p.add_argument("--base-width", type=int, default=None, help="override the preset's conv1 width")
+    p.add_argument("--rois-per-image", type=int, default=None, help="override the preset's RoIs per image")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    p.add_argument("--overwrite", action="store_true", help="start again in an --out that holds a run")
+    p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import os
+
+    import torch
+
+    from pilepick.errors import InvalidArgumentError
+    from pilepick.segment.config import SegmenterConfig
+    from pilepick.segment.trainer import TrainConfig, train
+    from pilepick.segment.training import SGDConfig
+
+    if args.items is not None and not args.synthetic:
+        raise InvalidArgumentError("--items is only used with --synthetic")
+    torch.set_num_threads(args.threads or os.cpu_count() or 1)
+    source, val = _sources(args)
+    overrides = {k: v for k, v in (("backbone", args.backbone), ("base_width", args.base_width),
+                                   ("rois_per_image", args.rois_per_image)) if v is not None}
+    num_classes = max(c.id for c in source.categories)
+    preset = SegmenterConfig.cpu if args.preset == "cpu" else SegmenterConfig.paper
+    model_config = preset(num_classes, variant=args.model, **overrides)
+    config = TrainConfig(iters=args.iters, batch_size=args.batch_size, seed=args.seed, sgd=SGDConfig(lr=args.lr),
+                         val_every=args.val_every, val_images=args.val_images,
+                         checkpoint_every=args.checkpoint_every)
+    result = train(args.out, model_config, config, source, val, resume=args.resume, overwrite=args.overwrite,
+                   progress=args.progress)
+    best = "" if result.best_val is None else (
+        f" (val mPQ {result.best_val['mpq']:.3f}, mAP {result.best_val['map']:.3f})")
+    print(f"trained {result.iterations} iterations in {result.wall_time / 60:.1f} min; "
+          f"best: {result.best_path} at iteration {result.best_iteration}{best}; last: {result.last_path}")
+    return 0
+
+
+def _sources(args: argparse.Namespace):  # -> (TrainSource, PileDataset | None)
+    from pilepick.data.dataset import PileDataset
+    from pilepick.segment.trainer import DatasetSource
+
+    val = None if args.val is None else PileDataset(args.val, split=_split_of(args.val, "val"))
+    if args.data is not None:
+        source = DatasetSource(PileDataset(args.data, split=_split_of(args.data, "train")), args.seed)
+        if val is None and (args.data / "val" / "annotations.json").is_file():
+            val = PileDataset(args.data, split="val")
+        return source, val
+    from pilepick.data.dataset import SyntheticPileDataset
+    from pilepick.data.items import read_items, render_items
+    from pilepick.data.synthesis import Synthesizer
+
+    if args.items is not None:
+        items = read_items(args.items)
+    else:
+        from pilepick.assets import load_catalog
+
+        items = render_items(load_catalog(), progress=args.progress)
+    return SyntheticPileDataset(Synthesizer(items), seed=args.seed), val
+
+
+def _split_of(path: Path, split: str) -> str | None:
+    """``split`` when ``path`` is a dataset folder with split subfolders, else None."""
+    path = Path(path)
+    return split if path.is_dir() and not (path / "annotations.json").is_file() else None

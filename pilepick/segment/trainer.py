@@ -1,0 +1,336 @@
+"""The training loop: seeded, resumable, with periodic validation mPQ and a best checkpoint.
+
+Everything a run writes goes to one output folder (each file atomically)::
+
+    OUT/train.json       the run's TrainConfig, model config and data description
+    OUT/checkpoint.pt    model + optimizer state at the last saved iteration (for resuming)
+    OUT/history.json     logged losses and validation scores
+    OUT/best.pt          weights with the best validation mPQ so far (save_weights format)
+    OUT/last.pt          weights at the end of training (save_weights format)
+
+Determinism: the model's initial weights depend on ``seed``; iteration ``i`` trains on samples
+``i * batch_size ...`` of a source whose order depends only on the seed (a new permutation per
+epoch for a dataset on disk; the stream index for synthesis on the fly), flips them with a
+draw seeded by ``(seed, sample index)`` and reseeds torch's RNG (RPN / RoI sampling) with
+``(seed, i)``. So a run resumed from its checkpoint ends with the same weights as one that was
+never interrupted, given the same number of threads.
+
+Schedule (authors' code): linear warm-up, then lr x0.1 at 2/3 and 8/9 of the iterations.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+# torch.optim loads torch._dynamo (and triton's LLVM); loading it after an EGL context exists
+# crashed on this machine (machine facts), and synthesis renders the empty bin: import it first.
+import torch
+import torch._dynamo  # noqa: F401
+from torch import Tensor
+from tqdm import tqdm
+
+from pilepick.data.coco import Category, atomic_write_bytes
+from pilepick.data.dataset import PileDataset, Target, hflip
+from pilepick.errors import CorruptFileError, InvalidArgumentError
+from pilepick.segment.config import SegmenterConfig
+from pilepick.segment.evaluation import DEFAULT_SCORE_THRESHOLD, evaluate_model
+from pilepick.segment.model import OcclusionMaskRCNN, build_model
+from pilepick.segment.training import SGDConfig, make_sgd, train_step, warmup_factor
+from pilepick.segment.weights import save_weights
+
+__all__ = ["DatasetSource", "TrainConfig", "TrainResult", "TrainSource", "lr_at", "train"]
+
+CHECKPOINT_FORMAT = "pilepick-train-checkpoint"
+CHECKPOINT_FILE, BEST_FILE, LAST_FILE = "checkpoint.pt", "best.pt", "last.pt"
+CONFIG_FILE, HISTORY_FILE = "train.json", "history.json"
+
+
+class TrainSource(Protocol):
+    """Training samples addressed by a global index (0, 1, 2, ...), deterministic per index."""
+
+    categories: list[Category]
+
+    def sample(self, index: int) -> tuple[Tensor, Target]: ...
+
+    def describe(self) -> dict[str, Any]: ...
+
+
+class DatasetSource:
+    """A dataset on disk, visited in a new seeded permutation every epoch."""
+
+    def __init__(self, dataset: PileDataset, seed: int) -> None:
+        if len(dataset) == 0:
+            raise InvalidArgumentError(f"training dataset {str(dataset.path)!r} has no images")
+        self.dataset, self.seed = dataset, seed
+        self.categories = dataset.categories
+        self._epoch, self._order = -1, np.arange(0)
+
+    def sample(self, index: int) -> tuple[Tensor, Target]:
+        epoch, pos = divmod(index, len(self.dataset))
+        if epoch != self._epoch:
+            rng = np.random.default_rng([self.seed, epoch])
+            self._epoch, self._order = epoch, rng.permutation(len(self.dataset))
+        return self.dataset[int(self._order[pos])]
+
+    def describe(self) -> dict[str, Any]:
+        return {"kind": "dataset", "annotations": str(self.dataset.path), "images": len(self.dataset)}
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """How to train (the model's structure is its :class:`SegmenterConfig`).
+
+    Attributes:
+        iters: optimizer steps.
+        batch_size: images per step.
+        seed: seeds the initial weights, the data order, the flips and the RoI sampling.
+        sgd: optimizer settings (lr, momentum, weight decay, warm-up, clipping).
+        lr_steps: fractions of ``iters`` at which lr is multiplied by 0.1 (authors: 2/3, 8/9).
+        flip: random horizontal flips (p = 0.5).
+        val_every: validate every this many iterations (and at the end); 0 = only at the end.
+        val_images: validate on the first this many validation images (None = all).
+        score_threshold: detections scored in validation have at least this score.
+        checkpoint_every: write ``checkpoint.pt`` every this many iterations (and at the end).
+        log_every: record mean losses in the history every this many iterations.
+    """
+
+    iters: int = 5000
+    batch_size: int = 2
+    seed: int = 0
+    sgd: SGDConfig = field(default_factory=SGDConfig)
+    lr_steps: tuple[float, ...] = (2 / 3, 8 / 9)
+    flip: bool = True
+    val_every: int = 500
+    val_images: int | None = None
+    score_threshold: float = DEFAULT_SCORE_THRESHOLD
+    checkpoint_every: int = 100
+    log_every: int = 10
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "lr_steps", tuple(self.lr_steps))
+        for name in ("iters", "batch_size", "checkpoint_every", "log_every"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise InvalidArgumentError(f"{name} must be an int >= 1, got {value!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InvalidArgumentError(f"seed must be an int >= 0, got {self.seed!r}")
+        if not isinstance(self.val_every, int) or self.val_every < 0:
+            raise InvalidArgumentError(f"val_every must be an int >= 0, got {self.val_every!r}")
+        if self.val_images is not None and self.val_images < 1:
+            raise InvalidArgumentError(f"val_images must be >= 1 or None, got {self.val_images}")
+        if not all(0.0 < s < 1.0 for s in self.lr_steps):
+            raise InvalidArgumentError(f"lr_steps {self.lr_steps} must be fractions in (0, 1)")
+        if not 0.0 <= self.score_threshold <= 1.0:
+            raise InvalidArgumentError(f"score_threshold {self.score_threshold} must be in [0, 1]")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable dict."""
+        data = asdict(self)
+        data["lr_steps"] = list(self.lr_steps)
+        return data
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What a run produced.
+
+    Attributes:
+        out: the output folder.
+        iterations: iterations trained in total (including those before a resume).
+        best_iteration: iteration of ``best.pt`` (the last one when there is no validation).
+        best_val: validation summary of ``best.pt`` (mpq, msq, ...), None without validation.
+        history: the logged entries (``{"iter", "lr", losses...}`` and ``{"iter", "val": {...}}``).
+        wall_time: seconds spent in this call (s).
+    """
+
+    out: Path
+    iterations: int
+    best_iteration: int
+    best_val: dict[str, Any] | None
+    history: list[dict[str, Any]]
+    wall_time: float
+
+    @property
+    def best_path(self) -> Path:
+        return self.out / BEST_FILE
+
+    @property
+    def last_path(self) -> Path:
+        return self.out / LAST_FILE
+
+
+def lr_at(iteration: int, config: TrainConfig) -> float:
+    """Learning rate of 0-based ``iteration``: warm-up, then x0.1 per passed ``lr_steps``."""
+    drops = sum(iteration >= round(s * config.iters) for s in config.lr_steps)
+    return config.sgd.lr * warmup_factor(iteration, config.sgd.warmup_iters) * 0.1 ** drops
+
+
+def _flip_drawn(seed: int, index: int) -> bool:
+    return bool(np.random.default_rng([seed, index, 7]).random() < 0.5)
+
+
+def _batch(source: TrainSource, config: TrainConfig, iteration: int) -> tuple[list[Tensor], list[Target]]:
+    images, targets = [], []
+    for index in range(iteration * config.batch_size, (iteration + 1) * config.batch_size):
+        image, target = source.sample(index)
+        if config.flip and _flip_drawn(config.seed, index):
+            image, target = hflip(image, target)
+        images.append(image)
+        targets.append(target)
+    return images, targets
+
+
+def _run_record(config: TrainConfig, model_config: SegmenterConfig, source: TrainSource,
+                val: PileDataset | None) -> dict[str, Any]:
+    return {"train_config": config.to_dict(), "model_config": model_config.to_dict(),
+            "data": source.describe(),
+            "val": None if val is None else {"annotations": str(val.path), "images": len(val)}}
+
+
+def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, source: TrainSource,
+          val: PileDataset | None = None, *, resume: bool = False, overwrite: bool = False,
+          progress: bool = True) -> TrainResult:
+    """Train a model from scratch (or resume the run in ``out``); see the module docstring.
+
+    Args:
+        out: output folder.
+        model_config: the model to build; its ``num_classes`` must cover the source's ids.
+        config: the schedule and bookkeeping.
+        source: training samples (:class:`DatasetSource` or a
+            :class:`~pilepick.data.dataset.SyntheticPileDataset`).
+        val: validation images; without them ``best.pt`` is the final model.
+        resume: continue from ``out/checkpoint.pt`` (which must come from the same run
+            settings); without a checkpoint the run starts from scratch.
+        overwrite: allow starting from scratch in a folder that already holds a run.
+        progress: show a tqdm bar with the losses and the last validation mPQ.
+
+    Raises:
+        InvalidArgumentError: classes outside the model's, a folder holding another run (without
+            ``resume`` / ``overwrite``), or a checkpoint of different settings.
+        CorruptFileError: an unreadable checkpoint.
+    """
+    out = Path(out)
+    max_id = max((c.id for c in source.categories), default=0)
+    if max_id > model_config.num_classes:
+        raise InvalidArgumentError(
+            f"the training data has class id {max_id}, but the model has {model_config.num_classes} classes")
+    record = _run_record(config, model_config, source, val)
+    model = build_model(model_config, seed=config.seed)
+    optimizer = make_sgd(model, config.sgd)
+    state = {"iteration": 0, "history": [], "best": None}
+    if (out / CHECKPOINT_FILE).is_file() and resume:
+        state = _load_checkpoint(out, record, model, optimizer)
+    elif (out / CONFIG_FILE).is_file() and not overwrite and not resume:
+        raise InvalidArgumentError(
+            f"{str(out)!r} already holds a training run; pass resume (--resume) to continue it "
+            "or overwrite (--overwrite) to start again")
+    out.mkdir(parents=True, exist_ok=True)
+    _write_json(out / CONFIG_FILE, record)
+    return _loop(out, model, optimizer, config, source, val, state, record, progress)
+
+
+def _loop(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer, config: TrainConfig,
+          source: TrainSource, val: PileDataset | None, state: dict[str, Any], record: dict[str, Any],
+          progress: bool) -> TrainResult:
+    t0 = time.perf_counter()
+    start = int(state["iteration"])
+    history: list[dict[str, Any]] = state["history"]
+    best: dict[str, Any] | None = state["best"]
+    window: list[dict[str, float]] = []
+    bar = tqdm(range(start, config.iters), initial=start, total=config.iters, desc="train", unit="it",
+               disable=not progress, dynamic_ncols=True)
+    for it in bar:
+        images, targets = _batch(source, config, it)
+        torch.manual_seed(int(np.random.SeedSequence([config.seed, it]).generate_state(1)[0]))
+        lr = lr_at(it, config)
+        window.append(train_step(model, optimizer, images, targets, lr=lr, clip_norm=config.sgd.clip_norm))
+        done = it + 1
+        if done % config.log_every == 0 or done == config.iters:
+            entry = {"iter": done, "lr": lr, **{k: float(np.mean([w[k] for w in window])) for k in window[0]}}
+            history.append(entry)
+            window = []
+            bar.set_postfix(loss=f"{entry['loss']:.3f}", mask=f"{entry.get('loss_mask', 0.0):.3f}",
+                            val_mpq="-" if best is None else f"{best['val']['mpq']:.3f}")
+        validate = val is not None and (done == config.iters or (config.val_every and done % config.val_every == 0))
+        if validate:
+            best = _validate(out, model, config, val, done, history, best, record)
+        if done % config.checkpoint_every == 0 or done == config.iters:
+            _save_checkpoint(out, model, optimizer, done, history, best)
+    bar.close()
+    metadata = _metadata(record, config.iters, None)
+    save_weights(out / LAST_FILE, model, metadata=metadata)
+    if val is None:
+        save_weights(out / BEST_FILE, model, metadata=metadata)
+        best_iteration, best_val = config.iters, None
+    else:
+        assert best is not None
+        best_iteration, best_val = best["iter"], best["val"]
+    return TrainResult(out=out, iterations=config.iters, best_iteration=best_iteration, best_val=best_val,
+                       history=history, wall_time=time.perf_counter() - t0)
+
+
+def _validate(out: Path, model: OcclusionMaskRCNN, config: TrainConfig, val: PileDataset, done: int,
+              history: list[dict[str, Any]], best: dict[str, Any] | None, record: dict[str, Any]
+              ) -> dict[str, Any]:
+    count = len(val) if config.val_images is None else min(config.val_images, len(val))
+    result = evaluate_model(model, val, score_threshold=config.score_threshold, indices=range(count))
+    summary = {k: v for k, v in result.overall.to_dict().items() if k != "classes"}
+    history.append({"iter": done, "val": summary})
+    if best is None or summary["mpq"] > best["val"]["mpq"]:
+        best = {"iter": done, "val": summary}
+        save_weights(out / BEST_FILE, model, metadata=_metadata(record, done, summary))
+    return best
+
+
+def _metadata(record: dict[str, Any], iteration: int, val: dict[str, Any] | None) -> dict[str, Any]:
+    return {"iteration": iteration, "val": val, "train_config": record["train_config"],
+            "data": record["data"], "val_data": record["val"]}
+
+
+def _save_checkpoint(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer, iteration: int,
+                     history: list[dict[str, Any]], best: dict[str, Any] | None) -> None:
+    payload = {"format": CHECKPOINT_FORMAT, "iteration": iteration, "model": model.state_dict(),
+               "optimizer": optimizer.state_dict(), "history_json": json.dumps(history),
+               "best_json": json.dumps(best)}
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    atomic_write_bytes(out / CHECKPOINT_FILE, buffer.getvalue())
+    _write_json(out / HISTORY_FILE, history)
+
+
+def _load_checkpoint(out: Path, record: dict[str, Any], model: OcclusionMaskRCNN,
+                     optimizer: torch.optim.Optimizer) -> dict[str, Any]:
+    saved_path, path = out / CONFIG_FILE, out / CHECKPOINT_FILE
+    try:
+        saved = json.loads(saved_path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as err:
+        raise CorruptFileError(f"run file {str(saved_path)!r} cannot be read: {err}") from None
+    if saved != json.loads(json.dumps(record)):
+        changed = sorted(k for k in record if saved.get(k) != json.loads(json.dumps(record[k])))
+        raise InvalidArgumentError(
+            f"cannot resume {str(out)!r}: its run differs in {changed}; use the same settings, "
+            "or a new --out folder")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+        if payload.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"format {payload.get('format')!r}, expected {CHECKPOINT_FORMAT!r}")
+        model.load_state_dict(payload["model"])
+        optimizer.load_state_dict(payload["optimizer"])
+        state = {"iteration": int(payload["iteration"]), "history": json.loads(payload["history_json"]),
+                 "best": json.loads(payload["best_json"])}
+    except Exception as err:  # torch.load and load_state_dict raise many types
+        raise CorruptFileError(f"checkpoint {str(path)!r} cannot be resumed: {err}") from None
+    if not 0 <= state["iteration"] <= record["train_config"]["iters"]:
+        raise CorruptFileError(f"checkpoint {str(path)!r} is at iteration {state['iteration']}, beyond the run")
+    return state
+
+
+def _write_json(path: Path, data: Any) -> None:
+    atomic_write_bytes(path, json.dumps(data, indent=1).encode("utf-8"))
