@@ -70,3 +70,22 @@ def test_worker_processes_give_the_serial_results(tmp_path):
     script.write_text(PARALLEL_SCRIPT)
     done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0 and "parallel ok" in done.stdout, done.stderr[-2000:]
+
+
+def test_relook_perception_runs_from_a_weights_file(tmp_path):
+    from pilepick.errors import AssetFileError
+    from pilepick.segment.config import SegmenterConfig
+    from pilepick.segment.model import build_model
+    from pilepick.segment.weights import save_weights
+
+    with pytest.raises(AssetFileError, match="pilepick train"):
+        BenchConfig(perception="relook", weights=str(tmp_path / "missing.pt"))
+    with pytest.raises(InvalidArgumentError, match="learned"):
+        BenchConfig(perception="oracle", weights=str(tmp_path / "missing.pt"))
+    config = SegmenterConfig.cpu(40, base_width=8, min_size=96, max_size=128, rpn_hidden_channels=32,
+                                 mask_channels=32, rpn_pre_nms_test=200, rpn_post_nms_test=20)
+    weights = save_weights(tmp_path / "tiny.pt", build_model(config, seed=0))
+    bench = BenchConfig(episodes=1, policies=("occlusion",), perception="relook", weights=str(weights),
+                        robot="floating", num_objects=4, workers=1)
+    (row,) = run_benchmark(bench, progress=False)
+    assert row.policy == "occlusion" and row.picks and set(row.scores) >= {"success", "order_correct"}

@@ -12,12 +12,14 @@ import os
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 from tqdm import tqdm
 
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
-from pilepick.errors import InvalidArgumentError, UnknownNameError
+from pilepick.errors import AssetFileError, InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
+from pilepick.perception.learned import DEFAULT_WEIGHTS_FILE, LearnedPerception, default_weights_path
 from pilepick.perception.oracle import OraclePerception
 from pilepick.policies.base import POLICIES, Policy, make_policy
 
@@ -29,7 +31,8 @@ class BenchConfig:
     Attributes:
         episodes: Episodes per policy.
         policies: Policy names.
-        perception: ``oracle`` (or a learned perception's name, when available).
+        perception: ``oracle`` (ground truth) or ``relook`` (the learned segmenter, RGB only).
+        weights: weights file of a learned perception (None: the shipped relook weights).
         difficulty: ``any`` or ``occluded``.
         robot: ``arm`` or ``floating``.
         seed: Seed of episode 0.
@@ -40,6 +43,7 @@ class BenchConfig:
     episodes: int = 40
     policies: tuple[str, ...] = ("random", "greedy", "height", "occlusion")
     perception: str = "oracle"
+    weights: str | None = None
     difficulty: str = "occluded"
     robot: str = "arm"
     seed: int = 0
@@ -52,19 +56,38 @@ class BenchConfig:
         unknown = [p for p in self.policies if p not in POLICIES]
         if unknown or not self.policies:
             raise UnknownNameError(f"unknown policies {unknown}; expected some of {sorted(POLICIES)}")
-        make_perception(self.perception, check_only=True)
+        make_perception(self.perception, self.weights, check_only=True)
 
     def env_config(self) -> EnvConfig:
         return EnvConfig(num_objects=self.num_objects, difficulty=self.difficulty, robot=self.robot)
 
 
-PERCEPTIONS = ("oracle",)
+#: Perceptions by name: ground truth, or a learned segmenter (``weights`` file, default the shipped one).
+PERCEPTIONS = ("oracle", "relook")
 
 
-def make_perception(name: str, check_only: bool = False) -> Perception | None:
-    """A perception by name."""
+def make_perception(name: str, weights: str | None = None, check_only: bool = False,
+                    threads: int | None = None) -> Perception | None:
+    """A perception by name; ``check_only`` validates the name (and that the weights exist).
+
+    Args:
+        weights: weights file of a learned perception (default: the shipped relook weights).
+        threads: torch threads of a learned perception (None: torch's default).
+    """
     if name == "oracle":
+        if weights is not None:
+            raise InvalidArgumentError("weights are only used by a learned perception, not the oracle")
         return None if check_only else OraclePerception()
+    if name == "relook":
+        if check_only:
+            path = default_weights_path() if weights is None else Path(weights)
+            if not path.is_file():
+                raise AssetFileError(
+                    f"relook weights {str(path)!r} do not exist: train them with `pilepick train --model relook "
+                    f"--data DIR --out OUT` and pass --weights OUT/best.pt, or restore {DEFAULT_WEIGHTS_FILE} "
+                    "in the assets folder")
+            return None
+        return LearnedPerception(weights, threads=threads)
     raise UnknownNameError(f"unknown perception {name!r}; expected one of {list(PERCEPTIONS)}")
 
 
@@ -116,8 +139,9 @@ def _work(task: tuple[BenchConfig, str, int]) -> EpisodeRow:
     if _WORKER.get("config") != config:
         if "env" in _WORKER:
             _WORKER["env"].close()
+        threads = max(1, (os.cpu_count() or 1) // (config.workers or os.cpu_count() or 1))
         _WORKER.update(config=config, env=PilePickEnv(config.env_config()),
-                       perception=make_perception(config.perception))
+                       perception=make_perception(config.perception, config.weights, threads=threads))
     return run_episode(_WORKER["env"], make_policy(policy_name), _WORKER["perception"], config.seed + episode,
                        episode)
 

@@ -12,7 +12,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=int, default=40, help="episodes per policy (default 40)")
     p.add_argument("--policies", type=str, default="random,greedy,height,occlusion",
                    help="comma-separated policies (default random,greedy,height,occlusion)")
-    p.add_argument("--perception", type=str, default="oracle", help="oracle (default)")
+    p.add_argument("--perception", choices=("oracle", "relook"), default="oracle",
+                   help="oracle: exact masks (default); relook: the learned segmenter on RGB")
+    p.add_argument("--weights", type=str, default=None,
+                   help="with --perception relook: weights file (default: the shipped assets/weights/relook.pt)")
     p.add_argument("--difficulty", choices=("any", "occluded"), default="occluded",
                    help="occluded: the target starts >= 30 %% occluded (default)")
     p.add_argument("--robot", choices=("arm", "floating"), default="arm", help="arm (default) or floating cup")
@@ -29,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from pilepick.bench.runner import BenchConfig, run_benchmark
 
     config = BenchConfig(episodes=args.episodes, policies=tuple(p.strip() for p in args.policies.split(",")),
-                         perception=args.perception, difficulty=args.difficulty, robot=args.robot,
+                         perception=args.perception, weights=args.weights, difficulty=args.difficulty, robot=args.robot,
                          seed=args.seed, num_objects=args.num_objects, workers=args.workers)
     t0 = time.perf_counter()
     rows = run_benchmark(config)

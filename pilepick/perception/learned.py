@@ -4,25 +4,43 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from pilepick.assets.catalog import default_assets_dir
 from pilepick.perception.base import Perceived, Perception
+
+__all__ = ["DEFAULT_WEIGHTS_FILE", "LearnedPerception", "default_weights_path"]
+
+#: The shipped relook weights, relative to the assets folder (see assets/weights/MODEL_CARD.md).
+DEFAULT_WEIGHTS_FILE = "weights/relook.pt"
+
+
+def default_weights_path() -> Path:
+    """``<assets>/weights/relook.pt``: the default relook weights for the committed catalog."""
+    return default_assets_dir() / DEFAULT_WEIGHTS_FILE
 
 
 class LearnedPerception(Perception):
     """Instances predicted by a segmenter from the observation's ``rgb`` (no privileged info).
 
     Args:
-        weights: A weights file written by :func:`pilepick.segment.weights.save_weights`; a missing
-            or corrupt file raises an error that says how to train or where to put one.
+        weights: A weights file written by :func:`pilepick.segment.weights.save_weights`
+            (default: :func:`default_weights_path`); a missing or corrupt file raises an error
+            that says how to train one or where to put it.
         score_threshold: Detections below this score are dropped.
+        threads: torch CPU threads for inference (None: leave torch's setting alone).
     """
 
-    name = "learned"
+    def __init__(self, weights: Path | str | None = None, score_threshold: float = 0.5,
+                 threads: int | None = None) -> None:
+        import torch  # torch is imported only when a learned perception is used
 
-    def __init__(self, weights: Path | str, score_threshold: float = 0.5) -> None:
-        from pilepick.segment.weights import load_weights  # torch is imported only when used
+        from pilepick.segment.weights import load_weights
 
-        self.model, self.config, self.metadata = load_weights(weights)
+        if threads is not None:
+            torch.set_num_threads(threads)
+        self.weights = default_weights_path() if weights is None else Path(weights)
+        self.model, self.config, self.metadata = load_weights(self.weights)
         self.score_threshold = score_threshold
+        self.name = self.config.variant
 
     def perceive(self, observation: dict, info: dict) -> Perceived:
         from pilepick.segment.model import predict_perceived

@@ -1,0 +1,171 @@
+"""Tests for the training loop, model evaluation and the train / eval commands."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from segment_helpers import make_scene, tiny_config, write_dataset
+
+from pilepick.cli import main
+from pilepick.data.dataset import PileDataset
+from pilepick.errors import CorruptFileError, InvalidArgumentError
+from pilepick.segment.evaluation import evaluate_model
+from pilepick.segment.metrics import evaluate, instances_from_records
+from pilepick.segment.model import predict_perceived
+from pilepick.segment.trainer import DatasetSource, TrainConfig, lr_at, train
+from pilepick.segment.training import SGDConfig
+from pilepick.segment.weights import load_weights
+
+torch.set_num_threads(2)
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A dataset folder with train (4 images) and val (2 images) splits of coloured ellipses."""
+    root = tmp_path_factory.mktemp("ellipses")
+    rng = np.random.default_rng(3)
+    write_dataset(root / "train", [make_scene(rng) for _ in range(4)])
+    write_dataset(root / "val", [make_scene(rng) for _ in range(2)])
+    return root
+
+
+def quick(iters: int = 4, **changes: object) -> TrainConfig:
+    values: dict[str, object] = dict(iters=iters, batch_size=2, seed=0, sgd=SGDConfig(lr=0.01, warmup_iters=2),
+                                     val_every=2, checkpoint_every=1, log_every=1)
+    values.update(changes)
+    return TrainConfig(**values)  # type: ignore[arg-type]
+
+
+def run(data: Path, out: Path, config: TrainConfig, **kwargs: object):
+    source = DatasetSource(PileDataset(data, split="train"), config.seed)
+    return train(out, tiny_config(), config, source, PileDataset(data, split="val"), progress=False,
+                 **kwargs)  # type: ignore[arg-type]
+
+
+def weights_of(path: Path) -> dict[str, torch.Tensor]:
+    return load_weights(path)[0].state_dict()
+
+
+def same_weights(a: Path, b: Path) -> bool:
+    wa, wb = weights_of(a), weights_of(b)
+    return wa.keys() == wb.keys() and all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
+def test_train_writes_the_run_files_and_the_best_checkpoint(data: Path, tmp_path: Path) -> None:
+    result = run(data, tmp_path / "run", quick())
+    out = tmp_path / "run"
+    for name in ("train.json", "checkpoint.pt", "history.json", "best.pt", "last.pt"):
+        assert (out / name).is_file(), name
+    vals = [h for h in result.history if "val" in h]
+    assert [v["iter"] for v in vals] == [2, 4]
+    assert result.best_val == max(vals, key=lambda v: v["val"]["mpq"])["val"]
+    _, config, meta = load_weights(result.best_path)
+    assert config == tiny_config() and meta["iteration"] == result.best_iteration
+    losses = [h["loss"] for h in result.history if "loss" in h]
+    assert len(losses) == 4 and all(np.isfinite(losses))
+    record = json.loads((out / "train.json").read_text())
+    assert record["train_config"]["iters"] == 4 and record["data"]["images"] == 4
+
+
+def test_same_seed_same_weights_and_another_seed_differs(data: Path, tmp_path: Path) -> None:
+    run(data, tmp_path / "a", quick(3, val_every=0))
+    run(data, tmp_path / "b", quick(3, val_every=0))
+    run(data, tmp_path / "c", quick(3, val_every=0, seed=1))
+    assert same_weights(tmp_path / "a" / "last.pt", tmp_path / "b" / "last.pt")
+    assert not same_weights(tmp_path / "a" / "last.pt", tmp_path / "c" / "last.pt")
+
+
+class _Interrupted(RuntimeError):
+    pass
+
+
+def test_resumed_run_ends_with_the_uninterrupted_weights(data: Path, tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    config = quick(5)
+    run(data, tmp_path / "straight", config)
+    real = DatasetSource.sample
+
+    def crash_at_iteration_3(self: DatasetSource, index: int):  # type: ignore[no-untyped-def]
+        if index >= 3 * config.batch_size:
+            raise _Interrupted
+        return real(self, index)
+
+    monkeypatch.setattr(DatasetSource, "sample", crash_at_iteration_3)
+    with pytest.raises(_Interrupted):
+        run(data, tmp_path / "resumed", config)
+    monkeypatch.setattr(DatasetSource, "sample", real)
+    assert not (tmp_path / "resumed" / "last.pt").exists()
+    result = run(data, tmp_path / "resumed", config, resume=True)
+    straight = json.loads((tmp_path / "straight" / "history.json").read_text())
+    assert same_weights(tmp_path / "straight" / "last.pt", tmp_path / "resumed" / "last.pt")
+    assert same_weights(tmp_path / "straight" / "best.pt", tmp_path / "resumed" / "best.pt")
+    assert result.history == straight
+
+
+def test_a_folder_holding_a_run_is_not_overwritten_by_accident(data: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    run(data, out, quick(1, val_every=0))
+    before = (out / "last.pt").read_bytes()
+    with pytest.raises(InvalidArgumentError, match="already holds a training run"):
+        run(data, out, quick(1, val_every=0))
+    with pytest.raises(InvalidArgumentError, match="train_config"):
+        run(data, out, quick(2, val_every=0), resume=True)
+    assert (out / "last.pt").read_bytes() == before
+    run(data, out, quick(2, val_every=0), overwrite=True)
+
+
+def test_corrupt_checkpoint_names_the_file(data: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    run(data, out, quick(1, val_every=0))
+    (out / "checkpoint.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(CorruptFileError, match="checkpoint.pt"):
+        run(data, out, quick(1, val_every=0), resume=True)
+
+
+def test_schedule_warms_up_then_drops_at_two_thirds_and_eight_ninths() -> None:
+    config = TrainConfig(iters=90, sgd=SGDConfig(lr=0.02, warmup_iters=10))
+    assert lr_at(0, config) == pytest.approx(0.002)
+    assert lr_at(9, config) == lr_at(59, config) == pytest.approx(0.02)
+    assert lr_at(60, config) == pytest.approx(0.002)
+    assert lr_at(80, config) == pytest.approx(0.0002)
+    with pytest.raises(InvalidArgumentError, match="iters"):
+        TrainConfig(iters=0)
+    with pytest.raises(InvalidArgumentError, match="lr_steps"):
+        TrainConfig(lr_steps=(1.5,))
+
+
+def test_evaluate_model_scores_the_models_own_predictions(data: Path, tmp_path: Path) -> None:
+    result = run(data, tmp_path / "run", quick(2, val_every=0))
+    model = load_weights(result.last_path)[0]
+    val = PileDataset(data, split="val")
+    expected = evaluate([(instances_from_records(val.record(i).instances),
+                          predict_perceived(model, val.rgb(i), score_threshold=0.3).instances)
+                         for i in range(len(val))])
+    got = evaluate_model(model, val, score_threshold=0.3)
+    assert got.overall == expected.overall
+    with pytest.raises(InvalidArgumentError, match="score_threshold"):
+        evaluate_model(model, val, score_threshold=1.5)
+
+
+def test_train_and_eval_commands(data: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "cli"
+    args = ["train", "--model", "softmax", "--data", str(data), "--out", str(out), "--iters", "2",
+            "--val-every", "1", "--base-width", "8", "--rois-per-image", "16", "--no-progress"]
+    assert main(args) == 0
+    assert "best:" in capsys.readouterr().out
+    assert main(args) == 2  # the folder holds a run now
+    assert "--resume" in capsys.readouterr().err
+    assert main(["eval", "--weights", str(out / "best.pt"), "--data", str(data), "--split", "val", "--json",
+                 "--no-progress", "--out", str(tmp_path / "scores.json")]) == 0
+    scores = json.loads(capsys.readouterr().out)
+    assert scores == json.loads((tmp_path / "scores.json").read_text())
+    assert scores["model"] == "softmax" and scores["num_images"] == 2
+    for key in ("mpq", "msq", "mdq", "map", "msq_visible", "msq_occluded"):
+        assert 0.0 <= scores[key] <= 1.0
+    assert all("name" in c for c in scores["classes"])
+    assert main(["eval", "--weights", str(tmp_path / "missing.pt"), "--data", str(data)]) == 2
+    assert "pilepick train" in capsys.readouterr().err
