@@ -53,6 +53,22 @@ def test_sim_then_show(tmp_path, capsys):
     assert "--split" in capsys.readouterr().err
 
 
+def test_sim_and_items_with_a_class_subset(tmp_path, capsys):
+    out = tmp_path / "sim"
+    assert main(["dataset", "sim", "--num-scenes", "3", "--num-objects", "2", "--classes", "windex, balloons",
+                 "--width", "96", "--height", "72", "--no-depth", "--out", str(out), "--no-progress"]) == 0
+    for split in ("train", "val", "test"):
+        ann = read_annotations(out / split / "annotations.json")
+        assert [(c.id, c.name) for c in ann.categories] == [(2, "balloons"), (40, "windex")]
+        assert {i.category_id for im in ann.images for i in im.instances} <= {2, 40}
+    assert main(["dataset", "items", "--views", "1", "--size", "32", "--classes", "balloons", "--out",
+                 str(tmp_path / "items"), "--no-progress"]) == 0
+    assert [o.name for o in read_items(tmp_path / "items").objects] == ["balloons"]
+    assert main(["dataset", "sim", "--num-scenes", "3", "--classes", "balloonz", "--out", str(tmp_path / "x"),
+                 "--no-progress"]) == 2
+    assert "balloonz" in capsys.readouterr().err
+
+
 def test_masks_and_items_from_photos(items_dir, tmp_path):
     photos = tmp_path / "photos"
     for name in ("black_fashion_gloves", "windex"):

@@ -26,6 +26,20 @@ def _progress(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
 
 
+def _classes(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--classes", type=str, default=None,
+                   help="comma-separated object names: use only these catalog objects (default: all)")
+
+
+def _catalog(args: argparse.Namespace):  # -> Catalog
+    from pilepick.assets import load_catalog
+
+    catalog = load_catalog(args.assets)
+    if args.classes is None:
+        return catalog
+    return catalog.subset(name.strip() for name in args.classes.split(",") if name.strip())
+
+
 def _cnn_iterations(p: argparse.ArgumentParser) -> None:
     from pilepick.data.foreground import CNNConfig
 
@@ -48,20 +62,20 @@ def _register_sim(inner: argparse._SubParsersAction) -> None:
     p.add_argument("--test-fraction", type=float, default=0.1, help="share of piles in test (default 0.1)")
     p.add_argument("--no-depth", dest="write_depth", action="store_false", help="do not write depth images")
     p.add_argument("--assets", type=Path, default=None, help="catalog folder (default: the committed catalog)")
+    _classes(p)
     p.add_argument("--overwrite", action="store_true", help="replace a dataset already in --out")
     _progress(p)
     p.set_defaults(func=run_sim)
 
 
 def run_sim(args: argparse.Namespace) -> int:
-    from pilepick.assets import load_catalog
     from pilepick.data.sim_dataset import SimDatasetConfig, build_sim_dataset
 
     config = SimDatasetConfig(num_scenes=args.num_scenes, frames_per_scene=args.frames_per_scene,
                               num_objects=args.num_objects, width=args.width, height=args.height, seed=args.seed,
                               val_fraction=args.val_fraction, test_fraction=args.test_fraction,
                               write_depth=args.write_depth)
-    summary = build_sim_dataset(args.out, config, catalog=load_catalog(args.assets), overwrite=args.overwrite,
+    summary = build_sim_dataset(args.out, config, catalog=_catalog(args), overwrite=args.overwrite,
                                 progress=args.progress)
     for name, split in summary.splits.items():
         skipped = f", {len(split.skipped_seeds)} skipped" if split.skipped_seeds else ""
@@ -86,6 +100,7 @@ def _register_items(inner: argparse._SubParsersAction) -> None:
                              "instead of rendering")
     p.add_argument("--method", choices=("threshold", "cnn"), default="cnn",
                    help="mask extraction for --from-photos (default cnn)")
+    _classes(p)
     _cnn_iterations(p)
     _progress(p)
     p.set_defaults(func=run_items)
@@ -97,13 +112,22 @@ def run_items(args: argparse.Namespace) -> int:
     if args.from_photos is not None:
         from pilepick.data.foreground import CNNConfig
 
+        if args.classes is not None:
+            from pilepick.errors import InvalidArgumentError
+
+            raise InvalidArgumentError("--classes selects catalog objects; it cannot be used with --from-photos")
+
         items = items_from_photos(args.from_photos, args.method, cnn=CNNConfig(iterations=args.cnn_iterations,
                                                                                 seed=args.seed),
                                   progress=args.progress)
     else:
-        from pilepick.assets import load_catalog, load_external
+        from pilepick.assets import load_external
 
-        objects = load_external(args.external) if args.external is not None else load_catalog(args.assets)
+        if args.external is not None and args.classes is not None:
+            from pilepick.errors import InvalidArgumentError
+
+            raise InvalidArgumentError("--classes selects catalog objects; it cannot be used with --external")
+        objects = load_external(args.external) if args.external is not None else _catalog(args)
         config = ItemsConfig(views=args.views, size=args.size, seed=args.seed)
         items = render_items(objects, config, progress=args.progress)
     index = write_items(args.out, items)

@@ -24,6 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--iters", type=int, default=5000, help="training iterations (default 5000: under 2 h on 2 cores)")
     p.add_argument("--batch-size", type=int, default=2, help="images per iteration (default 2)")
     p.add_argument("--lr", type=float, default=0.02, help="peak learning rate (default 0.02)")
+    p.add_argument("--warmup", type=int, default=100, help="linear warm-up iterations (default 100)")
     p.add_argument("--seed", type=int, default=0, help="seed of weights, data order and sampling (default 0)")
     p.add_argument("--val-every", type=int, default=500, help="validate every N iterations (default 500)")
     p.add_argument("--val-images", type=int, default=None, help="validate on the first N images (default all)")
@@ -59,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     num_classes = max(c.id for c in source.categories)
     preset = SegmenterConfig.cpu if args.preset == "cpu" else SegmenterConfig.paper
     model_config = preset(num_classes, variant=args.model, **overrides)
-    config = TrainConfig(iters=args.iters, batch_size=args.batch_size, seed=args.seed, sgd=SGDConfig(lr=args.lr),
+    config = TrainConfig(iters=args.iters, batch_size=args.batch_size, seed=args.seed, sgd=SGDConfig(lr=args.lr, warmup_iters=args.warmup),
                          val_every=args.val_every, val_images=args.val_images,
                          checkpoint_every=args.checkpoint_every)
     result = train(args.out, model_config, config, source, val, resume=args.resume, overwrite=args.overwrite,

@@ -104,7 +104,10 @@ def record_to_target(record: ImageRecord) -> Target:
 
 
 def image_to_tensor(rgb: np.ndarray) -> torch.Tensor:
-    """(H, W, 3) uint8 -> (3, H, W) float32 in [0, 1]."""
+    """``(H, W, 3) uint8`` RGB -> ``(3, H, W) float32`` in [0, 1]."""
+    if not isinstance(rgb, np.ndarray) or rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        desc = f"shape {rgb.shape} dtype {rgb.dtype}" if isinstance(rgb, np.ndarray) else type(rgb).__name__
+        raise InvalidArgumentError(f"rgb must be an (H, W, 3) uint8 array, got {desc}")
     return torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1))).float().div_(255.0)
 
 

@@ -27,6 +27,7 @@ from torchvision.models.detection.rpn import RegionProposalNetwork
 from torchvision.models.detection.transform import GeneralizedRCNNTransform, resize_boxes
 
 from pilepick.data.coco import ImageRecord
+from pilepick.data.dataset import image_to_tensor
 from pilepick.errors import InvalidArgumentError
 from pilepick.perception.base import Perceived, perceived_from_masks
 from pilepick.segment.backbone import build_resnet_parts
@@ -226,14 +227,6 @@ def target_from_record(record: ImageRecord) -> dict[str, Tensor]:
         np.stack([i.visible for i in insts]) if insts else np.zeros((0, h, w), bool),
         np.stack([i.occluded for i in insts]) if insts else np.zeros((0, h, w), bool),
     )
-
-
-def image_to_tensor(rgb: np.ndarray) -> Tensor:
-    """``(H, W, 3) uint8`` RGB -> ``(3, H, W) float32`` in [0, 1]."""
-    if not isinstance(rgb, np.ndarray) or rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-        desc = f"shape {rgb.shape} dtype {rgb.dtype}" if isinstance(rgb, np.ndarray) else type(rgb).__name__
-        raise InvalidArgumentError(f"rgb must be an (H, W, 3) uint8 array, got {desc}")
-    return torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1).float().div_(255.0)
 
 
 # --- perception ------------------------------------------------------------------------------
