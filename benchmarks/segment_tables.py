@@ -63,8 +63,8 @@ def run_one(work: Path, sim: Path, items: Path, variant: str, data: str, seed: i
                                                                 "--val", str(sim)]
     t0 = time.perf_counter()
     pilepick("train", "--model", variant, *source, "--out", str(run_dir), "--iters", str(iters),
-             "--warmup", str(min(50, iters // 5)), "--seed", str(seed), "--val-every", str(max(iters // 2, 1)), "--threads", "1", "--no-progress",
-             "--resume", log=run_dir / "train.log")
+             "--warmup", str(min(50, iters // 5)), "--seed", str(seed), "--val-every", str(max(iters // 2, 1)),
+             "--threads", "1", "--no-progress", "--resume", log=run_dir / "train.log")
     minutes = (time.perf_counter() - t0) / 60
     pilepick("eval", "--weights", str(run_dir / "best.pt"), "--data", str(sim), "--split", "test", "--threads", "1",
              "--out", str(scores), "--no-progress", log=run_dir / "eval.log")

@@ -13,9 +13,9 @@ from segment_helpers import make_scene, tiny_config, write_dataset
 from pilepick.cli import main
 from pilepick.data.dataset import PileDataset
 from pilepick.errors import CorruptFileError, InvalidArgumentError
-from pilepick.segment.evaluation import evaluate_model
-from pilepick.segment.metrics import evaluate, instances_from_records
-from pilepick.segment.model import predict_perceived
+from pilepick.perception.learned import LearnedPerception
+from pilepick.segment.evaluation import choose_score_threshold, evaluate_model, predict_dataset, score_predictions
+from pilepick.segment.metrics import evaluate
 from pilepick.segment.trainer import DatasetSource, TrainConfig, lr_at, train
 from pilepick.segment.training import SGDConfig
 from pilepick.segment.weights import load_weights
@@ -138,17 +138,30 @@ def test_schedule_warms_up_then_drops_at_two_thirds_and_eight_ninths() -> None:
         TrainConfig(lr_steps=(1.5,))
 
 
-def test_evaluate_model_scores_the_models_own_predictions(data: Path, tmp_path: Path) -> None:
+def test_evaluation_scores_pq_above_the_threshold_and_ap_on_every_detection(data: Path, tmp_path: Path) -> None:
     result = run(data, tmp_path / "run", quick(2, val_every=0))
     model = load_weights(result.last_path)[0]
     val = PileDataset(data, split="val")
-    expected = evaluate([(instances_from_records(val.record(i).instances),
-                          predict_perceived(model, val.rgb(i), score_threshold=0.3).instances)
-                         for i in range(len(val))])
-    got = evaluate_model(model, val, score_threshold=0.3)
-    assert got.overall == expected.overall
+    images = predict_dataset(model, val)
+    assert [len(i.gt) for i in images] == [len(val.record(k).instances) for k in range(len(val))]
+    kept = [(i.gt, [p for p in i.pred if p.score >= 0.3]) for i in images]
+    got = evaluate_model(model, val, score_threshold=0.3).overall
+    assert got.mpq == evaluate(kept, compute_ap=False).overall.mpq
+    assert got.map == evaluate([(i.gt, i.pred) for i in images]).overall.map
+    threshold, mpq = choose_score_threshold(images, (0.2, 0.4))
+    assert threshold in (0.2, 0.4) and mpq == score_predictions(images, threshold).overall.mpq
+    other = 0.4 if threshold == 0.2 else 0.2
+    assert mpq >= score_predictions(images, other).overall.mpq
     with pytest.raises(InvalidArgumentError, match="score_threshold"):
         evaluate_model(model, val, score_threshold=1.5)
+
+
+def test_validation_stores_its_threshold_with_the_weights(data: Path, tmp_path: Path) -> None:
+    result = run(data, tmp_path / "run", quick(2, val_every=1, score_thresholds=(0.3, 0.6)))
+    _, _, meta = load_weights(result.best_path)
+    assert meta["score_threshold"] in (0.3, 0.6) and meta["score_threshold"] == meta["val"]["score_threshold"]
+    assert LearnedPerception(result.best_path).score_threshold == meta["score_threshold"]
+    assert LearnedPerception(result.best_path, score_threshold=0.9).score_threshold == 0.9
 
 
 def test_train_and_eval_commands(data: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

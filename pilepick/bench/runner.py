@@ -139,9 +139,10 @@ def _work(task: tuple[BenchConfig, str, int]) -> EpisodeRow:
     if _WORKER.get("config") != config:
         if "env" in _WORKER:
             _WORKER["env"].close()
-        threads = max(1, (os.cpu_count() or 1) // (config.workers or os.cpu_count() or 1))
+        # One torch thread per worker: the workers use the cores, and results do not depend on
+        # the number of workers.
         _WORKER.update(config=config, env=PilePickEnv(config.env_config()),
-                       perception=make_perception(config.perception, config.weights, threads=threads))
+                       perception=make_perception(config.perception, config.weights, threads=1))
     return run_episode(_WORKER["env"], make_policy(policy_name), _WORKER["perception"], config.seed + episode,
                        episode)
 

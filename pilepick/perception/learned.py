@@ -25,21 +25,23 @@ class LearnedPerception(Perception):
         weights: A weights file written by :func:`pilepick.segment.weights.save_weights`
             (default: :func:`default_weights_path`); a missing or corrupt file raises an error
             that says how to train one or where to put it.
-        score_threshold: Detections below this score are dropped.
+        score_threshold: Detections below this score are dropped (default: the threshold
+            stored with the weights, chosen on validation images by ``pilepick train``).
         threads: torch CPU threads for inference (None: leave torch's setting alone).
     """
 
-    def __init__(self, weights: Path | str | None = None, score_threshold: float = 0.5,
+    def __init__(self, weights: Path | str | None = None, score_threshold: float | None = None,
                  threads: int | None = None) -> None:
         import torch  # torch is imported only when a learned perception is used
 
+        from pilepick.segment.evaluation import stored_score_threshold
         from pilepick.segment.weights import load_weights
 
         if threads is not None:
             torch.set_num_threads(threads)
         self.weights = default_weights_path() if weights is None else Path(weights)
         self.model, self.config, self.metadata = load_weights(self.weights)
-        self.score_threshold = score_threshold
+        self.score_threshold = stored_score_threshold(self.metadata) if score_threshold is None else score_threshold
         self.name = self.config.variant
 
     def perceive(self, observation: dict, info: dict) -> Perceived:

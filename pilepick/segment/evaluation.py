@@ -1,62 +1,139 @@
 """Evaluate a segmentation model on a dataset: predict every image, then score with the metric.
 
-The metric itself lives in :mod:`pilepick.segment.metrics`; this module only runs the model.
-Predictions with ``score >= score_threshold`` are scored, for PQ and for mask AP alike (a
-low threshold helps AP and hurts PQ, whose false positives count; 0.5 is the default here and
-in :class:`pilepick.perception.LearnedPerception`).
+The metric itself lives in :mod:`pilepick.segment.metrics`; this module runs the model and picks
+the operating point:
+
+* **Mask AP** is threshold-free: it is computed on every detection the model returns (score
+  above ``config.score_thresh``, 0.05 as in the authors' code).
+* **PQ** counts every kept detection as a true or a false positive, so it depends on a score
+  threshold: detections with ``score >= score_threshold`` are scored. Training chooses that
+  threshold on the validation images (the one of :data:`THRESHOLD_GRID` with the best mPQ) and
+  stores it with the weights; ``pilepick eval`` and :class:`pilepick.perception.LearnedPerception`
+  use the stored one by default (:data:`DEFAULT_SCORE_THRESHOLD` for weights without one).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Any
 
 import torch
 from tqdm import tqdm
 
-from pilepick.data.dataset import PileDataset
+from pilepick.data.dataset import PileDataset, image_to_tensor
 from pilepick.errors import InvalidArgumentError
 from pilepick.segment.metrics import (
     EvaluationResult,
+    OcclusionInstance,
     OcclusionSegmentationEvaluator,
+    SummaryScores,
     Variant,
     instances_from_records,
 )
-from pilepick.segment.model import OcclusionMaskRCNN, predict_perceived
+from pilepick.segment.model import OcclusionMaskRCNN
 
-__all__ = ["DEFAULT_SCORE_THRESHOLD", "evaluate_model"]
+__all__ = [
+    "DEFAULT_SCORE_THRESHOLD",
+    "THRESHOLD_GRID",
+    "ImagePredictions",
+    "choose_score_threshold",
+    "evaluate_model",
+    "predict_dataset",
+    "score_predictions",
+    "stored_score_threshold",
+]
 
+#: PQ threshold for weights that do not store one.
 DEFAULT_SCORE_THRESHOLD = 0.5
+#: Thresholds tried on the validation images.
+THRESHOLD_GRID = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+
+
+@dataclass(frozen=True)
+class ImagePredictions:
+    """One image's ground truth and every detection of the model (score order)."""
+
+    gt: list[OcclusionInstance]
+    pred: list[OcclusionInstance]
+
+
+def predict_dataset(model: OcclusionMaskRCNN, dataset: PileDataset, indices: Sequence[int] | None = None,
+                    progress: bool = False) -> list[ImagePredictions]:
+    """Run ``model`` on ``dataset``'s images (default all); the model's mode is restored."""
+    indices = range(len(dataset)) if indices is None else list(indices)
+    was_training = model.training
+    model.eval()
+    out: list[ImagePredictions] = []
+    try:
+        with torch.no_grad():
+            for index in tqdm(indices, desc="predict", unit="img", disable=not progress, leave=False):
+                (det,) = model([image_to_tensor(dataset.rgb(index))])
+                pred = [OcclusionInstance(int(c), v.numpy(), o.numpy(), float(s)) for c, v, o, s in zip(
+                    det["labels"], det["visible_masks"], det["occluded_masks"], det["scores"])]
+                out.append(ImagePredictions(instances_from_records(dataset.record(index).instances), pred))
+    finally:
+        model.train(was_training)
+    return out
+
+
+def score_predictions(images: Sequence[ImagePredictions], score_threshold: float, *,
+                      variant: Variant = "paper", compute_ap: bool = True) -> EvaluationResult:
+    """PQ of the detections with ``score >= score_threshold``; mask AP of all of them."""
+    _check_threshold(score_threshold)
+    pq = OcclusionSegmentationEvaluator(variant=variant, compute_ap=False)
+    ap = OcclusionSegmentationEvaluator(variant=variant, compute_ap=True) if compute_ap else None
+    for image in images:
+        pq.add(image.gt, [p for p in image.pred if p.score >= score_threshold])
+        if ap is not None:
+            ap.add(image.gt, image.pred)
+    overall = pq.compute().overall
+    if ap is not None:
+        overall = _with_ap(overall, ap.compute().overall)
+    return EvaluationResult(overall=overall)
+
+
+def _with_ap(pq: SummaryScores, ap: SummaryScores) -> SummaryScores:
+    by_class = {c.class_id: c.ap for c in ap.classes}
+    classes = tuple(replace(c, ap=by_class.get(c.class_id)) for c in pq.classes)
+    return replace(pq, classes=classes, map=ap.map, ap50=ap.ap50)
+
+
+def choose_score_threshold(images: Sequence[ImagePredictions], grid: Sequence[float] = THRESHOLD_GRID, *,
+                           variant: Variant = "paper") -> tuple[float, float]:
+    """The threshold of ``grid`` with the highest mPQ on ``images`` (ties: the higher one),
+    and that mPQ."""
+    if not grid:
+        raise InvalidArgumentError("the threshold grid is empty")
+    scored = [(score_predictions(images, t, variant=variant, compute_ap=False).overall.mpq, t) for t in grid]
+    mpq, threshold = max(scored)
+    return threshold, mpq
+
+
+def stored_score_threshold(metadata: dict[str, Any]) -> float:
+    """The PQ threshold stored with weights (their ``metadata``), else the default."""
+    value = metadata.get("score_threshold")
+    return DEFAULT_SCORE_THRESHOLD if value is None else float(value)
 
 
 def evaluate_model(model: OcclusionMaskRCNN, dataset: PileDataset, *,
                    score_threshold: float = DEFAULT_SCORE_THRESHOLD, variant: Variant = "paper",
-                   indices: Sequence[int] | None = None, group_by: str | None = None,
-                   progress: bool = False) -> EvaluationResult:
-    """Predict ``dataset``'s images with ``model`` and score them against their annotations.
+                   indices: Sequence[int] | None = None, progress: bool = False) -> EvaluationResult:
+    """Predict ``dataset``'s images with ``model`` and score them (see the module docstring).
 
     Args:
         model: the segmenter (its train/eval mode is restored afterwards).
         dataset: images and ground truth (e.g. a sim dataset's ``test`` split).
-        score_threshold: detections scoring below it are dropped, in [0, 1].
+        score_threshold: PQ counts detections with at least this score, in [0, 1].
         variant: ``"paper"`` (visible-mask matching, SQ over bg/visible/occluded) or
             ``"authors"`` (amodal matching, SQ over visible/occluded).
         indices: the images to evaluate (default: all).
-        group_by: an image ``extra`` key to group by (see the metric's groups).
         progress: show a tqdm bar.
     """
-    if not 0.0 <= score_threshold <= 1.0:
-        raise InvalidArgumentError(f"score_threshold {score_threshold} must be in [0, 1]")
-    indices = range(len(dataset)) if indices is None else list(indices)
-    evaluator = OcclusionSegmentationEvaluator(variant=variant)
-    with torch.no_grad():
-        for index in tqdm(indices, desc="eval", unit="img", disable=not progress, leave=False):
-            record = dataset.record(index)
-            predicted = predict_perceived(model, dataset.rgb(index), score_threshold=score_threshold)
-            group = None
-            if group_by is not None:
-                if group_by not in record.extra:
-                    raise InvalidArgumentError(
-                        f"image {record.file_name!r} has no extra key {group_by!r} to group by")
-                group = str(record.extra[group_by])
-            evaluator.add(instances_from_records(record.instances), predicted.instances, group=group)
-    return evaluator.compute()
+    _check_threshold(score_threshold)
+    return score_predictions(predict_dataset(model, dataset, indices, progress), score_threshold, variant=variant)
+
+
+def _check_threshold(value: float) -> None:
+    if not 0.0 <= value <= 1.0:
+        raise InvalidArgumentError(f"score_threshold {value} must be in [0, 1]")

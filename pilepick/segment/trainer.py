@@ -40,7 +40,7 @@ from pilepick.data.coco import Category, atomic_write_bytes
 from pilepick.data.dataset import PileDataset, Target, hflip
 from pilepick.errors import CorruptFileError, InvalidArgumentError
 from pilepick.segment.config import SegmenterConfig
-from pilepick.segment.evaluation import DEFAULT_SCORE_THRESHOLD, evaluate_model
+from pilepick.segment.evaluation import THRESHOLD_GRID, choose_score_threshold, predict_dataset, score_predictions
 from pilepick.segment.model import OcclusionMaskRCNN, build_model
 from pilepick.segment.training import SGDConfig, make_sgd, train_step, warmup_factor
 from pilepick.segment.weights import save_weights
@@ -96,7 +96,8 @@ class TrainConfig:
         flip: random horizontal flips (p = 0.5).
         val_every: validate every this many iterations (and at the end); 0 = only at the end.
         val_images: validate on the first this many validation images (None = all).
-        score_threshold: detections scored in validation have at least this score.
+        score_thresholds: validation scores PQ at each of these thresholds and keeps the best
+            (stored with the weights as ``score_threshold``).
         checkpoint_every: write ``checkpoint.pt`` every this many iterations (and at the end).
         log_every: record mean losses in the history every this many iterations.
     """
@@ -109,12 +110,13 @@ class TrainConfig:
     flip: bool = True
     val_every: int = 500
     val_images: int | None = None
-    score_threshold: float = DEFAULT_SCORE_THRESHOLD
+    score_thresholds: tuple[float, ...] = THRESHOLD_GRID
     checkpoint_every: int = 100
     log_every: int = 10
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "lr_steps", tuple(self.lr_steps))
+        object.__setattr__(self, "score_thresholds", tuple(self.score_thresholds))
         for name in ("iters", "batch_size", "checkpoint_every", "log_every"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -127,13 +129,14 @@ class TrainConfig:
             raise InvalidArgumentError(f"val_images must be >= 1 or None, got {self.val_images}")
         if not all(0.0 < s < 1.0 for s in self.lr_steps):
             raise InvalidArgumentError(f"lr_steps {self.lr_steps} must be fractions in (0, 1)")
-        if not 0.0 <= self.score_threshold <= 1.0:
-            raise InvalidArgumentError(f"score_threshold {self.score_threshold} must be in [0, 1]")
+        if not self.score_thresholds or not all(0.0 <= t <= 1.0 for t in self.score_thresholds):
+            raise InvalidArgumentError(f"score_thresholds {self.score_thresholds} must be values in [0, 1]")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable dict."""
         data = asdict(self)
         data["lr_steps"] = list(self.lr_steps)
+        data["score_thresholds"] = list(self.score_thresholds)
         return data
 
 
@@ -264,7 +267,8 @@ def _loop(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer,
         if done % config.checkpoint_every == 0 or done == config.iters:
             _save_checkpoint(out, model, optimizer, done, history, best)
     bar.close()
-    metadata = _metadata(record, config.iters, None)
+    final = history[-1]["val"] if history and history[-1].get("iter") == config.iters and "val" in history[-1] else None
+    metadata = _metadata(record, config.iters, final)
     save_weights(out / LAST_FILE, model, metadata=metadata)
     if val is None:
         save_weights(out / BEST_FILE, model, metadata=metadata)
@@ -280,8 +284,11 @@ def _validate(out: Path, model: OcclusionMaskRCNN, config: TrainConfig, val: Pil
               history: list[dict[str, Any]], best: dict[str, Any] | None, record: dict[str, Any]
               ) -> dict[str, Any]:
     count = len(val) if config.val_images is None else min(config.val_images, len(val))
-    result = evaluate_model(model, val, score_threshold=config.score_threshold, indices=range(count))
+    images = predict_dataset(model, val, range(count))
+    threshold, _ = choose_score_threshold(images, config.score_thresholds)
+    result = score_predictions(images, threshold)
     summary = {k: v for k, v in result.overall.to_dict().items() if k != "classes"}
+    summary["score_threshold"] = threshold
     history.append({"iter": done, "val": summary})
     if best is None or summary["mpq"] > best["val"]["mpq"]:
         best = {"iter": done, "val": summary}
@@ -290,8 +297,8 @@ def _validate(out: Path, model: OcclusionMaskRCNN, config: TrainConfig, val: Pil
 
 
 def _metadata(record: dict[str, Any], iteration: int, val: dict[str, Any] | None) -> dict[str, Any]:
-    return {"iteration": iteration, "val": val, "train_config": record["train_config"],
-            "data": record["data"], "val_data": record["val"]}
+    return {"iteration": iteration, "val": val, "score_threshold": None if val is None else val["score_threshold"],
+            "train_config": record["train_config"], "data": record["data"], "val_data": record["val"]}
 
 
 def _save_checkpoint(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer, iteration: int,
