@@ -116,6 +116,8 @@ def test_a_folder_holding_a_run_is_not_overwritten_by_accident(data: Path, tmp_p
         run(data, out, quick(2, val_every=0), resume=True)
     assert (out / "last.pt").read_bytes() == before
     run(data, out, quick(2, val_every=0), overwrite=True)
+    with pytest.raises(InvalidArgumentError, match="tpu0"):
+        run(data, out, quick(2, val_every=0), overwrite=True, device="tpu0")
 
 
 def test_corrupt_checkpoint_names_the_file(data: Path, tmp_path: Path) -> None:

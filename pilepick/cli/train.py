@@ -35,6 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--base-width", type=int, default=None, help="override the preset's conv1 width")
     p.add_argument("--rois-per-image", type=int, default=None, help="override the preset's RoIs per image")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores)")
+    p.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     p.add_argument("--overwrite", action="store_true", help="start again in an --out that holds a run")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
                          val_every=args.val_every, val_images=args.val_images,
                          checkpoint_every=args.checkpoint_every)
     result = train(args.out, model_config, config, source, val, resume=args.resume, overwrite=args.overwrite,
-                   progress=args.progress)
+                   progress=args.progress, device=args.device)
     best = "" if result.best_val is None else (
         f" (val mPQ {result.best_val['mpq']:.3f}, mAP {result.best_val['map']:.3f})")
     print(f"trained {result.iterations} iterations in {result.wall_time / 60:.1f} min; "

@@ -64,11 +64,13 @@ def predict_dataset(model: OcclusionMaskRCNN, dataset: PileDataset, indices: Seq
     indices = range(len(dataset)) if indices is None else list(indices)
     was_training = model.training
     model.eval()
+    device = next(model.parameters()).device
     out: list[ImagePredictions] = []
     try:
         with torch.no_grad():
             for index in tqdm(indices, desc="predict", unit="img", disable=not progress, leave=False):
-                (det,) = model([image_to_tensor(dataset.rgb(index))])
+                (det,) = model([image_to_tensor(dataset.rgb(index)).to(device)])
+                det = {k: v.cpu() for k, v in det.items()}
                 pred = [OcclusionInstance(int(c), v.numpy(), o.numpy(), float(s)) for c, v, o, s in zip(
                     det["labels"], det["visible_masks"], det["occluded_masks"], det["scores"])]
                 out.append(ImagePredictions(instances_from_records(dataset.record(index).instances), pred))

@@ -199,7 +199,7 @@ def _run_record(config: TrainConfig, model_config: SegmenterConfig, source: Trai
 
 def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, source: TrainSource,
           val: PileDataset | None = None, *, resume: bool = False, overwrite: bool = False,
-          progress: bool = True) -> TrainResult:
+          progress: bool = True, device: str = "cpu") -> TrainResult:
     """Train a model from scratch (or resume the run in ``out``); see the module docstring.
 
     Args:
@@ -213,6 +213,7 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
             settings); without a checkpoint the run starts from scratch.
         overwrite: allow starting from scratch in a folder that already holds a run.
         progress: show a tqdm bar with the losses and the last validation mPQ.
+        device: torch device to train on (``"cpu"``, ``"cuda"``); files are written for the CPU.
 
     Raises:
         InvalidArgumentError: classes outside the model's, a folder holding another run (without
@@ -220,12 +221,13 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
         CorruptFileError: an unreadable checkpoint.
     """
     out = Path(out)
+    _check_device(device)
     max_id = max((c.id for c in source.categories), default=0)
     if max_id > model_config.num_classes:
         raise InvalidArgumentError(
             f"the training data has class id {max_id}, but the model has {model_config.num_classes} classes")
     record = _run_record(config, model_config, source, val)
-    model = build_model(model_config, seed=config.seed)
+    model = build_model(model_config, seed=config.seed).to(device)
     optimizer = make_sgd(model, config.sgd)
     state = {"iteration": 0, "history": [], "best": None}
     if (out / CHECKPOINT_FILE).is_file() and resume:
@@ -236,12 +238,12 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
             "or overwrite (--overwrite) to start again")
     out.mkdir(parents=True, exist_ok=True)
     _write_json(out / CONFIG_FILE, record)
-    return _loop(out, model, optimizer, config, source, val, state, record, progress)
+    return _loop(out, model, optimizer, config, source, val, state, record, progress, device)
 
 
 def _loop(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer, config: TrainConfig,
           source: TrainSource, val: PileDataset | None, state: dict[str, Any], record: dict[str, Any],
-          progress: bool) -> TrainResult:
+          progress: bool, device: str) -> TrainResult:
     t0 = time.perf_counter()
     start = int(state["iteration"])
     history: list[dict[str, Any]] = state["history"]
@@ -251,6 +253,7 @@ def _loop(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer,
                disable=not progress, dynamic_ncols=True)
     for it in bar:
         images, targets = _batch(source, config, it)
+        images, targets = _to_device(images, targets, device)
         torch.manual_seed(int(np.random.SeedSequence([config.seed, it]).generate_state(1)[0]))
         lr = lr_at(it, config)
         window.append(train_step(model, optimizer, images, targets, lr=lr, clip_norm=config.sgd.clip_norm))
@@ -278,6 +281,22 @@ def _loop(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer,
         best_iteration, best_val = best["iter"], best["val"]
     return TrainResult(out=out, iterations=config.iters, best_iteration=best_iteration, best_val=best_val,
                        history=history, wall_time=time.perf_counter() - t0)
+
+
+def _check_device(device: str) -> None:
+    try:
+        kind = torch.device(device).type
+    except (RuntimeError, TypeError):
+        raise InvalidArgumentError(f"unknown torch device {device!r}; expected 'cpu' or 'cuda'") from None
+    if kind == "cuda" and not torch.cuda.is_available():
+        raise InvalidArgumentError(f"device {device!r} asked for, but torch sees no CUDA device")
+
+
+def _to_device(images: list[Tensor], targets: list[Target], device: str) -> tuple[list[Tensor], list[Target]]:
+    if device == "cpu":
+        return images, targets
+    return ([i.to(device) for i in images],
+            [{k: v.to(device) if isinstance(v, Tensor) else v for k, v in t.items()} for t in targets])
 
 
 def _validate(out: Path, model: OcclusionMaskRCNN, config: TrainConfig, val: PileDataset, done: int,
