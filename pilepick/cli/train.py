@@ -61,9 +61,9 @@ def run(args: argparse.Namespace) -> int:
     num_classes = max(c.id for c in source.categories)
     preset = SegmenterConfig.cpu if args.preset == "cpu" else SegmenterConfig.paper
     model_config = preset(num_classes, variant=args.model, **overrides)
-    config = TrainConfig(iters=args.iters, batch_size=args.batch_size, seed=args.seed, sgd=SGDConfig(lr=args.lr, warmup_iters=args.warmup),
-                         val_every=args.val_every, val_images=args.val_images,
-                         checkpoint_every=args.checkpoint_every)
+    config = TrainConfig(iters=args.iters, batch_size=args.batch_size, seed=args.seed,
+                         sgd=SGDConfig(lr=args.lr, warmup_iters=args.warmup), val_every=args.val_every,
+                         val_images=args.val_images, checkpoint_every=args.checkpoint_every)
     result = train(args.out, model_config, config, source, val, resume=args.resume, overwrite=args.overwrite,
                    progress=args.progress, device=args.device)
     best = "" if result.best_val is None else (
