@@ -11,6 +11,7 @@ import torch
 import torchvision
 
 from pilepick.data.coco import ImageRecord, InstanceRecord
+from pilepick.data.dataset import record_to_target
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.perception.base import Perceived
 from pilepick.segment.backbone import _narrow_resnet, build_resnet_parts, count_parameters, norm_layer_factory
@@ -23,7 +24,6 @@ from pilepick.segment.model import (
     image_to_tensor,
     predict_perceived,
     target_from_masks,
-    target_from_record,
 )
 from pilepick.segment.training import train_step
 from pilepick.segment.weights import load_weights, save_weights
@@ -316,8 +316,9 @@ def test_target_from_masks_uses_amodal_boxes() -> None:
     assert target["boxes"].tolist() == [[3.0, 2.0, 9.0, 8.0]]
     assert target["labels"].tolist() == [2]
     assert target["visible_masks"].dtype == torch.uint8
-    record = ImageRecord("a.png", 12, 10, [InstanceRecord(2, vis[0] | occ[0], vis[0])])
-    from_record = target_from_record(record)
+    record = ImageRecord("a.png", 12, 10, [InstanceRecord(2, vis[0] | occ[0], vis[0]),
+                                           InstanceRecord(1, vis[1] | occ[1], vis[1])])
+    from_record = record_to_target(record)  # the empty instance is dropped there too
     assert from_record["boxes"].tolist() == target["boxes"].tolist()
     assert torch.equal(from_record["occluded_masks"], target["occluded_masks"])
 

@@ -86,19 +86,22 @@ def resolve_annotations(path: Path | str, split: str | None = None) -> Path:
 
 
 def record_to_target(record: ImageRecord) -> Target:
-    """The target dict (see the module docstring) of one :class:`ImageRecord`."""
-    n, h, w = len(record.instances), record.height, record.width
+    """The target dict (see the module docstring) of one :class:`ImageRecord`.
+
+    Instances with an empty amodal mask (nothing of them in the image) are left out: they have no box.
+    """
+    instances = [inst for inst in record.instances if inst.amodal.any()]
+    n, h, w = len(instances), record.height, record.width
     boxes = np.zeros((n, 4), np.float32)
     visible = np.zeros((n, h, w), np.uint8)
     occluded = np.zeros((n, h, w), np.uint8)
-    for k, inst in enumerate(record.instances):
+    for k, inst in enumerate(instances):
         rows, cols = np.flatnonzero(inst.amodal.any(axis=1)), np.flatnonzero(inst.amodal.any(axis=0))
-        if rows.size:
-            boxes[k] = (cols[0], rows[0], cols[-1] + 1, rows[-1] + 1)
+        boxes[k] = (cols[0], rows[0], cols[-1] + 1, rows[-1] + 1)
         visible[k] = inst.visible
         occluded[k] = inst.occluded
     return {"boxes": torch.from_numpy(boxes),
-            "labels": torch.tensor([inst.category_id for inst in record.instances], dtype=torch.int64),
+            "labels": torch.tensor([inst.category_id for inst in instances], dtype=torch.int64),
             "visible_masks": torch.from_numpy(visible), "occluded_masks": torch.from_numpy(occluded),
             "image_id": int(record.id) if record.id is not None else 0}
 

@@ -29,7 +29,6 @@ _LAZY = {
     "image_to_tensor": "model",
     "predict_perceived": "model",
     "target_from_masks": "model",
-    "target_from_record": "model",
     "SGDConfig": "training",
     "make_sgd": "training",
     "train_step": "training",
@@ -61,6 +60,5 @@ __all__ = [
     "predict_perceived",
     "save_weights",
     "target_from_masks",
-    "target_from_record",
     "train_step",
 ]

@@ -10,7 +10,8 @@ The model follows torchvision's detection API:
 ``images`` is a list of ``(3, H, W)`` float tensors in [0, 1] (RGB). ``targets`` is a list
 of dicts with ``boxes (N, 4) float`` (amodal boxes, xyxy pixels), ``labels (N,) int64 >= 1``,
 ``visible_masks (N, H, W) uint8/bool`` and ``occluded_masks (N, H, W) uint8/bool``
-(disjoint per instance). :func:`target_from_masks` builds one from masks.
+(disjoint per instance). :func:`target_from_masks` builds one from masks,
+:func:`pilepick.data.dataset.record_to_target` from an annotation record.
 
 Pieces from torchvision: ``GeneralizedRCNNTransform`` (normalise, resize, batch),
 ``AnchorGenerator``, ``RegionProposalNetwork``, ``RoIHeads`` (sampling, box coding, NMS),
@@ -26,7 +27,6 @@ from torchvision.models.detection.anchor_utils import AnchorGenerator
 from torchvision.models.detection.rpn import RegionProposalNetwork
 from torchvision.models.detection.transform import GeneralizedRCNNTransform, resize_boxes
 
-from pilepick.data.coco import ImageRecord
 from pilepick.data.dataset import image_to_tensor
 from pilepick.errors import InvalidArgumentError
 from pilepick.perception.base import Perceived, perceived_from_masks
@@ -42,7 +42,6 @@ __all__ = [
     "image_to_tensor",
     "predict_perceived",
     "target_from_masks",
-    "target_from_record",
 ]
 
 
@@ -216,17 +215,6 @@ def _first(flags: Tensor) -> Tensor:
 
 def _last(flags: Tensor) -> Tensor:
     return flags.shape[1] - 1 - flags.flip(1).float().argmax(dim=1)
-
-
-def target_from_record(record: ImageRecord) -> dict[str, Tensor]:
-    """Training target of a :class:`pilepick.data.coco.ImageRecord` (label = category id)."""
-    h, w = record.height, record.width
-    insts = record.instances
-    return target_from_masks(
-        np.array([i.category_id for i in insts], dtype=np.int64),
-        np.stack([i.visible for i in insts]) if insts else np.zeros((0, h, w), bool),
-        np.stack([i.occluded for i in insts]) if insts else np.zeros((0, h, w), bool),
-    )
 
 
 # --- perception ------------------------------------------------------------------------------
