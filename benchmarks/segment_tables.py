@@ -36,7 +36,10 @@ KEYS = ("mpq", "msq", "mdq", "map", "msq_visible", "msq_occluded")
 
 def pilepick(*args: str, log: Path | None = None) -> None:
     cmd = [sys.executable, "-m", "pilepick.cli", *args]
-    with open(log, "w") if log else open("/dev/null", "w") as out:
+    if log is None:
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+        return
+    with open(log, "w") as out:
         subprocess.run(cmd, check=True, stdout=out, stderr=subprocess.STDOUT)
 
 

@@ -12,14 +12,13 @@ import os
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 from tqdm import tqdm
 
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
-from pilepick.errors import AssetFileError, InvalidArgumentError, UnknownNameError
+from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
-from pilepick.perception.learned import DEFAULT_WEIGHTS_FILE, LearnedPerception, default_weights_path
+from pilepick.perception.learned import LearnedPerception, default_weights_path
 from pilepick.perception.oracle import OraclePerception
 from pilepick.policies.base import POLICIES, Policy, make_policy
 
@@ -80,12 +79,9 @@ def make_perception(name: str, weights: str | None = None, check_only: bool = Fa
         return None if check_only else OraclePerception()
     if name == "relook":
         if check_only:
-            path = default_weights_path() if weights is None else Path(weights)
-            if not path.is_file():
-                raise AssetFileError(
-                    f"relook weights {str(path)!r} do not exist: train them with `pilepick train --model relook "
-                    f"--data DIR --out OUT` and pass --weights OUT/best.pt, or restore {DEFAULT_WEIGHTS_FILE} "
-                    "in the assets folder")
+            from pilepick.segment.weights import check_weights_exist
+
+            check_weights_exist(default_weights_path() if weights is None else weights)
             return None
         return LearnedPerception(weights, threads=threads)
     raise UnknownNameError(f"unknown perception {name!r}; expected one of {list(PERCEPTIONS)}")

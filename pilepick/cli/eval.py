@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     from pilepick.data.coco import atomic_write_bytes
-    from pilepick.data.dataset import PileDataset
+    from pilepick.data.dataset import PileDataset, split_if_any
     from pilepick.errors import InvalidArgumentError
     from pilepick.segment.evaluation import evaluate_model, stored_score_threshold
     from pilepick.segment.weights import load_weights
@@ -42,8 +42,7 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(f"--max-images {args.max_images} must be >= 1")
     model, config, metadata = load_weights(args.weights)
     threshold = stored_score_threshold(metadata) if args.score_threshold is None else args.score_threshold
-    has_splits = args.data.is_dir() and not (args.data / "annotations.json").is_file()
-    dataset = PileDataset(args.data, split=args.split if has_splits else None)
+    dataset = PileDataset(args.data, split=split_if_any(args.data, args.split))
     count = len(dataset) if args.max_images is None else min(args.max_images, len(dataset))
     result = evaluate_model(model, dataset, score_threshold=threshold, variant=args.variant,
                             indices=range(count), progress=args.progress)

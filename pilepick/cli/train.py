@@ -74,12 +74,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _sources(args: argparse.Namespace):  # -> (TrainSource, PileDataset | None)
-    from pilepick.data.dataset import PileDataset
+    from pilepick.data.dataset import PileDataset, split_if_any
     from pilepick.segment.trainer import DatasetSource
 
-    val = None if args.val is None else PileDataset(args.val, split=_split_of(args.val, "val"))
+    val = None if args.val is None else PileDataset(args.val, split=split_if_any(args.val, "val"))
     if args.data is not None:
-        source = DatasetSource(PileDataset(args.data, split=_split_of(args.data, "train")), args.seed)
+        source = DatasetSource(PileDataset(args.data, split=split_if_any(args.data, "train")), args.seed)
         if val is None and (args.data / "val" / "annotations.json").is_file():
             val = PileDataset(args.data, split="val")
         return source, val
@@ -94,9 +94,3 @@ def _sources(args: argparse.Namespace):  # -> (TrainSource, PileDataset | None)
 
         items = render_items(load_catalog(), progress=args.progress)
     return SyntheticPileDataset(Synthesizer(items), seed=args.seed), val
-
-
-def _split_of(path: Path, split: str) -> str | None:
-    """``split`` when ``path`` is a dataset folder with split subfolders, else None."""
-    path = Path(path)
-    return split if path.is_dir() and not (path / "annotations.json").is_file() else None

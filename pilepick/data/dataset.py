@@ -43,6 +43,7 @@ __all__ = [
     "read_dataset_info",
     "record_to_target",
     "resolve_annotations",
+    "split_if_any",
 ]
 
 ANNOTATIONS_FILE = "annotations.json"
@@ -83,6 +84,13 @@ def resolve_annotations(path: Path | str, split: str | None = None) -> Path:
         raise InvalidArgumentError(f"{str(path)!r} holds the splits {splits}; choose one (split=, or --split)")
     raise AssetFileError(f"no annotation file in {str(path)!r}: expected {ANNOTATIONS_FILE} there or in a "
                          "split subfolder")
+
+
+def split_if_any(path: Path | str, split: str) -> str | None:
+    """``split`` when ``path`` is a dataset folder with split subfolders (no annotation file of
+    its own), else None: what to pass to :class:`PileDataset` for "this split, if there are splits"."""
+    path = Path(path)
+    return split if path.is_dir() and not (path / ANNOTATIONS_FILE).is_file() else None
 
 
 def record_to_target(record: ImageRecord) -> Target:

@@ -117,7 +117,7 @@ class SegmenterConfig:
                      "rpn_pre_nms_train", "rpn_post_nms_train", "rpn_pre_nms_test",
                      "rpn_post_nms_test", "rpn_batch_per_image", "rois_per_image", "roi_size",
                      "roi_sampling_ratio", "mask_channels", "detections_per_img"):
-            _check_positive_int(name, getattr(self, name))
+            check_positive_int(name, getattr(self, name))
         if not isinstance(self.relook_stage1_loss, bool):
             raise InvalidArgumentError(
                 f"relook_stage1_loss must be a bool, got {self.relook_stage1_loss!r}")
@@ -204,7 +204,8 @@ def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
         raise InvalidArgumentError(f"{name} must be one of {choices}, got {value!r}")
 
 
-def _check_positive_int(name: str, value: Any) -> None:
+def check_positive_int(name: str, value: Any) -> None:
+    """Raise InvalidArgumentError naming ``name`` unless ``value`` is an int >= 1 (not a bool)."""
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise InvalidArgumentError(f"{name} must be an int >= 1, got {value!r}")
 

@@ -39,7 +39,7 @@ from tqdm import tqdm
 from pilepick.data.coco import Category, atomic_write_bytes
 from pilepick.data.dataset import PileDataset, Target, hflip
 from pilepick.errors import CorruptFileError, InvalidArgumentError
-from pilepick.segment.config import SegmenterConfig
+from pilepick.segment.config import SegmenterConfig, check_positive_int
 from pilepick.segment.evaluation import THRESHOLD_GRID, choose_score_threshold, predict_dataset, score_predictions
 from pilepick.segment.model import OcclusionMaskRCNN, build_model
 from pilepick.segment.training import SGDConfig, make_sgd, train_step, warmup_factor
@@ -118,9 +118,7 @@ class TrainConfig:
         object.__setattr__(self, "lr_steps", tuple(self.lr_steps))
         object.__setattr__(self, "score_thresholds", tuple(self.score_thresholds))
         for name in ("iters", "batch_size", "checkpoint_every", "log_every"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise InvalidArgumentError(f"{name} must be an int >= 1, got {value!r}")
+            check_positive_int(name, getattr(self, name))
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise InvalidArgumentError(f"seed must be an int >= 0, got {self.seed!r}")
         if not isinstance(self.val_every, int) or self.val_every < 0:

@@ -24,7 +24,7 @@ from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentErr
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.model import OcclusionMaskRCNN
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "load_weights", "save_weights"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "check_weights_exist", "load_weights", "save_weights"]
 
 FORMAT = "pilepick-segmenter"
 FORMAT_VERSION = 1
@@ -76,6 +76,18 @@ def save_weights(path: PathLike, model: OcclusionMaskRCNN, config: SegmenterConf
     return path
 
 
+def check_weights_exist(path: PathLike) -> Path:
+    """``path`` as a Path; AssetFileError saying how to get weights when it is not a file."""
+    path = Path(path)
+    if not path.is_file():
+        raise AssetFileError(
+            f"segmentation weights {str(path)!r} do not exist: train a model with "
+            f"`pilepick train ...` (which writes OUT/best.pt), or put a weights file written by "
+            f"pilepick.segment.save_weights at that path"
+        )
+    return path
+
+
 def load_weights(path: PathLike) -> tuple[OcclusionMaskRCNN, SegmenterConfig, dict[str, Any]]:
     """Read a file written by :func:`save_weights`; the model is returned in eval mode on
     the CPU.
@@ -85,13 +97,7 @@ def load_weights(path: PathLike) -> tuple[OcclusionMaskRCNN, SegmenterConfig, di
         CorruptFileError: not a readable weights file, a different format or version, a
             bad config, or weights that do not fit the config's model.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise AssetFileError(
-            f"segmentation weights {str(path)!r} do not exist: train a model with "
-            f"`pilepick train ...` (which writes this file), or put a weights file written by "
-            f"pilepick.segment.save_weights at that path"
-        )
+    path = check_weights_exist(path)
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises many types for a bad file
