@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -12,7 +13,7 @@ from segment_helpers import make_scene, tiny_config, write_dataset
 
 from pilepick.cli import main
 from pilepick.data.dataset import PileDataset
-from pilepick.errors import CorruptFileError, InvalidArgumentError
+from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.perception.learned import LearnedPerception
 from pilepick.segment.evaluation import choose_score_threshold, evaluate_model, predict_dataset, score_predictions
 from pilepick.segment.metrics import evaluate
@@ -120,6 +121,33 @@ def test_a_folder_holding_a_run_is_not_overwritten_by_accident(data: Path, tmp_p
         run(data, out, quick(2, val_every=0), overwrite=True, device="tpu0")
 
 
+def test_init_starts_from_given_weights_and_records_them(data: Path, tmp_path: Path) -> None:
+    first = run(data, tmp_path / "first", quick(2, val_every=0))
+    more = run(data, tmp_path / "more", quick(1, val_every=0, seed=5), init=first.last_path)
+    scratch = run(data, tmp_path / "scratch", quick(1, val_every=0, seed=5))
+    start = weights_of(first.last_path)
+    after, scratch_w = weights_of(more.last_path), weights_of(scratch.last_path)
+    # One step from the given weights stays near them; from scratch (same seed) it does not.
+    near = sum(float((after[k] - start[k]).abs().sum()) for k in start)
+    far = sum(float((scratch_w[k] - start[k]).abs().sum()) for k in start)
+    assert 0 < near < far
+    record = json.loads((tmp_path / "more" / "train.json").read_text())
+    assert record["init"]["weights"] == str(first.last_path) and record["init"]["iteration"] == 2
+    assert load_weights(more.last_path)[2]["init"]["sha256"] == record["init"]["sha256"]
+    assert json.loads((tmp_path / "scratch" / "train.json").read_text())["init"] is None
+
+
+def test_init_with_other_model_settings_or_a_missing_file_names_it(data: Path, tmp_path: Path) -> None:
+    first = run(data, tmp_path / "first", quick(1, val_every=0))
+    source = DatasetSource(PileDataset(data, split="train"), 0)
+    other = dataclasses.replace(tiny_config(), base_width=16)
+    with pytest.raises(InvalidArgumentError, match="base_width"):
+        train(tmp_path / "other", other, quick(1, val_every=0), source, init=first.last_path, progress=False)
+    with pytest.raises(AssetFileError, match="nothing.pt"):
+        run(data, tmp_path / "missing", quick(1, val_every=0), init=tmp_path / "nothing.pt")
+    assert not (tmp_path / "other").exists() and not (tmp_path / "missing").exists()
+
+
 def test_corrupt_checkpoint_names_the_file(data: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
     run(data, out, quick(1, val_every=0))
@@ -178,6 +206,9 @@ def test_train_and_eval_commands(data: Path, tmp_path: Path, capsys: pytest.Capt
                  "--no-progress", "--out", str(tmp_path / "scores.json")]) == 0
     scores = json.loads(capsys.readouterr().out)
     assert scores == json.loads((tmp_path / "scores.json").read_text())
+    more = [a if a != str(out) else str(tmp_path / "more") for a in args] + ["--init", str(out / "best.pt")]
+    assert main(more) == 0
+    assert json.loads((tmp_path / "more" / "train.json").read_text())["init"]["weights"] == str(out / "best.pt")
     assert scores["model"] == "softmax" and scores["num_images"] == 2
     for key in ("mpq", "msq", "mdq", "map", "msq_visible", "msq_occluded"):
         assert 0.0 <= scores[key] <= 1.0

@@ -36,6 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rois-per-image", type=int, default=None, help="override the preset's RoIs per image")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores)")
     p.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
+    p.add_argument("--init", type=Path, default=None,
+                   help="start from these weights (same model settings) instead of a seeded initialisation: "
+                        "fine-tune on new data, or train a finished model further")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     p.add_argument("--overwrite", action="store_true", help="start again in an --out that holds a run")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
@@ -64,8 +67,8 @@ def run(args: argparse.Namespace) -> int:
     config = TrainConfig(iters=args.iters, batch_size=args.batch_size, seed=args.seed,
                          sgd=SGDConfig(lr=args.lr, warmup_iters=args.warmup), val_every=args.val_every,
                          val_images=args.val_images, checkpoint_every=args.checkpoint_every)
-    result = train(args.out, model_config, config, source, val, resume=args.resume, overwrite=args.overwrite,
-                   progress=args.progress, device=args.device)
+    result = train(args.out, model_config, config, source, val, init=args.init, resume=args.resume,
+                   overwrite=args.overwrite, progress=args.progress, device=args.device)
     best = "" if result.best_val is None else (
         f" (val mPQ {result.best_val['mpq']:.3f}, mAP {result.best_val['map']:.3f})")
     print(f"trained {result.iterations} iterations in {result.wall_time / 60:.1f} min; "

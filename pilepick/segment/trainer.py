@@ -20,6 +20,7 @@ Schedule (authors' code): linear warm-up, then lr x0.1 at 2/3 and 8/9 of the ite
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import time
@@ -43,7 +44,7 @@ from pilepick.segment.config import SegmenterConfig, check_positive_int
 from pilepick.segment.evaluation import THRESHOLD_GRID, choose_score_threshold, predict_dataset, score_predictions
 from pilepick.segment.model import OcclusionMaskRCNN, build_model
 from pilepick.segment.training import SGDConfig, make_sgd, train_step, warmup_factor
-from pilepick.segment.weights import save_weights
+from pilepick.segment.weights import load_weights, save_weights
 
 __all__ = ["DatasetSource", "TrainConfig", "TrainResult", "TrainSource", "lr_at", "train"]
 
@@ -189,16 +190,33 @@ def _batch(source: TrainSource, config: TrainConfig, iteration: int) -> tuple[li
 
 
 def _run_record(config: TrainConfig, model_config: SegmenterConfig, source: TrainSource,
-                val: PileDataset | None) -> dict[str, Any]:
+                val: PileDataset | None, init: dict[str, Any] | None) -> dict[str, Any]:
     return {"train_config": config.to_dict(), "model_config": model_config.to_dict(),
             "data": source.describe(),
-            "val": None if val is None else {"annotations": str(val.path), "images": len(val)}}
+            "val": None if val is None else {"annotations": str(val.path), "images": len(val)},
+            "init": init}
+
+
+def _load_init(model: OcclusionMaskRCNN, model_config: SegmenterConfig, path: Path) -> dict[str, Any]:
+    """Copy the weights in ``path`` into ``model`` (same config required); their description for
+    the run record: path, sha256 and the run they came from."""
+    initial, config, metadata = load_weights(path)
+    if config.to_dict() != model_config.to_dict():
+        changed = sorted(k for k, v in model_config.to_dict().items() if config.to_dict().get(k) != v)
+        raise InvalidArgumentError(
+            f"initial weights {str(path)!r} differ from the model to train in {changed}; "
+            "train with the same --model, --preset and overrides as they were")
+    model.load_state_dict(initial.state_dict())
+    return {"weights": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+            "iteration": metadata.get("iteration"), "data": metadata.get("data"),
+            "train_config": metadata.get("train_config")}
 
 
 def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, source: TrainSource,
-          val: PileDataset | None = None, *, resume: bool = False, overwrite: bool = False,
-          progress: bool = True, device: str = "cpu") -> TrainResult:
-    """Train a model from scratch (or resume the run in ``out``); see the module docstring.
+          val: PileDataset | None = None, *, init: Path | str | None = None, resume: bool = False,
+          overwrite: bool = False, progress: bool = True, device: str = "cpu") -> TrainResult:
+    """Train a model from scratch or from ``init`` weights (or resume the run in ``out``); see the
+    module docstring.
 
     Args:
         out: output folder.
@@ -207,6 +225,10 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
         source: training samples (:class:`DatasetSource` or a
             :class:`~pilepick.data.dataset.SyntheticPileDataset`).
         val: validation images; without them ``best.pt`` is the final model.
+        init: weights file (:func:`~pilepick.segment.weights.save_weights` format, same model
+            config) to start from instead of the seeded initialisation: fine-tuning, or more
+            iterations for a finished run (a new schedule, warm-up included). Recorded, with its
+            sha256, in ``train.json`` and the weights' metadata.
         resume: continue from ``out/checkpoint.pt`` (which must come from the same run
             settings); without a checkpoint the run starts from scratch.
         overwrite: allow starting from scratch in a folder that already holds a run.
@@ -216,7 +238,8 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
     Raises:
         InvalidArgumentError: classes outside the model's, a folder holding another run (without
             ``resume`` / ``overwrite``), or a checkpoint of different settings.
-        CorruptFileError: an unreadable checkpoint.
+        CorruptFileError: an unreadable checkpoint or ``init`` file.
+        AssetFileError: a missing ``init`` file.
     """
     out = Path(out)
     _check_device(device)
@@ -224,8 +247,10 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
     if max_id > model_config.num_classes:
         raise InvalidArgumentError(
             f"the training data has class id {max_id}, but the model has {model_config.num_classes} classes")
-    record = _run_record(config, model_config, source, val)
-    model = build_model(model_config, seed=config.seed).to(device)
+    model = build_model(model_config, seed=config.seed)
+    init_record = None if init is None else _load_init(model, model_config, Path(init))
+    record = _run_record(config, model_config, source, val, init_record)
+    model = model.to(device)
     optimizer = make_sgd(model, config.sgd)
     state = {"iteration": 0, "history": [], "best": None}
     if (out / CHECKPOINT_FILE).is_file() and resume:
@@ -315,7 +340,8 @@ def _validate(out: Path, model: OcclusionMaskRCNN, config: TrainConfig, val: Pil
 
 def _metadata(record: dict[str, Any], iteration: int, val: dict[str, Any] | None) -> dict[str, Any]:
     return {"iteration": iteration, "val": val, "score_threshold": None if val is None else val["score_threshold"],
-            "train_config": record["train_config"], "data": record["data"], "val_data": record["val"]}
+            "train_config": record["train_config"], "data": record["data"], "val_data": record["val"],
+            "init": record["init"]}
 
 
 def _save_checkpoint(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer, iteration: int,
