@@ -107,6 +107,9 @@ def test_info_carries_privileged_ground_truth():
     assert gt.occlusion.occludes.shape == (n, n) and gt.support.rests_on.shape == (n, n)
     np.testing.assert_array_equal(gt.class_ids, [env.catalog.get(name).class_id for name in gt.names])
     assert info["pick"] is None and info["scores"]["num_picks"] == 0
+    bin_mask = obs["bin_mask"]
+    assert bin_mask.dtype == np.int8 and bin_mask.shape == (240, 320) and 0.3 < bin_mask.mean() < 0.5
+    assert not (gt.visible.any(axis=0) & (bin_mask == 0))[60:180, 100:220].any()  # the middle is in the bin
 
 
 def test_picking_the_target_directly_ends_the_episode_with_success():

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pilepick.errors import InvalidArgumentError
-from pilepick.policies.pixels import pick_pixel, top_depth
+from pilepick.policies.pixels import pick_pixel, top_depth, unexplained_regions
 
 
 def test_pick_pixel_is_the_centre_of_a_flat_top():
@@ -52,3 +52,34 @@ def test_highest_mask_ignores_small_masks():
     assert highest_mask(masks, depth) == 0
     assert highest_mask(masks, depth, min_pixels=5) == 1
     assert highest_mask(np.zeros((2, 10, 10), bool), depth) is None
+
+
+def _bin_scene() -> tuple[np.ndarray, np.ndarray]:
+    """(40, 60) depth of a bin floor at 1.0 m with two boxes (rows 5-15 at 0.9 m, 25-35 at 0.95 m)
+    and a wall outside the bin mask at 0.8 m."""
+    depth = np.full((40, 60), 1.0, np.float32)
+    depth[5:15, 5:20] = 0.9
+    depth[25:35, 30:50] = 0.95
+    depth[:, 55:] = 0.8
+    bin_mask = np.zeros((40, 60), np.int8)
+    bin_mask[:, :55] = 1
+    return depth, bin_mask
+
+
+def test_unexplained_regions_are_things_in_the_bin_no_mask_covers():
+    depth, bin_mask = _bin_scene()
+    nothing = np.zeros(depth.shape, bool)
+    regions = unexplained_regions(depth, bin_mask, nothing)
+    assert len(regions) == 2 and regions[0][30, 40] and regions[1][10, 10]  # largest first; no wall
+    assert 0.9 * 200 <= regions[0].sum() <= 200 and 0.9 * 150 <= regions[1].sum() <= 150  # rounded corners
+    explained = np.zeros(depth.shape, bool)
+    explained[4:16, 4:21] = True
+    (left,) = unexplained_regions(depth, bin_mask, explained)
+    assert left[30, 40] and not left[10, 10]
+    # A perceived mask one pixel short of its object leaves a sliver: not a region.
+    explained[:] = False
+    explained[5:15, 6:20] = True
+    assert len(unexplained_regions(depth, bin_mask, explained)) == 1
+    assert unexplained_regions(depth, np.zeros_like(bin_mask), nothing) == []
+    with pytest.raises(InvalidArgumentError, match="bin_mask"):
+        unexplained_regions(depth, bin_mask[:10], nothing)

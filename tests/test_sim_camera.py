@@ -31,6 +31,22 @@ def test_depth_back_projects_onto_the_bin_floor(truth, pile12):
     assert (np.abs(xy - box.center) <= np.array(box.inner_size) / 2 + 0.01).all()
 
 
+def test_polygon_mask_of_the_bin_floor_is_where_depth_sees_inside_the_bin(truth, pile12):
+    """The bin floor's image: pixels that back-project into the bin's interior (floor or objects)."""
+    box = pile12.scene.layout.source_bin
+    mask = truth.camera.polygon_mask(box.floor_corners())
+    points = truth.camera.depth_to_points(truth.depth)
+    inside = (np.abs(points[..., :2] - box.center) < np.array(box.inner_size) / 2).all(axis=-1)
+    floor = np.abs(points[..., 2] - box.floor_z) < 0.003
+    assert mask[floor & inside].all()  # every floor pixel is in the mask
+    assert not mask[np.abs(points[..., 2]) < 0.003].any()  # the ground outside the bin is not
+    assert 0.3 < mask.mean() < 0.5
+    with pytest.raises(InvalidArgumentError, match="shape"):
+        truth.camera.polygon_mask(box.floor_corners()[:2])
+    with pytest.raises(InvalidArgumentError, match="in front"):
+        truth.camera.polygon_mask(box.floor_corners() + [0.0, 0.0, 5.0])
+
+
 def test_object_centre_projects_into_its_silhouette_box(truth):
     """(The box, not the mask: a roll of tape has its centre in its hole.)"""
     cam = truth.camera

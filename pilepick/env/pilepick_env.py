@@ -119,6 +119,7 @@ class _Episode:
     target: int  # scene index of the target
     budget: int
     pile_seed: int
+    bin_mask: np.ndarray  # (H, W) int8, see PilePickEnv
     scores: EpisodeScores = field(default_factory=EpisodeScores)
     truth: GroundTruth | None = None
     last_pick: PickResult | None = None
@@ -127,8 +128,11 @@ class _Episode:
 class PilePickEnv(gym.Env):
     """Target retrieval from a pile with a suction robot.
 
-    Observation: ``{"rgb": (H, W, 3) uint8, "depth": (H, W) float32 metres, "target": class id}``
-    from the top camera. Action: the pixel to pick, ``MultiDiscrete([H, W])`` as (row, col).
+    Observation: ``{"rgb": (H, W, 3) uint8, "depth": (H, W) float32 metres, "target": class id,
+    "bin_mask": (H, W) int8}`` from the top camera. ``bin_mask`` is 1 on the pixels that see the
+    source bin's floor (its interior, projected at floor height): what a calibrated cell knows
+    of its bin, the same in every step, with nothing about the objects.
+    Action: the pixel to pick, ``MultiDiscrete([H, W])`` as (row, col).
     Reward: ``success_reward`` when the target reaches the box, minus ``pick_cost`` per pick.
 
     ``reset(seed=..., options={...})`` options: ``num_objects``, ``classes`` (names or ids),
@@ -158,6 +162,7 @@ class PilePickEnv(gym.Env):
             "rgb": spaces.Box(0, 255, (h, w, 3), np.uint8),
             "depth": spaces.Box(0.0, MAX_DEPTH, (h, w), np.float32),
             "target": spaces.Discrete(max(o.class_id for o in self.catalog) + 1),
+            "bin_mask": spaces.MultiBinary([h, w]),
         })
         self.action_space = spaces.MultiDiscrete([h, w])
         self._episode: _Episode | None = None
@@ -190,8 +195,9 @@ class PilePickEnv(gym.Env):
             raise PileGenerationError(f"no pile in {self.config.max_pile_tries} tries had a target meeting "
                                       f"difficulty {difficulty!r}")
         budget = self.config.pick_budget or len(pile.scene.instances)
+        bin_mask = truth.camera.polygon_mask(pile.scene.layout.source_bin.floor_corners()).astype(np.int8)
         self._episode = _Episode(pile=pile, robot=make_robot(pile.scene), renderer=renderer, target=target,
-                                 budget=budget, pile_seed=pile_seed, truth=truth)
+                                 budget=budget, pile_seed=pile_seed, bin_mask=bin_mask, truth=truth)
         return self._observation(), self._info()
 
     def _choose_target(self, truth: GroundTruth, wanted: str | int | None, difficulty: str) -> int | None:
@@ -262,7 +268,7 @@ class PilePickEnv(gym.Env):
         truth = ep.truth
         assert truth is not None
         return {"rgb": truth.rgb, "depth": np.clip(truth.depth, 0.0, MAX_DEPTH).astype(np.float32),
-                "target": np.int64(ep.pile.scene.instances[ep.target].class_id)}
+                "target": np.int64(ep.pile.scene.instances[ep.target].class_id), "bin_mask": ep.bin_mask.copy()}
 
     def _info(self) -> dict:
         ep = self._require_episode()

@@ -38,6 +38,19 @@ class Perceived:
     instances: tuple[PerceivedInstance, ...]
     status: OcclusionStatus
 
+    def subset(self, keep: list[int]) -> Perceived:
+        """The instances at indices ``keep`` (in that order), with their occlusion status among
+        themselves (same thresholds): edges from the left-out instances are gone."""
+        if any(not 0 <= k < len(self.instances) for k in keep):
+            raise InvalidArgumentError(f"indices {keep} must be in [0, {len(self.instances)})")
+        instances = tuple(self.instances[k] for k in keep)
+        shape = (0, 0) if not self.instances else self.instances[0].visible.shape
+        visible = np.array([i.visible for i in instances], bool).reshape(len(keep), *shape)
+        occluded = np.array([i.occluded for i in instances], bool).reshape(len(keep), *shape)
+        status = occlusion_status(visible, occluded, inter_threshold=self.status.inter_threshold,
+                                  occluded_threshold=self.status.occluded_threshold)
+        return Perceived(instances=instances, status=status)
+
     def of_class(self, class_id: int) -> list[int]:
         """Indices of the instances of a class, most confident first."""
         found = [k for k, inst in enumerate(self.instances) if inst.class_id == class_id]

@@ -11,7 +11,7 @@ import numpy as np
 
 from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perceived
-from pilepick.policies.pixels import highest_mask, pick_pixel
+from pilepick.policies.pixels import highest_mask, pick_pixel, unexplained_regions
 
 
 class Policy(ABC):
@@ -19,11 +19,13 @@ class Policy(ABC):
 
     Subclasses implement :meth:`choose` (an instance index, or None when nothing is seen); the
     pixel is then the instance's :func:`~pilepick.policies.pixels.pick_pixel`, away from the
-    pixels already picked in this episode (so a failed pick is retried elsewhere).
+    pixels already picked in this episode (so a failed pick is retried elsewhere). :meth:`act`
+    adds what every policy needs when perception is imperfect (see there).
     """
 
     name: str = "policy"
     retry_radius: int = 6  # pixels around an earlier pick pixel that are not tried again
+    max_failed_picks: int = 2  # picks on an instance still there before it is set aside
 
     def __init__(self) -> None:
         self.rng = np.random.default_rng(0)
@@ -39,14 +41,58 @@ class Policy(ABC):
         """Index into ``perceived.instances`` of the object to pick."""
 
     def act(self, observation: dict, perceived: Perceived) -> np.ndarray:
-        """(2,) int64 action: the (row, col) to pick; the image centre when nothing is seen."""
+        """(2,) int64 action: the (row, col) to pick.
+
+        Robust to imperfect perception, for every policy alike:
+
+        * an instance picked at ``max_failed_picks`` times (tried pixels inside its visible mask)
+          that is still there is set aside while :meth:`choose` has anything else to choose;
+        * when :meth:`choose` finds nothing, the highest thing in the bin that no instance
+          explains is picked (:func:`~pilepick.policies.pixels.unexplained_regions`, from depth
+          and ``observation["bin_mask"]``): digging on through objects perception missed;
+        * then the set-aside instances are tried again; with nothing at all, the image centre.
+        """
         depth = observation["depth"]
-        choice = self.choose(observation, perceived)
-        if choice is None:
+        region = self._region(observation, perceived)
+        if region is None:
             return np.array([depth.shape[0] // 2, depth.shape[1] // 2], dtype=np.int64)
-        pixel = pick_pixel(self._untried(perceived.instances[choice].visible), depth)
+        pixel = pick_pixel(self._untried(region), depth)
         self.tried.append(pixel)
         return np.array(pixel, dtype=np.int64)
+
+    def _region(self, observation: dict, perceived: Perceived) -> np.ndarray | None:
+        """(H, W) bool region to pick in, in the order :meth:`act` states, or None."""
+        set_aside = self._set_aside(perceived)
+        keep = [k for k in range(len(perceived.instances)) if k not in set_aside]
+        choice = self.choose(observation, perceived.subset(keep) if set_aside else perceived)
+        if choice is not None:
+            return perceived.instances[keep[choice]].visible
+        region = self._unexplained(observation, perceived)
+        if region is not None or not set_aside:
+            return region
+        choice = self.choose(observation, perceived)
+        return None if choice is None else perceived.instances[choice].visible
+
+    def _set_aside(self, perceived: Perceived) -> set[int]:
+        """Instances with at least ``max_failed_picks`` of this episode's pick pixels inside them."""
+        if len(self.tried) < self.max_failed_picks:
+            return set()
+        rows, cols = np.array(self.tried).T
+        return {k for k, inst in enumerate(perceived.instances)
+                if int(np.count_nonzero(inst.visible[rows, cols])) >= self.max_failed_picks}
+
+    def _unexplained(self, observation: dict, perceived: Perceived) -> np.ndarray | None:
+        """The highest region in the bin that no perceived instance covers, or None (also when the
+        observation has no ``bin_mask``)."""
+        if "bin_mask" not in observation:
+            return None
+        depth = observation["depth"]
+        explained = np.zeros(depth.shape, bool)
+        for inst in perceived.instances:
+            explained |= inst.visible
+        regions = unexplained_regions(depth, observation["bin_mask"], explained)
+        best = highest_mask(regions, depth)
+        return None if best is None else regions[best]
 
     def _untried(self, visible: np.ndarray) -> np.ndarray:
         """The mask without disks around pixels already picked this episode (a pick that left the

@@ -1,5 +1,5 @@
 """Where on an object to put the suction cup (an interior point of its top surface, flat in depth),
-and how high an object stands (from depth)."""
+how high an object stands (from depth), and what in the bin no perceived instance explains."""
 
 from __future__ import annotations
 
@@ -57,3 +57,40 @@ def highest_mask(masks: list[np.ndarray] | np.ndarray, depth: np.ndarray, min_pi
     if not candidates:
         return None
     return min(candidates, key=lambda k: top_depth(masks[k], depth))
+
+
+def unexplained_regions(depth: np.ndarray, bin_mask: np.ndarray, explained: np.ndarray,
+                        min_height: float = 0.01, min_area: int = 80, open_px: int = 5) -> list[np.ndarray]:
+    """Things in the bin that perception did not report: connected regions of pixels inside
+    ``bin_mask`` standing at least ``min_height`` metres above the bin's floor and outside
+    ``explained``, after an opening that removes slivers along the edges of perceived masks.
+
+    The floor's depth is the deepest depth inside the bin (the camera looks straight down on it;
+    when objects cover the whole floor, the lowest of them counts as floor).
+
+    Args:
+        depth: (H, W) float depth, metres.
+        bin_mask: (H, W) bool or 0/1 pixels that see the bin's floor (``observation["bin_mask"]``).
+        explained: (H, W) bool pixels of perceived instances.
+        min_height: metres above the floor for a pixel to be part of something.
+        min_area: pixels a region needs (after the opening) to be returned.
+        open_px: side of the opening's elliptical kernel, pixels.
+
+    Returns:
+        (H, W) bool masks, largest first.
+    """
+    inside = np.asarray(bin_mask).astype(bool)
+    if inside.shape != depth.shape or explained.shape != depth.shape:
+        raise InvalidArgumentError(f"bin_mask {inside.shape}, explained {explained.shape} and depth "
+                                   f"{depth.shape} must be equal (H, W) shapes")
+    if not inside.any():
+        return []
+    d = np.where(np.isfinite(depth), depth, np.inf)
+    floor = float(np.max(d[inside & np.isfinite(d)], initial=-np.inf))
+    standing = inside & (d < floor - min_height) & ~np.asarray(explained, bool)
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (open_px, open_px))
+    standing = cv2.morphologyEx(standing.astype(np.uint8), cv2.MORPH_OPEN, kernel)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(standing, connectivity=8)
+    keep = [k for k in range(1, count) if stats[k, cv2.CC_STAT_AREA] >= min_area]
+    keep.sort(key=lambda k: -stats[k, cv2.CC_STAT_AREA])
+    return [labels == k for k in keep]

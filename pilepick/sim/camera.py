@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import mujoco
 import numpy as np
 
@@ -91,3 +92,22 @@ class CameraModel:
         y = (rows + 0.5 - self.K[1, 2]) / self.K[1, 1] * depth
         cam = np.stack([x, y, depth], axis=-1)
         return cam @ self.rotation.T + self.position
+
+    def polygon_mask(self, corners: np.ndarray) -> np.ndarray:
+        """(H, W) bool: the pixels whose centres fall inside the image of a convex planar polygon.
+
+        Args:
+            corners: (N, 3) world points (metres), N >= 3, in order around the polygon, all in
+                front of the camera.
+        """
+        corners = np.asarray(corners, float)
+        if corners.ndim != 2 or corners.shape[1] != 3 or len(corners) < 3:
+            raise InvalidArgumentError(f"corners must have shape (N >= 3, 3), got {corners.shape}")
+        if np.any((corners - self.position) @ self.rotation[:, 2] <= 0):
+            raise InvalidArgumentError("every corner must lie in front of the camera")
+        rows_cols = self.world_to_pixel(corners)
+        # cv2 wants (x, y) = (col, row) of pixel corners: centres are at +0.5; 4 bits of subpixel.
+        xy = np.round((rows_cols[:, ::-1] + 0.5) * 16 - 8).astype(np.int32)
+        mask = np.zeros((self.height, self.width), np.uint8)
+        cv2.fillConvexPoly(mask, xy, 1, lineType=cv2.LINE_8, shift=4)
+        return mask.astype(bool)

@@ -49,6 +49,12 @@ class Container:
         """Height of the top of the container's floor slab, metres."""
         return self.floor_thickness
 
+    def floor_corners(self) -> np.ndarray:
+        """(4, 3) world corners (metres) of the interior's floor (the slab's top), in order."""
+        (cx, cy), (lx, ly) = self.center, self.inner_size
+        signs = ((-1, -1), (1, -1), (1, 1), (-1, 1))
+        return np.array([(cx + sx * lx / 2, cy + sy * ly / 2, self.floor_z) for sx, sy in signs])
+
     def contains(self, point: np.ndarray, margin: float = 0.0) -> bool:
         """Whether a world point (3,) lies inside the interior, shrunk by ``margin`` metres.
 
