@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pilepick.errors import AssetFileError
+from pilepick.errors import AssetFileError, InvalidArgumentError
 from pilepick.perception.learned import LearnedPerception
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.model import build_model
@@ -35,3 +35,24 @@ def test_learned_perception_uses_only_rgb_and_is_deterministic(tmp_path):
 def test_missing_weights_say_how_to_get_them(tmp_path):
     with pytest.raises(AssetFileError, match="train"):
         LearnedPerception(tmp_path / "nope.pt")
+
+
+def test_target_detections_are_kept_down_to_their_own_threshold(tmp_path):
+    path = _tiny(tmp_path)
+    rng = np.random.default_rng(0)
+    obs = {"rgb": rng.integers(0, 255, (64, 96, 3), dtype=np.uint8), "depth": np.ones((64, 96), np.float32)}
+    everything = LearnedPerception(path, score_threshold=0.0).perceive({**obs, "target": 1}, {})
+    assert len(everything.instances) >= 4, "the untrained tiny model should detect a few things"
+    scores = sorted(i.score for i in everything.instances)
+    high = scores[len(scores) // 2]
+    obs["target"] = min(everything.instances, key=lambda i: i.score).class_id  # a weak target
+    strict = LearnedPerception(path, score_threshold=high).perceive(obs, {})
+    lenient = LearnedPerception(path, score_threshold=high, target_score_threshold=0.0).perceive(obs, {})
+    assert [(i.class_id, i.score) for i in strict.instances] == [
+        (i.class_id, i.score) for i in everything.instances if i.score >= high]
+    assert [(i.class_id, i.score) for i in lenient.instances] == [
+        (i.class_id, i.score) for i in everything.instances if i.score >= high or i.class_id == obs["target"]]
+    assert len(lenient.instances) > len(strict.instances)
+    assert lenient.status.occludes.shape == (len(lenient.instances),) * 2
+    with pytest.raises(InvalidArgumentError, match="target_score_threshold"):
+        LearnedPerception(path, target_score_threshold=1.5)

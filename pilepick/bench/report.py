@@ -124,7 +124,7 @@ def record_episode_gif(path: Path, config: BenchConfig, policy_name: str, episod
     """Re-run one episode of a policy and write it, filmed from the oblique camera, as a GIF."""
     env = PilePickEnv(config.env_config())
     try:
-        perception = make_perception(config.perception, config.weights)
+        perception = make_perception(config.perception, config.weights, target_threshold=config.target_threshold)
         policy = make_policy(policy_name)
         obs, info = env.reset(seed=config.seed + episode)
         policy.reset(config.seed + episode)

@@ -32,6 +32,8 @@ class BenchConfig:
         policies: Policy names.
         perception: ``oracle`` (ground truth) or ``relook`` (the learned segmenter, RGB only).
         weights: weights file of a learned perception (None: the shipped relook weights).
+        target_threshold: a learned perception keeps target-class detections down to this score
+            (None: its score threshold); see :class:`~pilepick.perception.learned.LearnedPerception`.
         difficulty: ``any`` or ``occluded``.
         robot: ``arm`` or ``floating``.
         seed: Seed of episode 0.
@@ -43,6 +45,7 @@ class BenchConfig:
     policies: tuple[str, ...] = ("random", "greedy", "height", "occlusion")
     perception: str = "oracle"
     weights: str | None = None
+    target_threshold: float | None = None
     difficulty: str = "occluded"
     robot: str = "arm"
     seed: int = 0
@@ -55,7 +58,7 @@ class BenchConfig:
         unknown = [p for p in self.policies if p not in POLICIES]
         if unknown or not self.policies:
             raise UnknownNameError(f"unknown policies {unknown}; expected some of {sorted(POLICIES)}")
-        make_perception(self.perception, self.weights, check_only=True)
+        make_perception(self.perception, self.weights, check_only=True, target_threshold=self.target_threshold)
 
     def env_config(self) -> EnvConfig:
         return EnvConfig(num_objects=self.num_objects, difficulty=self.difficulty, robot=self.robot)
@@ -66,24 +69,28 @@ PERCEPTIONS = ("oracle", "relook")
 
 
 def make_perception(name: str, weights: str | None = None, check_only: bool = False,
-                    threads: int | None = None) -> Perception | None:
+                    threads: int | None = None, target_threshold: float | None = None) -> Perception | None:
     """A perception by name; ``check_only`` validates the name (and that the weights exist).
 
     Args:
         weights: weights file of a learned perception (default: the shipped relook weights).
         threads: torch threads of a learned perception (None: torch's default).
+        target_threshold: a learned perception's ``target_score_threshold``.
     """
     if name == "oracle":
-        if weights is not None:
-            raise InvalidArgumentError("weights are only used by a learned perception, not the oracle")
+        if weights is not None or target_threshold is not None:
+            raise InvalidArgumentError("weights and target_threshold are only used by a learned perception, "
+                                       "not the oracle")
         return None if check_only else OraclePerception()
     if name == "relook":
         if check_only:
             from pilepick.segment.weights import check_weights_exist
 
             check_weights_exist(default_weights_path() if weights is None else weights)
+            if target_threshold is not None and not 0.0 <= target_threshold <= 1.0:
+                raise InvalidArgumentError(f"target_threshold {target_threshold} must be in [0, 1]")
             return None
-        return LearnedPerception(weights, threads=threads)
+        return LearnedPerception(weights, threads=threads, target_score_threshold=target_threshold)
     raise UnknownNameError(f"unknown perception {name!r}; expected one of {list(PERCEPTIONS)}")
 
 
@@ -138,7 +145,8 @@ def _work(task: tuple[BenchConfig, str, int]) -> EpisodeRow:
         # One torch thread per worker: the workers use the cores, and results do not depend on
         # the number of workers.
         _WORKER.update(config=config, env=PilePickEnv(config.env_config()),
-                       perception=make_perception(config.perception, config.weights, threads=1))
+                       perception=make_perception(config.perception, config.weights, threads=1,
+                                                  target_threshold=config.target_threshold))
     return run_episode(_WORKER["env"], make_policy(policy_name), _WORKER["perception"], config.seed + episode,
                        episode)
 

@@ -16,6 +16,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="oracle: exact masks (default); relook: the learned segmenter on RGB")
     p.add_argument("--weights", type=str, default=None,
                    help="with --perception relook: weights file (default: the shipped assets/weights/relook.pt)")
+    p.add_argument("--target-threshold", type=float, default=None,
+                   help="with --perception relook: keep target-class detections down to this score "
+                        "(default: the weights' score threshold)")
     p.add_argument("--difficulty", choices=("any", "occluded"), default="occluded",
                    help="occluded: the target starts >= 30 %% occluded (default)")
     p.add_argument("--robot", choices=("arm", "floating"), default="arm", help="arm (default) or floating cup")
@@ -32,7 +35,8 @@ def run(args: argparse.Namespace) -> int:
     from pilepick.bench.runner import BenchConfig, run_benchmark
 
     config = BenchConfig(episodes=args.episodes, policies=tuple(p.strip() for p in args.policies.split(",")),
-                         perception=args.perception, weights=args.weights, difficulty=args.difficulty, robot=args.robot,
+                         perception=args.perception, weights=args.weights, target_threshold=args.target_threshold,
+                         difficulty=args.difficulty, robot=args.robot,
                          seed=args.seed, num_objects=args.num_objects, workers=args.workers)
     t0 = time.perf_counter()
     rows = run_benchmark(config)

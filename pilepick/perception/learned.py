@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pilepick.assets.catalog import default_assets_dir
+from pilepick.errors import InvalidArgumentError
 from pilepick.perception.base import Perceived, Perception
 
 __all__ = ["DEFAULT_WEIGHTS_FILE", "LearnedPerception", "default_weights_path"]
@@ -28,10 +29,13 @@ class LearnedPerception(Perception):
         score_threshold: Detections below this score are dropped (default: the threshold
             stored with the weights, chosen on validation images by ``pilepick train``).
         threads: torch CPU threads for inference (None: leave torch's setting alone).
+        target_score_threshold: detections of the observation's ``target`` class are kept down
+            to this score (default: ``score_threshold``). A missed target costs the planner many
+            picks and a false one costs one, so a searcher may trust weaker target detections.
     """
 
     def __init__(self, weights: Path | str | None = None, score_threshold: float | None = None,
-                 threads: int | None = None) -> None:
+                 threads: int | None = None, target_score_threshold: float | None = None) -> None:
         import torch  # torch is imported only when a learned perception is used
 
         from pilepick.segment.evaluation import stored_score_threshold
@@ -42,9 +46,20 @@ class LearnedPerception(Perception):
         self.weights = default_weights_path() if weights is None else Path(weights)
         self.model, self.config, self.metadata = load_weights(self.weights)
         self.score_threshold = stored_score_threshold(self.metadata) if score_threshold is None else score_threshold
+        for label, value in (("score_threshold", score_threshold), ("target_score_threshold", target_score_threshold)):
+            if value is not None and not 0.0 <= value <= 1.0:
+                raise InvalidArgumentError(f"{label} {value} must be in [0, 1]")
+        self.target_score_threshold = (self.score_threshold if target_score_threshold is None
+                                       else target_score_threshold)
         self.name = self.config.variant
 
     def perceive(self, observation: dict, info: dict) -> Perceived:
         from pilepick.segment.model import predict_perceived
 
-        return predict_perceived(self.model, observation["rgb"], score_threshold=self.score_threshold)
+        lowest = min(self.score_threshold, self.target_score_threshold)
+        perceived = predict_perceived(self.model, observation["rgb"], score_threshold=lowest)
+        if lowest == self.score_threshold:
+            return perceived
+        target = int(observation["target"])
+        return perceived.subset([k for k, inst in enumerate(perceived.instances)
+                                 if inst.score >= self.score_threshold or inst.class_id == target])
