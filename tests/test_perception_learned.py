@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pilepick.errors import AssetFileError, InvalidArgumentError
-from pilepick.perception.learned import LearnedPerception
+from pilepick.perception.learned import TARGET_SCORE_THRESHOLD, LearnedPerception
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.model import build_model
 from pilepick.segment.weights import save_weights
@@ -46,7 +46,8 @@ def test_target_detections_are_kept_down_to_their_own_threshold(tmp_path):
     scores = sorted(i.score for i in everything.instances)
     high = scores[len(scores) // 2]
     obs["target"] = min(everything.instances, key=lambda i: i.score).class_id  # a weak target
-    strict = LearnedPerception(path, score_threshold=high).perceive(obs, {})
+    assert LearnedPerception(path, score_threshold=high).target_score_threshold == TARGET_SCORE_THRESHOLD
+    strict = LearnedPerception(path, score_threshold=high, target_score_threshold=None).perceive(obs, {})
     lenient = LearnedPerception(path, score_threshold=high, target_score_threshold=0.0).perceive(obs, {})
     assert [(i.class_id, i.score) for i in strict.instances] == [
         (i.class_id, i.score) for i in everything.instances if i.score >= high]

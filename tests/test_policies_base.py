@@ -75,3 +75,26 @@ def test_the_target_is_picked_when_seen_even_below_others():
     policy = make_policy("greedy")
     row, col = policy.act(obs, perceived(A, B, classes=(1, 7)))
     assert B[row, col]
+
+
+def test_a_pick_that_moved_something_is_not_a_failure():
+    """The pixel of a successful pick lands on the object below: that object is not set aside."""
+    obs = scene()
+    policy = make_policy("height")
+    policy.reset(0)
+    under = A | B
+    assert A[tuple(policy.act(obs, perceived(A, B)))]
+    obs["depth"][A] = 0.95  # A was lifted: B (now larger) is seen where A was
+    assert under[tuple(policy.act(obs, perceived(under)))]
+    assert len(policy.failed) == 0
+    again = policy.act(obs, perceived(under))  # that pick failed (nothing changed): one failure only
+    assert len(policy.failed) == 1 and under[tuple(again)]
+
+
+def test_the_target_is_not_set_aside_but_retried_elsewhere_on_it():
+    obs = scene()
+    policy = make_policy("greedy")
+    policy.reset(0)
+    both = perceived(A, B, classes=(7, 1))
+    pixels = [tuple(policy.act(obs, both)) for _ in range(3)]
+    assert all(A[p] for p in pixels) and len(set(pixels)) == 3 and len(policy.failed) == 2

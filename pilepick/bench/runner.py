@@ -18,7 +18,7 @@ from tqdm import tqdm
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
-from pilepick.perception.learned import LearnedPerception, default_weights_path
+from pilepick.perception.learned import TARGET_SCORE_THRESHOLD, LearnedPerception, default_weights_path
 from pilepick.perception.oracle import OraclePerception
 from pilepick.policies.base import POLICIES, Policy, make_policy
 
@@ -33,7 +33,7 @@ class BenchConfig:
         perception: ``oracle`` (ground truth) or ``relook`` (the learned segmenter, RGB only).
         weights: weights file of a learned perception (None: the shipped relook weights).
         target_threshold: a learned perception keeps target-class detections down to this score
-            (None: its score threshold); see :class:`~pilepick.perception.learned.LearnedPerception`.
+            (None: :data:`~pilepick.perception.learned.TARGET_SCORE_THRESHOLD`).
         difficulty: ``any`` or ``occluded``.
         robot: ``arm`` or ``floating``.
         seed: Seed of episode 0.
@@ -90,7 +90,8 @@ def make_perception(name: str, weights: str | None = None, check_only: bool = Fa
             if target_threshold is not None and not 0.0 <= target_threshold <= 1.0:
                 raise InvalidArgumentError(f"target_threshold {target_threshold} must be in [0, 1]")
             return None
-        return LearnedPerception(weights, threads=threads, target_score_threshold=target_threshold)
+        target = TARGET_SCORE_THRESHOLD if target_threshold is None else target_threshold
+        return LearnedPerception(weights, threads=threads, target_score_threshold=target)
     raise UnknownNameError(f"unknown perception {name!r}; expected one of {list(PERCEPTIONS)}")
 
 

@@ -18,7 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="with --perception relook: weights file (default: the shipped assets/weights/relook.pt)")
     p.add_argument("--target-threshold", type=float, default=None,
                    help="with --perception relook: keep target-class detections down to this score "
-                        "(default: the weights' score threshold)")
+                        "(default 0.1; the weights' PQ threshold applies to the other classes)")
     p.add_argument("--difficulty", choices=("any", "occluded"), default="occluded",
                    help="occluded: the target starts >= 30 %% occluded (default)")
     p.add_argument("--robot", choices=("arm", "floating"), default="arm", help="arm (default) or floating cup")

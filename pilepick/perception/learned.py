@@ -8,10 +8,15 @@ from pilepick.assets.catalog import default_assets_dir
 from pilepick.errors import InvalidArgumentError
 from pilepick.perception.base import Perceived, Perception
 
-__all__ = ["DEFAULT_WEIGHTS_FILE", "LearnedPerception", "default_weights_path"]
+__all__ = ["DEFAULT_WEIGHTS_FILE", "TARGET_SCORE_THRESHOLD", "LearnedPerception", "default_weights_path"]
 
 #: The shipped relook weights, relative to the assets folder (see assets/weights/MODEL_CARD.md).
 DEFAULT_WEIGHTS_FILE = "weights/relook.pt"
+
+#: Default score down to which target-class detections are kept. Chosen on 40 tuning episodes
+#: (``pilepick bench --perception relook --policies occlusion --seed 1000``, shipped weights):
+#: success 82 % at the PQ threshold 0.3, 85 % at 0.2, 88 % at 0.1 (oracle 92 %).
+TARGET_SCORE_THRESHOLD = 0.1
 
 
 def default_weights_path() -> Path:
@@ -30,12 +35,14 @@ class LearnedPerception(Perception):
             stored with the weights, chosen on validation images by ``pilepick train``).
         threads: torch CPU threads for inference (None: leave torch's setting alone).
         target_score_threshold: detections of the observation's ``target`` class are kept down
-            to this score (default: ``score_threshold``). A missed target costs the planner many
-            picks and a false one costs one, so a searcher may trust weaker target detections.
+            to this score (default :data:`TARGET_SCORE_THRESHOLD`; None: ``score_threshold``). A
+            missed target costs the planner many picks and a false one costs one, so a searcher
+            trusts weaker target detections.
     """
 
     def __init__(self, weights: Path | str | None = None, score_threshold: float | None = None,
-                 threads: int | None = None, target_score_threshold: float | None = None) -> None:
+                 threads: int | None = None, target_score_threshold: float | None = TARGET_SCORE_THRESHOLD
+                 ) -> None:
         import torch  # torch is imported only when a learned perception is used
 
         from pilepick.segment.evaluation import stored_score_threshold

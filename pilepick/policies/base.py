@@ -25,16 +25,18 @@ class Policy(ABC):
 
     name: str = "policy"
     retry_radius: int = 6  # pixels around an earlier pick pixel that are not tried again
-    max_failed_picks: int = 2  # picks on an instance still there before it is set aside
+    max_failed_picks: int = 2  # failed picks inside an instance before it is set aside
+    unchanged_depth: float = 0.005  # metres: a pick pixel whose depth moved less than this failed
 
     def __init__(self) -> None:
-        self.rng = np.random.default_rng(0)
-        self.tried: list[tuple[int, int]] = []
+        self.reset(0)
 
     def reset(self, seed: int | None = None) -> None:
         """Start an episode; ``seed`` makes random choices repeatable."""
         self.rng = np.random.default_rng(seed)
-        self.tried = []
+        self.tried: list[tuple[int, int]] = []  # pick pixels of this episode
+        self.failed: list[tuple[int, int]] = []  # those after which the depth there did not change
+        self._last: tuple[tuple[int, int], float] | None = None  # last pick pixel and its depth
 
     @abstractmethod
     def choose(self, observation: dict, perceived: Perceived) -> int | None:
@@ -45,24 +47,32 @@ class Policy(ABC):
 
         Robust to imperfect perception, for every policy alike:
 
-        * an instance picked at ``max_failed_picks`` times (tried pixels inside its visible mask)
-          that is still there is set aside while :meth:`choose` has anything else to choose;
+        * a pick failed when the depth at its pixel did not change by the next observation; an
+          instance holding ``max_failed_picks`` failed pick pixels is set aside while
+          :meth:`choose` has anything else to choose (not the target: it is retried elsewhere
+          on its surface);
         * when :meth:`choose` finds nothing, the highest thing in the bin that no instance
           explains is picked (:func:`~pilepick.policies.pixels.unexplained_regions`, from depth
           and ``observation["bin_mask"]``): digging on through objects perception missed;
         * then the set-aside instances are tried again; with nothing at all, the image centre.
         """
         depth = observation["depth"]
+        if self._last is not None:
+            (row, col), before = self._last
+            if abs(float(depth[row, col]) - before) < self.unchanged_depth:
+                self.failed.append((row, col))
         region = self._region(observation, perceived)
         if region is None:
-            return np.array([depth.shape[0] // 2, depth.shape[1] // 2], dtype=np.int64)
-        pixel = pick_pixel(self._untried(region), depth)
-        self.tried.append(pixel)
+            pixel = (depth.shape[0] // 2, depth.shape[1] // 2)
+        else:
+            pixel = pick_pixel(self._untried(region), depth)
+            self.tried.append(pixel)
+        self._last = (pixel, float(depth[pixel]))
         return np.array(pixel, dtype=np.int64)
 
     def _region(self, observation: dict, perceived: Perceived) -> np.ndarray | None:
         """(H, W) bool region to pick in, in the order :meth:`act` states, or None."""
-        set_aside = self._set_aside(perceived)
+        set_aside = self._set_aside(observation, perceived)
         keep = [k for k in range(len(perceived.instances)) if k not in set_aside]
         choice = self.choose(observation, perceived.subset(keep) if set_aside else perceived)
         if choice is not None:
@@ -73,13 +83,14 @@ class Policy(ABC):
         choice = self.choose(observation, perceived)
         return None if choice is None else perceived.instances[choice].visible
 
-    def _set_aside(self, perceived: Perceived) -> set[int]:
-        """Instances with at least ``max_failed_picks`` of this episode's pick pixels inside them."""
-        if len(self.tried) < self.max_failed_picks:
+    def _set_aside(self, observation: dict, perceived: Perceived) -> set[int]:
+        """Instances other than the target's class holding ``max_failed_picks`` failed pick pixels."""
+        if len(self.failed) < self.max_failed_picks:
             return set()
-        rows, cols = np.array(self.tried).T
-        return {k for k, inst in enumerate(perceived.instances)
-                if int(np.count_nonzero(inst.visible[rows, cols])) >= self.max_failed_picks}
+        rows, cols = np.array(self.failed).T
+        target = int(observation["target"])
+        return {k for k, inst in enumerate(perceived.instances) if inst.class_id != target
+                and int(np.count_nonzero(inst.visible[rows, cols])) >= self.max_failed_picks}
 
     def _unexplained(self, observation: dict, perceived: Perceived) -> np.ndarray | None:
         """The highest region in the bin that no perceived instance covers, or None (also when the
