@@ -55,4 +55,4 @@ def test_shipped_weights_predict_deterministically_and_find_the_pile(perception:
             if inst.class_id == class_id and union and inter / union >= 0.5:
                 found += 1
                 break
-    assert found >= 3, found  # 4 of 10 with these weights; an untrained model finds none
+    assert found >= 6, found  # 8 of 10 with these weights (4 with the 3,500-iteration ones); untrained: 0

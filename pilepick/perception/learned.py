@@ -63,10 +63,11 @@ class LearnedPerception(Perception):
     def perceive(self, observation: dict, info: dict) -> Perceived:
         from pilepick.segment.model import predict_perceived
 
-        lowest = min(self.score_threshold, self.target_score_threshold)
+        target = observation.get("target")  # no target (e.g. plain images): one threshold
+        lowest = self.score_threshold if target is None else min(self.score_threshold, self.target_score_threshold)
         perceived = predict_perceived(self.model, observation["rgb"], score_threshold=lowest)
         if lowest == self.score_threshold:
             return perceived
-        target = int(observation["target"])
+        target = int(target)
         return perceived.subset([k for k, inst in enumerate(perceived.instances)
                                  if inst.score >= self.score_threshold or inst.class_id == target])
