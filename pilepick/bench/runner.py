@@ -20,6 +20,7 @@ from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
 from pilepick.perception.learned import TARGET_SCORE_THRESHOLD, LearnedPerception, default_weights_path
 from pilepick.perception.oracle import OraclePerception
+from pilepick.sim.occlusion import check_threshold
 from pilepick.policies.base import POLICIES, Policy, make_policy
 
 
@@ -87,8 +88,8 @@ def make_perception(name: str, weights: str | None = None, check_only: bool = Fa
             from pilepick.segment.weights import check_weights_exist
 
             check_weights_exist(default_weights_path() if weights is None else weights)
-            if target_threshold is not None and not 0.0 <= target_threshold <= 1.0:
-                raise InvalidArgumentError(f"target_threshold {target_threshold} must be in [0, 1]")
+            if target_threshold is not None:
+                check_threshold("target_threshold", target_threshold)
             return None
         target = TARGET_SCORE_THRESHOLD if target_threshold is None else target_threshold
         return LearnedPerception(weights, threads=threads, target_score_threshold=target)

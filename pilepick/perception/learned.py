@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from pilepick.assets.catalog import default_assets_dir
-from pilepick.errors import InvalidArgumentError
 from pilepick.perception.base import Perceived, Perception
+from pilepick.sim.occlusion import check_threshold
 
 __all__ = ["DEFAULT_WEIGHTS_FILE", "TARGET_SCORE_THRESHOLD", "LearnedPerception", "default_weights_path"]
 
@@ -53,21 +53,15 @@ class LearnedPerception(Perception):
         self.weights = default_weights_path() if weights is None else Path(weights)
         self.model, self.config, self.metadata = load_weights(self.weights)
         self.score_threshold = stored_score_threshold(self.metadata) if score_threshold is None else score_threshold
-        for label, value in (("score_threshold", score_threshold), ("target_score_threshold", target_score_threshold)):
-            if value is not None and not 0.0 <= value <= 1.0:
-                raise InvalidArgumentError(f"{label} {value} must be in [0, 1]")
+        check_threshold("score_threshold", self.score_threshold)
         self.target_score_threshold = (self.score_threshold if target_score_threshold is None
-                                       else target_score_threshold)
+                                       else check_threshold("target_score_threshold", target_score_threshold))
         self.name = self.config.variant
 
     def perceive(self, observation: dict, info: dict) -> Perceived:
         from pilepick.segment.model import predict_perceived
 
         target = observation.get("target")  # no target (e.g. plain images): one threshold
-        lowest = self.score_threshold if target is None else min(self.score_threshold, self.target_score_threshold)
-        perceived = predict_perceived(self.model, observation["rgb"], score_threshold=lowest)
-        if lowest == self.score_threshold:
-            return perceived
-        target = int(target)
-        return perceived.subset([k for k, inst in enumerate(perceived.instances)
-                                 if inst.score >= self.score_threshold or inst.class_id == target])
+        lower = None if target is None else {int(target): min(self.score_threshold, self.target_score_threshold)}
+        return predict_perceived(self.model, observation["rgb"], score_threshold=self.score_threshold,
+                                 class_thresholds=lower)

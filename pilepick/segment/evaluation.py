@@ -32,6 +32,7 @@ from pilepick.segment.metrics import (
     instances_from_records,
 )
 from pilepick.segment.model import OcclusionMaskRCNN
+from pilepick.sim.occlusion import check_threshold
 
 __all__ = [
     "DEFAULT_SCORE_THRESHOLD",
@@ -82,7 +83,7 @@ def predict_dataset(model: OcclusionMaskRCNN, dataset: PileDataset, indices: Seq
 def score_predictions(images: Sequence[ImagePredictions], score_threshold: float, *,
                       variant: Variant = "paper", compute_ap: bool = True) -> EvaluationResult:
     """PQ of the detections with ``score >= score_threshold``; mask AP of all of them."""
-    _check_threshold(score_threshold)
+    check_threshold("score_threshold", score_threshold)
     pq = OcclusionSegmentationEvaluator(variant=variant, compute_ap=False)
     ap = OcclusionSegmentationEvaluator(variant=variant, compute_ap=True) if compute_ap else None
     for image in images:
@@ -132,10 +133,6 @@ def evaluate_model(model: OcclusionMaskRCNN, dataset: PileDataset, *,
         indices: the images to evaluate (default: all).
         progress: show a tqdm bar.
     """
-    _check_threshold(score_threshold)
+    check_threshold("score_threshold", score_threshold)
     return score_predictions(predict_dataset(model, dataset, indices, progress), score_threshold, variant=variant)
 
-
-def _check_threshold(value: float) -> None:
-    if not 0.0 <= value <= 1.0:
-        raise InvalidArgumentError(f"score_threshold {value} must be in [0, 1]")

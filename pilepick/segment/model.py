@@ -20,6 +20,8 @@ Pieces from torchvision: ``GeneralizedRCNNTransform`` (normalise, resize, batch)
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 import torch
 from torch import Tensor, nn
@@ -221,12 +223,13 @@ def _last(flags: Tensor) -> Tensor:
 
 
 @torch.no_grad()
-def predict_perceived(model: OcclusionMaskRCNN, rgb: np.ndarray, *, score_threshold: float = 0.0
-                      ) -> Perceived:
+def predict_perceived(model: OcclusionMaskRCNN, rgb: np.ndarray, *, score_threshold: float = 0.0,
+                      class_thresholds: Mapping[int, float] | None = None) -> Perceived:
     """Run ``model`` on one ``(H, W, 3) uint8`` RGB image and return a :class:`Perceived`.
 
-    Detections with ``score >= score_threshold`` are kept (the model already drops those
-    <= ``config.score_thresh``). The model's label is the class id. The model's train/eval
+    Detections with ``score >= score_threshold`` are kept, or, for a class id in
+    ``class_thresholds``, with a score of at least its own threshold (the model already drops
+    those <= ``config.score_thresh``). The model's label is the class id. The model's train/eval
     mode is restored afterwards.
     """
     image = image_to_tensor(rgb)
@@ -236,7 +239,10 @@ def predict_perceived(model: OcclusionMaskRCNN, rgb: np.ndarray, *, score_thresh
         (det,) = model([image])
     finally:
         model.train(was_training)
-    keep = det["scores"] >= score_threshold
+    thresholds = torch.full_like(det["scores"], score_threshold)
+    for class_id, threshold in (class_thresholds or {}).items():
+        thresholds[det["labels"] == class_id] = threshold
+    keep = det["scores"] >= thresholds
     return perceived_from_masks(
         det["labels"][keep].numpy(),
         det["scores"][keep].numpy().astype(np.float64),

@@ -201,8 +201,8 @@ def occlusion_status(
 
     Pixel counts are exact integers (bit-packed popcounts, no float arithmetic).
     """
-    inter_threshold = _check_threshold("inter_threshold", inter_threshold)
-    occluded_threshold = _check_threshold("occluded_threshold", occluded_threshold)
+    inter_threshold = check_threshold("inter_threshold", inter_threshold)
+    occluded_threshold = check_threshold("occluded_threshold", occluded_threshold)
     vis = _as_binary_masks("visible", visible)
     occ = _as_binary_masks("occluded", occluded)
     if vis.shape != occ.shape:
@@ -247,7 +247,8 @@ def occlusion_status(
     )
 
 
-def _check_threshold(name: str, value: float) -> float:
+def check_threshold(name: str, value: float) -> float:
+    """``value`` as a float, or InvalidArgumentError naming ``name`` unless it is a number in [0, 1]."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise InvalidArgumentError(f"{name} must be a number in [0, 1], got {value!r}")
     value = float(value)
