@@ -47,8 +47,8 @@ def main() -> None:
 
     import pilepick  # noqa: F401  (headless default)
     from pilepick.assets import load_catalog
-    from pilepick.data.foreground import CNNConfig, ThresholdConfig, evaluate_extraction
-    from pilepick.data.items import ItemsConfig, render_items
+    from pilepick.data.foreground import CNNConfig, ThresholdConfig
+    from pilepick.data.items import ItemsConfig, evaluate_extraction, render_items
     from pilepick.data.sim_dataset import SimDatasetConfig, build_sim_dataset
     from pilepick.data.synthesis import SynthConfig, Synthesizer, build_synth_dataset
 

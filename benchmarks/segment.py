@@ -23,8 +23,8 @@ import torch._dynamo  # noqa: F401
 import pilepick  # noqa: F401  (MUJOCO_GL)
 from pilepick.data.dataset import image_to_tensor, record_to_target
 from pilepick.data.scenes import truth_to_record
-from pilepick.perception.learned import LearnedPerception
-from pilepick.segment.model import build_model, predict_perceived
+from pilepick.perception.learned import LearnedPerception, predict_perceived
+from pilepick.segment.model import build_model
 from pilepick.segment.training import make_sgd, train_step
 from pilepick.sim.ground_truth import render_ground_truth
 from pilepick.sim.pile import make_pile

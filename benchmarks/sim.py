@@ -1,25 +1,33 @@
 """Benchmark of the physics piles: build-and-settle time, render times, and MuJoCo's raw step rate.
 
 Usage:
-    python benchmarks/sim.py [--piles 20] [--seed 0]
+    python benchmarks/sim.py [--piles 20] [--seed 0] [--external-only]
 
 Prints a markdown table. Figures are medians over the piles (wall clock, one process). The
 reference is MuJoCo's raw ``mj_step`` rate on the same settled 12-object scene: a pile's
 settle time divided by its number of physics steps shows the overhead over raw stepping.
+
+External sets: the benchmark writes its own scanned-like set (:mod:`pilepick.assets.demo_set`,
+dense meshes whose hulls have 90-630 vertices) to a temporary folder and times 12-object piles of
+it (duplicates allowed) with the loader's hull cap and without it, against the default catalog.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import tempfile
 import time
+import warnings
 from collections.abc import Callable
 
 import mujoco
 import numpy as np
 
 import pilepick  # noqa: F401  (headless default)
-from pilepick.assets import load_catalog
+from pilepick.assets import load_catalog, load_external
+from pilepick.assets.demo_set import write_demo_set
+from pilepick.assets.external import DEFAULT_MAX_HULL_VERTICES
 from pilepick.sim.ground_truth import render_ground_truth
 from pilepick.sim.pile import Pile, make_pile
 from pilepick.sim.render import SceneRenderer
@@ -75,11 +83,34 @@ def render_rows(pile: Pile, repeats: int) -> tuple[list[str], float]:
     return rows, t["rgb"]
 
 
+def external_rows(piles: int, seed: int, num_objects: int = 12) -> list[str]:
+    """Median build-and-settle time of piles of a generated external set, against the default catalog."""
+    with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # the demo set has objects without collision parts
+        folder = write_demo_set(tmp)
+        sets = {"default catalog": load_catalog(),
+                f"external set, hulls capped at {DEFAULT_MAX_HULL_VERTICES} vertices": load_external(folder),
+                "external set, full hulls": load_external(folder, max_hull_vertices=None)}
+        medians = {}
+        for name, catalog in sets.items():
+            walls = [make_pile(s, num_objects, catalog=catalog, allow_duplicates=True).wall_time
+                     for s in range(seed, seed + piles)]
+            medians[name] = statistics.median(walls)
+    base = medians["default catalog"]
+    return [f"| {name} | {m * 1e3:.0f} ms | {m / base:.2f}x |" for name, m in medians.items()]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--piles", type=int, default=20, help="piles per size (default 20)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--external-only", action="store_true", help="only the external-set table")
     args = parser.parse_args()
+    print(f"| {12}-object pile (duplicates allowed) | build + settle (median of {args.piles}) | vs default |")
+    print("|---|---|---|")
+    print("\n".join(external_rows(args.piles, args.seed)) + "\n")
+    if args.external_only:
+        return
     catalog = load_catalog()
     rows, reference = pile_rows(catalog, args.piles, args.seed)
     step = raw_step_time(reference.scene.model, reference.scene.data.qpos)

@@ -21,3 +21,12 @@ def catalog() -> Catalog:
 def pile12(catalog: Catalog) -> Pile:
     """A 12-object pile, seed 0. Treat as read-only."""
     return make_pile(0, 12, catalog=catalog)
+
+
+@pytest.fixture(scope="session")
+def small_set(tmp_path_factory: pytest.TempPathFactory):
+    """A 3-object external set (soup can, foam ball, iron block) in the obj2mjcf layout. Read-only."""
+    from pilepick.assets.demo_set import DEMO_OBJECTS, write_demo_set
+
+    wanted = ("soup_can", "foam_ball", "iron_block")
+    return write_demo_set(tmp_path_factory.mktemp("small_set"), [o for o in DEMO_OBJECTS if o.name in wanted])

@@ -78,7 +78,7 @@ def write_dataset(folder, scenes: list[Scene]) -> None:
     for k, scene in enumerate(scenes):
         name = f"images/{k:03d}.png"
         write_rgb(folder / name, scene.rgb)
-        instances = [InstanceRecord(int(c), v | o, v) for c, v, o in zip(scene.class_ids, scene.visible,
+        instances = [InstanceRecord.from_amodal(int(c), v | o, v) for c, v, o in zip(scene.class_ids, scene.visible,
                                                                            scene.occluded)]
         records.append(ImageRecord(name, scene.rgb.shape[1], scene.rgb.shape[0], instances))
     categories = [Category(id=i, name=f"colour{i}") for i in (1, 2, 3)]

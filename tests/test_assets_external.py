@@ -197,3 +197,92 @@ def test_bad_arguments(ext_set: Path) -> None:
         load_external(ext_set, density=0.0)
     with pytest.raises(InvalidArgumentError, match="first_class_id"):
         load_external(ext_set, first_class_id=0)
+
+
+def test_load_external_lives_in_its_own_module() -> None:
+    from pilepick.assets import external
+
+    assert load_external is external.load_external
+
+
+def test_metadata_density_friction_scale_and_display_name(tmp_path: Path) -> None:
+    root = tmp_path / "ext"
+    _export(trimesh.creation.box((50.0, 40.0, 30.0)), root / "mm_box" / "mm_box.obj")  # millimetres
+    (root / "mm_box" / "metadata.json").write_text(json.dumps(
+        {"density": 1000.0, "friction": 0.5, "scale": 0.001, "display_name": "Milli Box"}))
+    with pytest.warns(UserWarning, match="without a mass.*Milli Box"):
+        model = load_external(root).get("Milli Box")
+    np.testing.assert_allclose(model.size, (0.05, 0.04, 0.03), rtol=1e-9)
+    assert model.mass == pytest.approx(1000.0 * 0.05 * 0.04 * 0.03)
+    assert model.friction == 0.5 and model.scale == 0.001
+    from pilepick.sim.scene import build_scene
+
+    scene = build_scene([model])
+    geom = scene.instances[0].collision_geoms[0]
+    assert scene.model.geom_friction[geom][0] == pytest.approx(0.5)
+    verts = scene.model.mesh_vert[scene.model.mesh_vertadr[1]:scene.model.mesh_vertadr[1] + 8]
+    assert np.abs(verts).max() < 0.05  # scaled to metres in MuJoCo too
+
+
+def test_metadata_unknown_key_and_bad_name_are_corrupt(ext_set: Path) -> None:
+    meta = ext_set / "a_box" / "metadata.json"
+    meta.write_text(json.dumps({"mas": 0.3}))
+    with pytest.raises(CorruptFileError, match="unknown keys.*mas"):
+        load_external(ext_set)
+    meta.write_text(json.dumps({"display_name": "a/b"}))
+    with pytest.raises(CorruptFileError, match="display_name"):
+        load_external(ext_set)
+
+
+def test_one_warning_for_the_objects_without_mass(ext_set: Path) -> None:
+    with pytest.warns(UserWarning) as record:
+        load_external(ext_set)
+    mass_warnings = [w for w in record if "without a mass" in str(w.message)]
+    assert len(mass_warnings) == 1
+    assert "b_ball, c_tex" in str(mass_warnings[0].message) and "a_box" not in str(mass_warnings[0].message)
+    assert mass_warnings[0].filename == __file__
+
+
+def test_hull_vertices_are_capped_in_mujoco(ext_set: Path) -> None:
+    from pilepick.sim.scene import build_scene
+
+    def hull_vertices(cap: int | None) -> int:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            ball = load_external(ext_set, max_hull_vertices=cap).get("b_ball")
+        model = build_scene([ball]).model
+        mesh = model.mesh(f"{ball.name}_{ball.class_id}/col0").id
+        return int(model.mesh_graph[model.mesh_graphadr[mesh]])
+
+    assert hull_vertices(None) == 162  # the icosphere's vertices, all on its hull
+    assert hull_vertices(20) == 20
+    with pytest.raises(InvalidArgumentError, match="max_hull_vertices"):
+        load_external(ext_set, max_hull_vertices=3)
+
+
+def test_folder_without_obj_files_names_it(tmp_path: Path) -> None:
+    (tmp_path / "ext" / "empty_obj").mkdir(parents=True)
+    (tmp_path / "ext" / "empty_obj" / "notes.txt").write_text("nothing here")
+    with pytest.raises(AssetFileError, match=r"empty_obj has no OBJ files; expected"):
+        load_external(tmp_path / "ext")
+
+
+def test_missing_texture_names_the_folder_and_file(ext_set: Path) -> None:
+    (ext_set / "c_tex" / "skin.png").unlink()
+    with pytest.raises(AssetFileError, match=r"c_tex.*skin\.png.*missing"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            load_external(ext_set)
+    (ext_set / "c_tex" / "material.mtl").unlink()
+    with pytest.raises(AssetFileError, match=r"c_tex.*material\.mtl.*missing"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            load_external(ext_set)
+
+
+def test_two_objects_with_one_name_are_an_error(ext_set: Path) -> None:
+    (ext_set / "b_ball" / "metadata.json").write_text(json.dumps({"display_name": "A_Box"}))
+    with pytest.raises(CorruptFileError, match=r"'a_box' and 'b_ball' have the same name 'A_Box'"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            load_external(ext_set)

@@ -90,6 +90,18 @@ def test_errors_name_the_problem(tmp_path, capsys):
                  "--items", str(tmp_path / "nope")]) == 2
     assert "nope" in capsys.readouterr().err
     assert main(["dataset", "sim", "--num-scenes", "0", "--out", str(tmp_path / "x")]) == 2
-    assert "num_scenes" in capsys.readouterr().err
+    assert "--num-scenes 0 must be >= 1" in capsys.readouterr().err  # the flag as typed
     assert main(["show", str(tmp_path / "none"), "--out", str(tmp_path / "o.png")]) == 2
     assert "none" in capsys.readouterr().err
+
+
+def test_items_of_an_external_set_and_synth_source_errors(tmp_path, capsys, small_set):
+    from pilepick.data.items import read_items
+
+    out = tmp_path / "items"
+    assert main(["dataset", "items", "--objects", str(small_set), "--classes", "soup_can,foam_ball",
+                 "--views", "1", "--size", "64", "--out", str(out), "--no-progress"]) == 0
+    assert sorted(o.name for o in read_items(out).objects) == ["foam_ball", "soup_can"]
+    assert main(["dataset", "synth", "--num-images", "1", "--items", str(out), "--objects", str(small_set),
+                 "--out", str(tmp_path / "synth"), "--no-progress"]) == 2
+    assert "not both" in capsys.readouterr().err

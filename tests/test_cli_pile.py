@@ -30,6 +30,24 @@ def test_pile_command_writes_a_readable_scene(tmp_path, capsys):
 
 def test_pile_command_reports_bad_arguments(tmp_path, capsys):
     assert main(["pile", "--num-objects", "0", "--out", str(tmp_path)]) == 2
-    assert "num_objects" in capsys.readouterr().err
+    assert "--num-objects 0 must be >= 1" in capsys.readouterr().err  # the flag as typed
     assert main(["pile", "--classes", "unicorn", "--out", str(tmp_path)]) == 2
     assert "unicorn" in capsys.readouterr().err
+
+
+def test_pile_of_an_external_set_with_duplicates(tmp_path, capsys, small_set):
+    out = tmp_path / "ext"
+    assert main(["pile", "--objects", str(small_set), "--allow-duplicates", "--num-objects", "5",
+                 "--width", "160", "--height", "120", "--out", str(out)]) == 0
+    ann = read_annotations(out / "annotations.json")
+    assert {c.name for c in ann.categories} == {"foam_ball", "iron_block", "soup_can"}
+    assert len(ann.images[0].instances) <= 5
+    # --assets is an alias of --objects; without --allow-duplicates 5 objects do not fit 3 classes.
+    assert main(["pile", "--assets", str(small_set), "--num-objects", "5", "--out", str(out)]) == 2
+    assert "exceeds the 3 classes" in capsys.readouterr().err
+
+
+def test_pile_objects_folder_errors_name_the_folder(tmp_path, capsys):
+    assert main(["pile", "--objects", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "missing does not exist; expected an external set" in err and "pilepick.assets generate" not in err

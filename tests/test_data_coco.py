@@ -6,6 +6,7 @@ import contextlib
 import io
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -50,7 +51,7 @@ def _rect(r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
 def _instance(
     amodal: np.ndarray, visible: np.ndarray, category_id: int = 1, **kwargs: object
 ) -> InstanceRecord:
-    return InstanceRecord(category_id, amodal, visible, **kwargs)  # type: ignore[arg-type]
+    return InstanceRecord.from_amodal(category_id, amodal, visible, **kwargs)
 
 
 def _sample(with_ids: bool = True) -> AnnotationSet:
@@ -164,7 +165,7 @@ def test_instance_record_properties() -> None:
 
 def test_assign_ids_fills_gaps_without_mutating() -> None:
     sample = _sample(with_ids=False)
-    sample.images[1].instances[0].id = 1
+    sample.images[1].instances[0] = replace(sample.images[1].instances[0], id=1)
     assigned = assign_ids(sample)
     assert [im.id for im in assigned.images] == [1, 2, 3]
     assert [inst.id for im in assigned.images for inst in im.instances] == [2, 3, 1]
@@ -192,7 +193,7 @@ def test_round_trip(tmp_path: Path) -> None:
 
 def test_round_trip_assigns_ids_and_keeps_scores(tmp_path: Path) -> None:
     sample = _sample(with_ids=False)
-    sample.images[0].instances[0].score = 0.25
+    sample.images[0].instances[0] = replace(sample.images[0].instances[0], score=0.25)
     sample.images[0].instances[0].extra["weights"] = np.array([1.5, 2.5])  # numpy -> list
     path = tmp_path / "pred.json"
     write_annotations(path, sample)
@@ -307,6 +308,12 @@ def test_writer_creates_parent_folders(tmp_path: Path) -> None:
 # --- writer validation -----------------------------------------------------------------------
 
 
+def _swap(sample: AnnotationSet, image: int, k: int, **changes: object) -> None:
+    """Replace instance ``k`` of image ``image`` by a copy with ``changes`` (records are frozen)."""
+    instances = sample.images[image].instances
+    instances[k] = replace(instances[k], **changes)  # type: ignore[arg-type]
+
+
 def _mutated(change: object) -> AnnotationSet:
     sample = _sample()
     change(sample)  # type: ignore[operator]
@@ -316,22 +323,25 @@ def _mutated(change: object) -> AnnotationSet:
 @pytest.mark.parametrize(
     ("change", "match"),
     [
-        (lambda s: setattr(s.images[0].instances[1], "amodal", np.zeros((H, W + 1), bool)),
+        (lambda s: _swap(s, 0, 1, visible=np.zeros((H, W + 1), bool), occluded=np.zeros((H, W + 1), bool)),
          r"images\[0\].*instance 1.*amodal.*\(24, 33\).*\(24, 32\)"),
-        (lambda s: setattr(s.images[0].instances[1], "visible", _rect(0, 24, 0, 32)),
-         r"images\[0\] \('rgb/000000.png'\) instance 1 \(id 7\).*outside the amodal"),
-        (lambda s: setattr(s.images[0].instances[0], "visible", np.zeros((H, W), np.float32)),
+        # Records hold visible + occluded masks, so a visible mask outside the amodal one can only
+        # come from the file's convention: from_amodal (and the reader) reject it.
+        (lambda s: s.images[0].instances.__setitem__(1, _instance(s.images[0].instances[1].amodal,
+                                                                  _rect(0, 24, 0, 32), id=7)),
+         r"visible mask has \d+ pixels outside the amodal"),
+        (lambda s: _swap(s, 0, 0, visible=np.zeros((H, W), np.float32)),
          "dtype float32"),
-        (lambda s: setattr(s.images[1].instances[0], "id", 5), "repeats annotation id 5"),
+        (lambda s: _swap(s, 1, 0, id=5), "repeats annotation id 5"),
         (lambda s: setattr(s.images[1], "id", 10), "repeats image id 10"),
         (lambda s: setattr(s.images[1], "id", 0), r"images\[1\].id.*positive int, got 0"),
-        (lambda s: setattr(s.images[1].instances[0], "category_id", 9), "category_id 9"),
+        (lambda s: _swap(s, 1, 0, class_id=9), "category_id 9"),
         (lambda s: s.categories.append(Category(1, "again")), "repeats category id 1"),
-        (lambda s: setattr(s.images[1].instances[0], "occluded_by", [5]),
+        (lambda s: _swap(s, 1, 0, occluded_by=[5]),
          "occluder|occluded_by id 5 is not an annotation of the same image"),
-        (lambda s: setattr(s.images[1].instances[0], "occluded_by", [8]), "its own id 8"),
-        (lambda s: setattr(s.images[1].instances[0], "score", float("nan")), "finite"),
-        (lambda s: setattr(s.images[1].instances[0], "score", "high"), "score"),
+        (lambda s: _swap(s, 1, 0, occluded_by=[8]), "its own id 8"),
+        (lambda s: _swap(s, 1, 0, score=float("nan")), "finite"),
+        (lambda s: _swap(s, 1, 0, score="high"), "score"),
         (lambda s: s.images[1].instances[0].extra.update(area=3), "'area' collides"),
         (lambda s: s.images[1].extra.update(width=3), "'width' collides"),
         (lambda s: setattr(s.images[1], "width", 0), r"images\[1\].width.*got 0"),

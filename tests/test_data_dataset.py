@@ -37,8 +37,8 @@ def write_split(folder: Path, n_images: int = 2) -> Path:
         rgb[upper] = (0, 200, 0)
         write_rgb(folder / f"images/{k}.png", rgb)
         images.append(ImageRecord(f"images/{k}.png", W, H, id=k + 1, instances=[
-            InstanceRecord(1, lower, lower & ~upper, id=2 * k + 1, occluded_by=[2 * k + 2]),
-            InstanceRecord(2, upper, upper, id=2 * k + 2)]))
+            InstanceRecord.from_amodal(1, lower, lower & ~upper, id=2 * k + 1, occluded_by=[2 * k + 2]),
+            InstanceRecord.from_amodal(2, upper, upper, id=2 * k + 2)]))
     path = folder / "annotations.json"
     write_annotations(path, AnnotationSet(images, [Category(1, "red"), Category(2, "green")]))
     return path

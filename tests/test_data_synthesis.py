@@ -231,3 +231,46 @@ def test_empty_bin_background_from_the_sim():
     assert 300 < view.px_per_m < 450
     floor = view.rgb[view.region].astype(float).mean(0)
     assert floor[2] > floor[0] + 40  # the bin is blue
+
+
+def test_stacking_until_coverage_pastes_until_the_limit_or_the_most_objects():
+    drawn = synth(AugmentConfig.none(), max_objects=6, coverage_limit=0.99)
+    stacked = synth(AugmentConfig.none(), max_objects=6, coverage_limit=0.99, stack_until_coverage=True)
+    counts = [stacked.image(0, i).num_pasted for i in range(8)]
+    assert counts == [6] * 8  # the bin is never 99 % covered by 6 small cut-outs
+    assert min(drawn.image(0, i).num_pasted for i in range(8)) < 6  # a count drawn up front
+    low = synth(AugmentConfig.none(), max_objects=16, coverage_limit=0.2, stack_until_coverage=True)
+    for i in range(4):
+        image = low.image(0, i)
+        assert image.coverage >= 0.2 and image.num_pasted < 16
+
+
+def test_authors_hsv_uses_one_factor_from_the_choices():
+    s = synth(AugmentConfig(hsv_prob=1.0, sv_choices=(0.5, 2.0), affine_prob=0.0, blur_prob=0.0, translate=0.0))
+    rgb = np.zeros((4, 4, 3), np.uint8)
+    rgb[...] = (100, 80, 60)  # HSV S 102, V 100: both can halve or double without clipping
+    base = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV).astype(np.float32)[0, 0]
+    seen = set()
+    for seed in range(12):
+        hsv = cv2.cvtColor(s._colour(rgb, np.random.default_rng(seed)), cv2.COLOR_RGB2HSV).astype(np.float32)[0, 0]
+        s_ratio, v_ratio = hsv[1] / base[1], hsv[2] / base[2]
+        assert s_ratio == pytest.approx(v_ratio, abs=0.03)  # one factor for S and V
+        seen.add(round(float(v_ratio), 1))
+    assert seen == {0.5, 2.0}
+    with pytest.raises(InvalidArgumentError, match="sv_choices"):
+        AugmentConfig(sv_choices=(0.0,))
+
+
+def test_authors_preset_keeps_the_invariants_and_is_deterministic():
+    config = SynthConfig.authors_code(width=W, height=H, fallback_area=900.0)
+    assert config.stack_until_coverage and config.image_affine and config.image_prob == 0.8
+    assert config.augment.sv_choices == (0.5, 2.0) and config.augment.hsv_prob == 0.3
+    s = Synthesizer(solid_items(), config, background=flat_bin())
+    for i in range(10):
+        image = s.image(2, i)
+        vis = np.stack([inst.visible for inst in image.instances])
+        assert (vis.sum(0) <= 1).all()
+        assert all(not (inst.visible & ~inst.amodal).any() for inst in image.instances)
+    np.testing.assert_array_equal(s.image(2, 3).rgb, s.image(2, 3).rgb)
+    with pytest.raises(InvalidArgumentError, match="image_prob"):
+        SynthConfig(image_prob=1.5)

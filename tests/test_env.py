@@ -164,7 +164,7 @@ if __name__ == "__main__":
     obs, info = envs.reset(seed=[0, 1])
     assert obs["rgb"].shape == (2, 240, 320, 3), obs["rgb"].shape
     obs, rewards, terminated, truncated, info = envs.step(np.array([[120, 160], [120, 160]]))
-    assert rewards.shape == (2,) and obs["depth"].shape == (2, 240, 320)
+    assert rewards.shape == (2,) and obs["depth"].shape == (2, 240, 320, 1)
     assert len(info["ground_truth"]) == 2
     envs.close()
     print("vector ok")
@@ -185,3 +185,18 @@ def test_env_config_validation():
         EnvConfig(difficulty="impossible")
     with pytest.raises(InvalidArgumentError):
         EnvConfig(num_objects=0)
+
+
+def test_objects_folder_and_allow_duplicates_through_gymnasium_make(small_set):
+    env = gym.make("PilePick-v0", robot="floating", num_objects=5, objects=str(small_set), allow_duplicates=True,
+                   width=160, height=120)
+    try:
+        obs, info = env.reset(seed=1)
+        names = info["ground_truth"].names
+        assert set(names) <= {"soup_can", "foam_ball", "iron_block"} and len(names) <= 5
+        assert env.observation_space["target"].n == 4
+        assert int(obs["target"]) in {1, 2, 3}
+    finally:
+        env.close()
+    with pytest.raises(InvalidArgumentError, match="exceeds the 3 classes"):
+        PilePickEnv(robot="floating", num_objects=5, objects=small_set).reset(seed=0)

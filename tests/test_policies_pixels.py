@@ -83,3 +83,22 @@ def test_unexplained_regions_are_things_in_the_bin_no_mask_covers():
     assert unexplained_regions(depth, np.zeros_like(bin_mask), nothing) == []
     with pytest.raises(InvalidArgumentError, match="bin_mask"):
         unexplained_regions(depth, bin_mask[:10], nothing)
+
+
+def test_median_surface_ignores_a_spill_onto_a_higher_neighbour():
+    # the object: 20 x 30 px flat at 0.95 m; its predicted mask spills 8 columns onto a neighbour
+    # standing 10 cm higher (a minority of the mask's pixels, but its highest point)
+    depth = np.full((40, 60), 1.0, np.float32)
+    depth[10:30, 10:40] = 0.95
+    depth[5:35, 40:55] = 0.85
+    mask = np.zeros((40, 60), bool)
+    mask[10:30, 10:48] = True
+    row, col = pick_pixel(mask, depth)  # default: the band around the median depth
+    assert 10 <= row < 30 and 10 <= col < 40 and depth[row, col] == np.float32(0.95)
+    _, col_top = pick_pixel(mask, depth, surface="top")  # the old rule lands on the neighbour
+    assert 40 <= col_top < 48
+
+
+def test_surface_must_be_known():
+    with pytest.raises(InvalidArgumentError, match="surface"):
+        pick_pixel(np.ones((4, 4), bool), np.ones((4, 4)), surface="lowest")

@@ -62,3 +62,46 @@ def test_random_reachable_poses_are_reached(ik):
 def test_an_unreachable_pose_does_not_converge(ik):
     result = ik.solve(np.array([2.0, 0.0, 0.3]), DOWN, q0=np.array(ArmConfig().home))
     assert not result.converged and result.position_error > 0.5
+
+
+def _yawed(rotation: np.ndarray, angle: float) -> np.ndarray:
+    """``rotation`` turned by ``angle`` rad about its own z (the suction axis)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return rotation @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_yaw_about_the_suction_axis_is_free(ik):
+    """A target turned 1 rad about the suction axis is reached without turning the tool: the
+    tool's x axis stays where it was, not where the target's is."""
+    home = np.array(ArmConfig().home)
+    position, rotation = ik.tool_pose(home)
+    result = ik.solve(position, _yawed(rotation, 1.0), q0=home)
+    assert result.converged and result.position_error <= 1e-3 and result.orientation_error <= 1e-2
+    _, achieved = ik.tool_pose(result.q)
+    turned = np.arccos(np.clip(achieved[:, 0] @ rotation[:, 0], -1, 1))
+    assert turned < 0.2  # a yaw cost would have turned it by about 1 rad
+    assert np.abs(result.q - home).max() < 0.1
+
+
+def test_a_tilted_target_is_reached_within_a_hundredth_of_a_radian(ik):
+    """Same position, suction axis tilted by 0.3 rad: converging needs the tilt, not only the position."""
+    home = np.array(ArmConfig().home)
+    position, rotation = ik.tool_pose(home)
+    c, s = np.cos(0.3), np.sin(0.3)
+    tilted = rotation @ np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    result = ik.solve(position, tilted, q0=home)
+    assert result.converged and result.orientation_error <= 1e-2 and result.position_error <= 1e-3
+    _, achieved = ik.tool_pose(result.q)
+    assert np.arccos(np.clip(achieved[:, 2] @ tilted[:, 2], -1, 1)) <= 0.011
+
+
+def test_one_step_keeps_within_the_panda_velocity_limits(ik):
+    from pilepick.assets.robot import PANDA_VELOCITY_LIMITS
+    home = np.array(ArmConfig().home)
+    position, rotation = ik.tool_pose(home)
+    ik.reset(home)
+    dt = 0.05
+    q = ik.step(position + np.array([0.25, -0.25, -0.2]), rotation, dt)
+    speed = np.abs(q - home) / dt
+    assert np.all(speed <= np.array(PANDA_VELOCITY_LIMITS) * (1 + 1e-6) + 1e-9)
+    assert speed.max() > 0.5 * min(PANDA_VELOCITY_LIMITS)  # it did move, at the limit

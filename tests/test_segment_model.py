@@ -14,6 +14,7 @@ from pilepick.data.coco import ImageRecord, InstanceRecord
 from pilepick.data.dataset import record_to_target
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.perception.base import Perceived
+from pilepick.perception.learned import predict_perceived
 from pilepick.segment.backbone import _narrow_resnet, build_resnet_parts, count_parameters, norm_layer_factory
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.masks import instance_density_map, mask_targets, paste_mask_labels
@@ -22,7 +23,6 @@ from pilepick.segment.model import (
     OcclusionMaskRCNN,
     build_model,
     image_to_tensor,
-    predict_perceived,
     target_from_masks,
 )
 from pilepick.segment.training import train_step
@@ -46,18 +46,34 @@ class Trained:
     losses: list[float]
 
 
-@pytest.fixture(scope="module")
-def trained() -> Trained:
+def overfit(precision: str) -> Trained:
     """The relook model overfit to two images: Adam, lr 1e-2 (10-step warm-up), 150 steps."""
     scenes = two_scenes()
     images, targets = [s.image() for s in scenes], [s.target() for s in scenes]
     torch.manual_seed(0)
     model = build_model(tiny_config(), seed=0)
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-2)
-    losses = [train_step(model, optimizer, images, targets, lr=1e-2 * min(1.0, (it + 1) / 10))["loss"]
+    losses = [train_step(model, optimizer, images, targets, lr=1e-2 * min(1.0, (it + 1) / 10),
+                         precision=precision)["loss"]
               for it in range(150)]
     model.eval()
     return Trained(model, scenes, losses)
+
+
+@pytest.fixture(scope="module")
+def trained() -> Trained:
+    return overfit("fp32")
+
+
+@pytest.fixture(scope="module")
+def trained_bf16() -> Trained:
+    return overfit("bf16")
+
+
+@pytest.fixture(params=["fp32", "bf16"])
+def trained_either(request: pytest.FixtureRequest) -> Trained:
+    """The overfit model trained in float32 and with bfloat16 autocast."""
+    return request.getfixturevalue("trained" if request.param == "fp32" else "trained_bf16")
 
 
 # --- shapes ----------------------------------------------------------------------------------
@@ -163,12 +179,32 @@ def test_relook_shares_res5_and_deconv_with_stage1() -> None:
     assert count_parameters(relook) == count_parameters(softmax) + extra
     calls = {"res5": 0, "deconv": 0}
     heads.res5.register_forward_hook(lambda *_: calls.__setitem__("res5", calls["res5"] + 1))
-    heads.mask_deconv.register_forward_hook(lambda *_: calls.__setitem__("deconv", calls["deconv"] + 1))
+    upsample = heads.upsample  # mask_deconv's parameters, as a 1x1 conv and a pixel shuffle
+
+    def counted(x: torch.Tensor) -> torch.Tensor:
+        calls["deconv"] += 1
+        return upsample(x)
+
+    heads.upsample = counted  # type: ignore[method-assign]
     scene = two_scenes()[0]
     with torch.no_grad():
         relook.eval()([scene.image()])
     # res5: box head, stage 1, stage 2; deconv: stage 1, stage 2 -- the same modules
     assert calls == {"res5": 3, "deconv": 2}
+
+
+def test_upsample_is_the_mask_deconvolution() -> None:
+    heads = build_model(tiny_config("relook"), seed=0).roi_heads
+    x = torch.randn(5, heads.mask_deconv.in_channels, 7, 7, dtype=torch.float64, requires_grad=True)
+    heads = heads.double()
+    expected, got = heads.mask_deconv(x), heads.upsample(x)
+    assert got.shape == (5, heads.mask_deconv.out_channels, 14, 14)
+    torch.testing.assert_close(got, expected, rtol=0, atol=1e-12)
+    grad = torch.randn_like(expected)
+    params = [x, heads.mask_deconv.weight, heads.mask_deconv.bias]
+    for a, b in zip(torch.autograd.grad((expected * grad).sum(), params),
+                    torch.autograd.grad((got * grad).sum(), params)):
+        torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-10)
 
 
 def test_narrow_resnet_matches_torchvision_layout() -> None:
@@ -215,13 +251,16 @@ def test_deterministic_given_a_seed() -> None:
 # --- training --------------------------------------------------------------------------------
 
 
-def test_overfit_loss_decreases(trained: Trained) -> None:
-    losses = np.array(trained.losses)
+def test_overfit_loss_decreases(trained_either: Trained) -> None:
+    losses = np.array(trained_either.losses)
     assert np.isfinite(losses).all()
     assert losses[-10:].mean() < 0.5 * losses[:10].mean()
 
 
-def test_overfit_two_images_reaches_mpq(trained: Trained) -> None:
+def test_overfit_two_images_reaches_mpq(trained_either: Trained) -> None:
+    trained = trained_either
+    for p in trained.model.parameters():
+        assert p.dtype == torch.float32  # bf16 autocast leaves the weights in float32
     with torch.no_grad():
         outs = trained.model([s.image() for s in trained.scenes])
     result = evaluate([(s.gt(), predictions(o)) for s, o in zip(trained.scenes, outs)]).overall
@@ -316,8 +355,8 @@ def test_target_from_masks_uses_amodal_boxes() -> None:
     assert target["boxes"].tolist() == [[3.0, 2.0, 9.0, 8.0]]
     assert target["labels"].tolist() == [2]
     assert target["visible_masks"].dtype == torch.uint8
-    record = ImageRecord("a.png", 12, 10, [InstanceRecord(2, vis[0] | occ[0], vis[0]),
-                                           InstanceRecord(1, vis[1] | occ[1], vis[1])])
+    record = ImageRecord("a.png", 12, 10, [InstanceRecord.from_amodal(2, vis[0] | occ[0], vis[0]),
+                                           InstanceRecord.from_amodal(1, vis[1] | occ[1], vis[1])])
     from_record = record_to_target(record)  # the empty instance is dropped there too
     assert from_record["boxes"].tolist() == target["boxes"].tolist()
     assert torch.equal(from_record["occluded_masks"], target["occluded_masks"])

@@ -215,3 +215,68 @@ def test_train_and_eval_commands(data: Path, tmp_path: Path, capsys: pytest.Capt
     assert all("name" in c for c in scores["classes"])
     assert main(["eval", "--weights", str(tmp_path / "missing.pt"), "--data", str(data)]) == 2
     assert "pilepick train" in capsys.readouterr().err
+
+
+def test_init_for_other_classes_resizes_only_the_class_specific_layers(data: Path, tmp_path: Path) -> None:
+    from pilepick.segment.trainer import load_matching_state
+
+    first = run(data, tmp_path / "first", quick(1, val_every=0))
+    source = DatasetSource(PileDataset(data, split="train"), 0)
+    wider = dataclasses.replace(tiny_config(), num_classes=5)
+    train(tmp_path / "wider", wider, quick(1, val_every=0), source, init=first.last_path, progress=False)
+    record = json.loads((tmp_path / "wider" / "train.json").read_text())["init"]
+    resized = record["reinitialised"]
+    assert record["num_classes"] == 3 and resized
+    assert all(k.startswith("roi_heads.") for k in resized)
+    from pilepick.segment.model import build_model
+
+    old = weights_of(first.last_path)
+    model = build_model(wider, seed=0)
+    seeded = {k: v.clone() for k, v in model.state_dict().items()}
+    assert load_matching_state(model, old) == resized
+    new = model.state_dict()
+    assert all(new[k].shape != old[k].shape and torch.equal(new[k], seeded[k]) for k in resized)
+    assert all(torch.equal(new[k], old[k]) for k in old if k not in resized)
+    with pytest.raises(InvalidArgumentError, match="missing"):
+        load_matching_state(build_model(wider, seed=0), {k: v for k, v in old.items() if k not in resized[:1]})
+
+
+def test_best_checkpoint_keeps_the_highest_validation_mpq(data: Path, tmp_path: Path,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    """With distinct validation mPQs, best.pt is the model of the best one (not the worst, first or last).
+
+    The validation scoring is real; only its mPQ is replaced by a known sequence, and the model is
+    snapshotted each time it is validated. 0.6 comes twice: a later equal score is not better, so
+    the earlier model is kept.
+    """
+    from pilepick.segment import trainer as trainer_module
+
+    mpqs = iter([0.2, 0.6, 0.1, 0.6, 0.3])
+    snapshots: list[dict[str, torch.Tensor]] = []
+    real_predict, real_score = trainer_module.predict_dataset, trainer_module.score_predictions
+
+    def predict_and_snapshot(model, *args, **kwargs):  # type: ignore[no-untyped-def]
+        snapshots.append({k: v.detach().clone() for k, v in model.state_dict().items()})
+        return real_predict(model, *args, **kwargs)
+
+    def score_with_known_mpq(*args, **kwargs):  # type: ignore[no-untyped-def]
+        result = real_score(*args, **kwargs)
+        return dataclasses.replace(result, overall=dataclasses.replace(result.overall, mpq=next(mpqs)))
+
+    monkeypatch.setattr(trainer_module, "predict_dataset", predict_and_snapshot)
+    monkeypatch.setattr(trainer_module, "score_predictions", score_with_known_mpq)
+    result = run(data, tmp_path / "run", quick(5, val_every=1))
+    assert [h["val"]["mpq"] for h in result.history if "val" in h] == [0.2, 0.6, 0.1, 0.6, 0.3]
+    assert len(snapshots) == 5  # validated after iterations 1..5
+    assert result.best_iteration == 2 and result.best_val is not None and result.best_val["mpq"] == 0.6
+    _, _, meta = load_weights(result.best_path)
+    assert meta["iteration"] == 2 and meta["val"]["mpq"] == 0.6
+
+    def equal(a: dict[str, torch.Tensor], b: dict[str, torch.Tensor]) -> bool:
+        return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+    best, last = weights_of(result.best_path), weights_of(result.last_path)
+    assert equal(best, snapshots[1])
+    # The models of the other validations differ, so the check above tells them apart.
+    assert not any(equal(best, snapshots[i]) for i in (0, 2, 3, 4))
+    assert equal(last, snapshots[4])

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -125,3 +127,56 @@ def test_ground_truth_is_deterministic(catalog):
         return gt.rgb.tobytes(), np.stack([i.amodal for i in gt.instances]).tobytes()
 
     assert render(11) == render(11)
+
+
+def _wedge_scene(tmp_path):
+    """A thin plate wedged between the bin's -x wall and a can lying along the wall, off the floor."""
+    import trimesh
+
+    from pilepick.assets import load_external
+    from pilepick.sim.scene import build_scene
+
+    r, t = 0.04, 0.004  # can radius, plate thickness (m)
+    can = trimesh.creation.cylinder(radius=r, height=0.10, sections=64)
+    can.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, (1.0, 0.0, 0.0)))  # axis along y
+    plate = trimesh.creation.box((t, 0.05, 0.03))
+    for name, mesh, mass in (("can", can, 0.4), ("plate", plate, 0.05)):
+        (tmp_path / name).mkdir(parents=True)
+        mesh.export(str(tmp_path / name / f"{name}.obj"))
+        (tmp_path / name / "metadata.json").write_text(f'{{"mass": {mass}}}')
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        objects = load_external(tmp_path)
+    scene = build_scene([objects.get("can"), objects.get("plate")])
+    box = scene.layout.source_bin
+    wall_x = box.center[0] - box.inner_size[0] / 2
+    can_z = box.floor_z + r
+    scene.set_object_pose(0, np.array([wall_x + r + 1e-4, box.center[1], can_z - 2e-4, 1, 0, 0, 0]))
+    # The plate's lower edge meets the can where the can's surface faces mostly sideways.
+    z = can_z + np.sqrt(r**2 - (r - t) ** 2) + 0.015 + 2e-3
+    while True:  # lower the plate until it presses 0.2 mm into the can
+        scene.set_object_pose(1, np.array([wall_x + t / 2 - 2e-4, box.center[1], z, 1, 0, 0, 0]))
+        scene.wake()
+        geom_inst = scene.geom_to_instance()
+        if any(c.dist < -2e-4 for c in scene.data.contact[:scene.data.ncon]
+               if {int(geom_inst[c.geom1]), int(geom_inst[c.geom2])} == {0, 1}):
+            return scene
+        z -= 1e-4
+
+
+def test_a_plate_wedged_between_a_wall_and_a_round_can_rests_on_the_can(tmp_path):
+    import mujoco
+
+    from pilepick.sim.ground_truth import support_graph
+
+    scene = _wedge_scene(tmp_path)
+    geom_inst = scene.geom_to_instance()
+    normals = [abs(c.frame[2]) for c in scene.data.contact[:scene.data.ncon]
+               if {int(geom_inst[c.geom1]), int(geom_inst[c.geom2])} == {0, 1}]
+    assert normals and max(normals) < 0.5  # a normal-based rule sees no support here
+    plate_bottom = scene.object_pose(1)[2] - 0.015
+    assert plate_bottom > scene.layout.source_bin.floor_z + 0.03  # far above the floor
+    support = support_graph(scene)
+    assert support.supporters(1) == [0]
+    assert support.on_container[0] and not support.rests_on[0].any()
+    mujoco.mj_forward(scene.model, scene.data)  # the graph left the scene's data alone

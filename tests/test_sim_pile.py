@@ -113,3 +113,20 @@ def test_parked_objects_leave_the_pile_and_are_ignored_by_settling(catalog):
     settled, _ = settle(scene, pile.config)
     assert settled and objects_outside(scene) == []
     assert scene.is_parked(2) and abs(scene.data.xipos[scene.instances[2].body_id][2]) < 0.3  # on the floor
+
+
+def test_a_small_external_set_fills_a_pile_with_duplicates(small_set):
+    with pytest.raises(InvalidArgumentError, match="exceeds the 3 classes"):
+        make_pile(0, 6, objects=small_set)
+    pile = make_pile(0, 6, objects=small_set, allow_duplicates=True)
+    again = make_pile(0, 6, objects=str(small_set), allow_duplicates=True)
+    assert len(pile.class_names) == 6 and set(pile.class_names) <= {"soup_can", "foam_ball", "iron_block"}
+    assert len(set(pile.class_names)) < 6
+    assert pile.class_names == again.class_names
+    np.testing.assert_array_equal(pile.scene.data.qpos, again.scene.data.qpos)
+    assert all(inst.model.max_hull_vertices is not None for inst in pile.scene.instances)
+
+
+def test_objects_and_catalog_together_are_rejected(catalog, small_set):
+    with pytest.raises(InvalidArgumentError, match="catalog or objects"):
+        make_pile(0, 2, catalog=catalog, objects=small_set)

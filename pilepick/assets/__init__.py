@@ -1,5 +1,8 @@
 """Object models for pilepick: the generated ARC2017 catalog and external mesh sets.
 
+:func:`load_objects` takes either (a folder, or a :class:`Catalog` as it is);
+:mod:`pilepick.assets.external` reads external sets in the obj2mjcf layout.
+
 Meshes are in metres in each object's frame; masses in kg; inertia in kg m^2
 about the centre of mass. See :mod:`pilepick.assets.catalog` for the frames
 and :mod:`pilepick.assets.generate` for the on-disk layout.
@@ -15,8 +18,9 @@ from pilepick.assets.catalog import (
     ObjectModel,
     default_assets_dir,
     load_catalog,
-    load_external,
 )
+from pilepick.assets.external import ObjectMetadata, load_external
+from pilepick.assets.sources import ObjectsSource, load_objects
 
 if TYPE_CHECKING:
     from pilepick.assets.generate import generate_catalog
@@ -29,6 +33,9 @@ __all__ = [
     "generate_catalog",
     "load_catalog",
     "load_external",
+    "load_objects",
+    "ObjectMetadata",
+    "ObjectsSource",
 ]
 
 

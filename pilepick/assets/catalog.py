@@ -1,30 +1,27 @@
-"""Loading object models: the generated ARC2017 catalog and external mesh sets.
+"""Object models and the generated ARC2017 catalog (external sets: :mod:`pilepick.assets.external`).
 
 Frames and units: every mesh is in metres, in the object frame. For the
 generated catalog the object frame's origin is the centre of mass
 (``ObjectModel.com`` is zero). For external sets (``load_external``) the
-object frame is the OBJ file's own frame, unchanged; ``com`` then gives the
-centre of mass in that frame and ``inertia`` is taken about it, with the
-file's axes.
+object frame is the OBJ file's own frame (times ``ObjectModel.scale``);
+``com`` then gives the centre of mass in that frame and ``inertia`` is taken
+about it, with the file's axes.
 """
 
 from __future__ import annotations
 
-import contextlib
 import difflib
-import io
 import json
 import math
 import os
-import re
-import warnings
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, overload
 
 import numpy as np
 
+from pilepick.core.classes import class_fingerprint
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError, UnknownNameError
 
 CATALOG_FILE = "catalog.json"
@@ -100,6 +97,12 @@ class ObjectModel:
             generated catalog, whose origin is the centre of mass).
         kind: shape family ("flat", "elongated", "round", "boxy",
             "nonconvex"; "external" for external sets).
+        friction: sliding friction coefficient of the collision parts, or
+            None for the scene's (:class:`pilepick.sim.scene.PhysicsConfig`).
+        scale: factor from the mesh files' units to metres (uniform); ``size``,
+            ``com`` and ``inertia`` are already scaled.
+        max_hull_vertices: cap on the vertices of each collision part's convex
+            hull (MuJoCo ``maxhullvert``), or None for the full hull.
     """
 
     name: str
@@ -114,6 +117,9 @@ class ObjectModel:
     collision_is_hull: bool = False
     com: Vec3 = (0.0, 0.0, 0.0)
     kind: str = "unknown"
+    friction: float | None = None
+    scale: float = 1.0
+    max_hull_vertices: int | None = None
 
     @property
     def num_parts(self) -> int:
@@ -160,6 +166,17 @@ class Catalog(Sequence[ObjectModel]):
     def names(self) -> tuple[str, ...]:
         """Class names in class-id order."""
         return tuple(m.name for m in self._models)
+
+    @property
+    def classes(self) -> dict[int, str]:
+        """``{class id: name}``, in class-id order."""
+        return {m.class_id: m.name for m in self._models}
+
+    @property
+    def fingerprint(self) -> str:
+        """:func:`~pilepick.core.classes.class_fingerprint` of :attr:`classes`: the same for two
+        catalogs whose ids name the same objects."""
+        return class_fingerprint(self.classes)
 
     def __len__(self) -> int:
         return len(self._models)
@@ -380,212 +397,6 @@ def _vec(
     return out
 
 
-# --------------------------------------------------------------------------
-# External sets (obj2mjcf layout: scanned YCB, Google Scanned Objects)
-# --------------------------------------------------------------------------
-
-_PREFERRED_VISUAL_STEMS = ("visual", "textured", "model")
-_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
-_DEFAULT_RGBA = (0.6, 0.6, 0.6, 1.0)
-
-
-def load_external(folder: Path | str, *, density: float = 400.0, first_class_id: int = 1) -> Catalog:
-    """Load an external object set, one subfolder per object.
-
-    Subfolders are sorted by name and numbered from ``first_class_id``. In
-    each, the visual mesh is a ``*.obj`` without "collision" in its name
-    (searched recursively; preferred: named like the folder, then
-    ``visual``/``textured``/``model``, else the first by path). Collision
-    parts are the ``*collision*.obj`` files; without any, the visual mesh is
-    used (MuJoCo takes its convex hull), ``collision_is_hull`` is True and a
-    UserWarning is emitted. The texture is the ``map_Kd`` of the OBJ's MTL,
-    else the folder's only PNG/JPEG, else None.
-
-    Mass is ``density`` (kg/m^3) times the volume of the visual mesh's convex
-    hull, unless ``metadata.json`` in the subfolder gives ``{"mass": kg}``.
-    The centre of mass and inertia come from the visual mesh when it is
-    watertight, else from its convex hull, scaled to the mass. The object frame
-    is the OBJ file's frame: ``com`` is where the centre of mass lies in it.
-    """
-    root = Path(folder)
-    if not _is_positive_number(density):
-        raise InvalidArgumentError(f"density must be a positive number of kg/m^3, got {density!r}")
-    if isinstance(first_class_id, bool) or not isinstance(first_class_id, int) or first_class_id < 1:
-        raise InvalidArgumentError(f"first_class_id must be an int >= 1 (0 is background), got {first_class_id!r}")
-    if not root.is_dir():
-        raise AssetFileError(f"external object folder {root} does not exist or is not a folder")
-    subfolders = sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith((".", "__")))
-    if not subfolders:
-        raise AssetFileError(f"external object folder {root} has no object subfolders")
-    models = []
-    for i, sub in enumerate(subfolders):  # a plain loop keeps warnings' stacklevel pointing at the caller
-        models.append(_load_external_object(sub, first_class_id + i, float(density)))
-    return Catalog(models, root)
-
-
 def _vec3_of(values: Iterable[float]) -> Vec3:
     x, y, z = (float(v) for v in values)
     return (x, y, z)
-
-
-def _is_positive_number(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0.0
-
-
-def _load_external_object(folder: Path, class_id: int, density: float) -> ObjectModel:
-    import trimesh  # deferred: only external sets need mesh processing at load time
-
-    visual_path = _pick_visual(folder)
-    mesh = _load_mesh(visual_path)
-    parts = sorted((p for p in folder.rglob("*.obj") if "collision" in p.name.lower()), key=_rel_key(folder))
-    for part in parts:
-        _load_mesh(part)
-    try:
-        hull = mesh.convex_hull
-        hull_volume = float(hull.volume)
-    except Exception as exc:  # qhull fails on flat or degenerate point sets
-        raise CorruptFileError(f"mesh file {visual_path} has no usable convex hull ({exc})") from None
-    if not hull_volume > 0.0:
-        raise CorruptFileError(f"mesh file {visual_path} encloses no volume (flat or degenerate mesh)")
-    mass = _metadata_mass(folder) or density * hull_volume
-    body: trimesh.Trimesh = mesh if mesh.is_watertight and mesh.volume > 0.0 else hull
-    com = _vec3_of(body.center_mass)
-    inertia = np.diag(body.moment_inertia) * (mass / float(body.volume))
-    size = _vec3_of(mesh.extents)
-    if max(size) > 1.0 or max(size) < 0.005:
-        warnings.warn(
-            f"external object {folder.name!r} is {max(size):.4g} m across; meshes are read in metres, check the units",
-            UserWarning,
-            stacklevel=3,
-        )
-    if not parts:
-        warnings.warn(
-            f"external object {folder.name!r} has no collision parts (*collision*.obj); "
-            f"the convex hull of its visual mesh {visual_path.name} is used for collision",
-            UserWarning,
-            stacklevel=3,
-        )
-    texture, kd = _find_texture(visual_path, folder)
-    return ObjectModel(
-        name=folder.name,
-        class_id=class_id,
-        mass=float(mass),
-        size=size,
-        inertia=_vec3_of(inertia),
-        visual_mesh=visual_path,
-        texture=texture,
-        collision_meshes=tuple(parts) if parts else (visual_path,),
-        rgba=_external_rgba(texture, kd),
-        collision_is_hull=not parts,
-        com=com,
-        kind="external",
-    )
-
-
-def _rel_key(folder: Path) -> Callable[[Path], tuple[int, str]]:
-    """Sort key: shallower files first, then by relative path."""
-    return lambda p: (len(p.relative_to(folder).parts), p.relative_to(folder).as_posix())
-
-
-def _pick_visual(folder: Path) -> Path:
-    candidates = sorted(
-        (p for p in folder.rglob("*.obj") if p.is_file() and "collision" not in p.name.lower()), key=_rel_key(folder)
-    )
-    if not candidates:
-        raise AssetFileError(f"object folder {folder} has no visual mesh (a *.obj without 'collision' in its name)")
-    for stem in (folder.name, *_PREFERRED_VISUAL_STEMS):
-        for path in candidates:
-            if path.stem.lower() == stem.lower():
-                return path
-    return candidates[0]
-
-
-def _load_mesh(path: Path):  # noqa: ANN202 - trimesh.Trimesh, imported lazily
-    import trimesh
-
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise AssetFileError(f"cannot read mesh file {path}: {exc}") from None
-    if b"\x00" in data:
-        raise CorruptFileError(f"mesh file {path} holds binary data; expected OBJ text")
-    # Decoding here (bad bytes replaced) spares trimesh its charset guessing,
-    # which needs an optional package, for OBJ files with non-UTF-8 comments.
-    text = data.decode("utf-8", errors="replace").encode("utf-8")
-    try:
-        loaded = trimesh.load(io.BytesIO(text), file_type="obj", force="mesh", skip_materials=True)
-    except Exception as exc:  # trimesh raises many types (ValueError, IndexError, import errors) on bad input
-        raise CorruptFileError(f"cannot parse mesh file {path}: {type(exc).__name__}: {exc}") from None
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise CorruptFileError(f"mesh file {path} has no faces; expected a triangle mesh")
-    if not np.isfinite(loaded.vertices).all():
-        raise CorruptFileError(f"mesh file {path} has non-finite vertex coordinates")
-    return loaded
-
-
-def _metadata_mass(folder: Path) -> float | None:
-    path = folder / "metadata.json"
-    if not path.is_file():
-        return None
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CorruptFileError(f"metadata file {path} is not valid JSON: {exc}") from None
-    if not isinstance(data, dict) or "mass" not in data:
-        return None
-    mass = data["mass"]
-    if not _is_positive_number(mass):
-        raise CorruptFileError(f"metadata file {path}: 'mass' must be a positive number of kg, got {mass!r}")
-    return float(mass)
-
-
-_MTLLIB = re.compile(r"^\s*mtllib\s+(.+?)\s*$", re.MULTILINE)
-
-
-def _find_texture(obj_path: Path, folder: Path) -> tuple[Path | None, tuple[float, float, float] | None]:
-    """Texture image and diffuse colour (Kd) from the OBJ's MTL, else the folder's only image."""
-    kd: tuple[float, float, float] | None = None
-    try:
-        text = obj_path.read_text(encoding="utf-8", errors="replace")
-    except OSError:
-        text = ""
-    for match in _MTLLIB.finditer(text):
-        mtl = obj_path.parent / match.group(1)
-        if not mtl.is_file():
-            continue
-        image, kd = _parse_mtl(mtl)
-        if image is not None:
-            return image, kd
-    images = sorted(p for p in folder.rglob("*") if p.is_file() and p.suffix.lower() in _IMAGE_SUFFIXES)
-    return (images[0] if len(images) == 1 else None), kd
-
-
-def _parse_mtl(mtl: Path) -> tuple[Path | None, tuple[float, float, float] | None]:
-    image: Path | None = None
-    kd: tuple[float, float, float] | None = None
-    for line in mtl.read_text(encoding="utf-8", errors="replace").splitlines():
-        tokens = line.split()
-        if not tokens:
-            continue
-        if tokens[0] == "map_Kd" and len(tokens) > 1 and image is None:
-            candidate = mtl.parent / tokens[-1]  # options such as -s come before the file name
-            if candidate.is_file():
-                image = candidate
-        elif tokens[0] == "Kd" and len(tokens) >= 4 and kd is None:
-            with contextlib.suppress(ValueError):
-                kd = (float(tokens[1]), float(tokens[2]), float(tokens[3]))
-    return image, kd
-
-
-def _external_rgba(texture: Path | None, kd: tuple[float, float, float] | None) -> tuple[float, float, float, float]:
-    if texture is not None:
-        import cv2
-
-        img = cv2.imread(str(texture), cv2.IMREAD_COLOR)
-        if img is not None and img.size:
-            b, g, r = (float(v) / 255.0 for v in img.reshape(-1, 3).mean(axis=0))
-            return (round(r, 4), round(g, 4), round(b, 4), 1.0)
-    if kd is not None:
-        r, g, b = (min(max(round(v, 4), 0.0), 1.0) for v in kd)
-        return (r, g, b, 1.0)
-    return _DEFAULT_RGBA

@@ -11,9 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from pilepick.bench.runner import BenchConfig, EpisodeRow, make_perception
-from pilepick.data.coco import atomic_write_bytes
+from pilepick.bench.episode import BenchConfig, EpisodeRow, run_episode
+from pilepick.core.io import atomic_write_bytes
 from pilepick.env.pilepick_env import PilePickEnv
+from pilepick.perception.registry import make_perception
 from pilepick.policies.base import make_policy
 from pilepick.robot.recording import FrameRecorder, write_gif
 
@@ -120,22 +121,45 @@ def bar_chart(path: Path, summaries: list[PolicySummary], title: str) -> None:
     atomic_write_bytes(path, buffer.getvalue())
 
 
+class GifRecorder:
+    """An :class:`~pilepick.bench.episode.EpisodeRecorder` that films the episode from a camera.
+
+    Args:
+        camera: Camera of the scene (default the oblique one).
+        every: Robot control ticks between frames.
+
+    After the episode, :attr:`frames` holds (H, W, 3) uint8 frames: the start, the robot's motion
+    and the end.
+    """
+
+    def __init__(self, camera: str = "oblique", every: int = 6) -> None:
+        self.camera, self.every = camera, every
+        self.frames: list[np.ndarray] = []
+        self._recorder: FrameRecorder | None = None
+
+    def on_reset(self, env: PilePickEnv) -> None:
+        self._recorder = FrameRecorder(env.renderer, self.camera, every=self.every)
+        self._recorder.attach(env.robot)
+        self._recorder.capture()
+        self.frames = self._recorder.frames
+
+    def on_step(self, env: PilePickEnv) -> None:
+        pass  # frames come from the robot's ticks
+
+    def on_end(self, env: PilePickEnv) -> None:
+        if self._recorder is not None:
+            self._recorder.capture()
+            self._recorder.detach(env.robot)
+
+
 def record_episode_gif(path: Path, config: BenchConfig, policy_name: str, episode: int = 0, every: int = 6) -> None:
-    """Re-run one episode of a policy and write it, filmed from the oblique camera, as a GIF."""
+    """Run one episode of a policy (the benchmark's loop, same seed) and write it, filmed from the
+    oblique camera, as a GIF."""
     env = PilePickEnv(config.env_config())
     try:
-        perception = make_perception(config.perception, config.weights, target_threshold=config.target_threshold)
-        policy = make_policy(policy_name)
-        obs, info = env.reset(seed=config.seed + episode)
-        policy.reset(config.seed + episode)
-        recorder = FrameRecorder(env.renderer, "oblique", every=every)
-        recorder.attach(env.robot)
-        recorder.capture()
-        done = False
-        while not done:
-            obs, _, terminated, truncated, info = env.step(policy.act(obs, perception.perceive(obs, info)))
-            done = terminated or truncated
-        recorder.capture()
+        recorder = GifRecorder("oblique", every)
+        run_episode(env, make_policy(policy_name), make_perception(config.perception, **config.perception_options()),
+                    config.seed + episode, episode, recorder=recorder)
         write_gif(path, recorder.frames)
     finally:
         env.close()

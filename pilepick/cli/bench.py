@@ -6,14 +6,17 @@ import argparse
 import time
 from pathlib import Path
 
+from pilepick.cli.objects import add_objects_option
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="compare picking policies on the same seeded piles (runs on all cores)")
     p.add_argument("--episodes", type=int, default=40, help="episodes per policy (default 40)")
     p.add_argument("--policies", type=str, default="random,greedy,height,occlusion",
                    help="comma-separated policies (default random,greedy,height,occlusion)")
-    p.add_argument("--perception", choices=("oracle", "relook"), default="oracle",
-                   help="oracle: exact masks (default); relook: the learned segmenter on RGB")
+    p.add_argument("--perception", type=str, default="oracle",
+                   help="a registered perception (pilepick.perception.PERCEPTIONS): oracle: exact masks (default); "
+                        "relook: the learned segmenter on RGB")
     p.add_argument("--weights", type=str, default=None,
                    help="with --perception relook: weights file (default: the shipped assets/weights/relook.pt)")
     p.add_argument("--target-threshold", type=float, default=None,
@@ -24,10 +27,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", choices=("arm", "floating"), default="arm", help="arm (default) or floating cup")
     p.add_argument("--num-objects", type=int, default=10, help="objects per pile (default 10)")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0 (default 0)")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    add_objects_option(p)
+    add_backend_options(p)
     p.add_argument("--no-gifs", action="store_true", help="skip the per-policy GIFs")
     p.add_argument("--out", type=Path, default=Path("out/bench"), help="output folder (default out/bench)")
     p.set_defaults(func=run)
+
+
+def add_backend_options(p: argparse.ArgumentParser) -> None:
+    """``--backend local|ray``, ``--address`` and ``--workers`` (shared with ``pilepick sweep``)."""
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local: worker processes on this machine (default); ray: Ray actors "
+                        "(pip install -e \".[ray]\")")
+    p.add_argument("--address", type=str, default=None,
+                   help="with --backend ray: the cluster (auto, HOST:PORT or ray://HOST:PORT; "
+                        "default: a Ray instance on this machine for the run)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes or Ray actors (default: all cores of the machine or cluster)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -37,9 +53,11 @@ def run(args: argparse.Namespace) -> int:
     config = BenchConfig(episodes=args.episodes, policies=tuple(p.strip() for p in args.policies.split(",")),
                          perception=args.perception, weights=args.weights, target_threshold=args.target_threshold,
                          difficulty=args.difficulty, robot=args.robot,
-                         seed=args.seed, num_objects=args.num_objects, workers=args.workers)
+                         seed=args.seed, num_objects=args.num_objects, workers=args.workers,
+                         objects=None if args.objects is None else str(args.objects.resolve()),
+                         allow_duplicates=args.allow_duplicates)
     t0 = time.perf_counter()
-    rows = run_benchmark(config)
+    rows = run_benchmark(config, backend=args.backend, address=args.address)
     summaries = write_report(args.out, config, rows, gifs=not args.no_gifs)
     print(markdown_table(summaries))
     print(f"\n{len(rows)} episodes in {time.perf_counter() - t0:.0f} s; wrote {args.out}/results.json, results.md, "

@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pilepick.cli.objects import OBJECTS_HELP, add_objects_option, load_objects_arg
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("dataset", help="build training data: sim piles, instance images, masks, synthetic piles")
@@ -28,13 +30,11 @@ def _progress(p: argparse.ArgumentParser) -> None:
 
 def _classes(p: argparse.ArgumentParser) -> None:
     p.add_argument("--classes", type=str, default=None,
-                   help="comma-separated object names: use only these catalog objects (default: all)")
+                   help="comma-separated object names: use only these objects of the set (default: all)")
 
 
 def _catalog(args: argparse.Namespace):  # -> Catalog
-    from pilepick.assets import load_catalog
-
-    catalog = load_catalog(args.assets)
+    catalog = load_objects_arg(args)
     if args.classes is None:
         return catalog
     return catalog.subset(name.strip() for name in args.classes.split(",") if name.strip())
@@ -61,9 +61,17 @@ def _register_sim(inner: argparse._SubParsersAction) -> None:
     p.add_argument("--val-fraction", type=float, default=0.1, help="share of piles in val (default 0.1)")
     p.add_argument("--test-fraction", type=float, default=0.1, help="share of piles in test (default 0.1)")
     p.add_argument("--no-depth", dest="write_depth", action="store_false", help="do not write depth images")
-    p.add_argument("--assets", type=Path, default=None, help="catalog folder (default: the committed catalog)")
+    add_objects_option(p)
     _classes(p)
     p.add_argument("--overwrite", action="store_true", help="replace a dataset already in --out")
+    p.add_argument("--resume", action="store_true",
+                   help="finish a killed build in --out (same options): same files as an uninterrupted build")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local: this process (default); ray: scenes as tasks on Ray actors, same bytes")
+    p.add_argument("--address", type=str, default=None,
+                   help="with --backend ray: the cluster (auto, HOST:PORT or ray://HOST:PORT; default: a Ray "
+                        "instance on this machine for the run)")
+    p.add_argument("--workers", type=int, default=None, help="with --backend ray: actors (default: all CPUs)")
     _progress(p)
     p.set_defaults(func=run_sim)
 
@@ -74,9 +82,10 @@ def run_sim(args: argparse.Namespace) -> int:
     config = SimDatasetConfig(num_scenes=args.num_scenes, frames_per_scene=args.frames_per_scene,
                               num_objects=args.num_objects, width=args.width, height=args.height, seed=args.seed,
                               val_fraction=args.val_fraction, test_fraction=args.test_fraction,
-                              write_depth=args.write_depth)
+                              write_depth=args.write_depth, allow_duplicates=args.allow_duplicates)
     summary = build_sim_dataset(args.out, config, catalog=_catalog(args), overwrite=args.overwrite,
-                                progress=args.progress)
+                                resume=args.resume, progress=args.progress, backend=args.backend,
+                                workers=args.workers, address=args.address)
     for name, split in summary.splits.items():
         skipped = f", {len(split.skipped_seeds)} skipped" if split.skipped_seeds else ""
         print(f"{name:5s}: {len(split.pile_seeds)} piles, {split.num_images} images, "
@@ -92,9 +101,8 @@ def _register_items(inner: argparse._SubParsersAction) -> None:
     p.add_argument("--size", type=int, default=160, help="side of each square view, pixels (default 160)")
     p.add_argument("--seed", type=int, default=0, help="seed of poses, lights and noise (default 0)")
     source = p.add_mutually_exclusive_group()
-    source.add_argument("--assets", type=Path, default=None, help="catalog folder (default: the committed catalog)")
-    source.add_argument("--external", type=Path, default=None,
-                        help="external object set (one subfolder per object, see load_external)")
+    source.add_argument("--objects", "--assets", "--external", dest="objects", type=Path, default=None,
+                        metavar="DIR", help=OBJECTS_HELP + " (--external too)")
     source.add_argument("--from-photos", type=Path, default=None,
                         help="folder of photos on a dark background (a subfolder per object): extract masks "
                              "instead of rendering")
@@ -121,13 +129,7 @@ def run_items(args: argparse.Namespace) -> int:
                                                                                 seed=args.seed),
                                   progress=args.progress)
     else:
-        from pilepick.assets import load_external
-
-        if args.external is not None and args.classes is not None:
-            from pilepick.errors import InvalidArgumentError
-
-            raise InvalidArgumentError("--classes selects catalog objects; it cannot be used with --external")
-        objects = load_external(args.external) if args.external is not None else _catalog(args)
+        objects = _catalog(args)
         config = ItemsConfig(views=args.views, size=args.size, seed=args.seed)
         items = render_items(objects, config, progress=args.progress)
     index = write_items(args.out, items)
@@ -161,7 +163,8 @@ def _register_synth(inner: argparse._SubParsersAction) -> None:
     p.add_argument("--num-images", type=int, required=True, help="images to write")
     p.add_argument("--out", type=Path, required=True, help="dataset folder")
     p.add_argument("--items", type=Path, default=None,
-                   help="item folder (default: render the committed catalog's items, 6 views each)")
+                   help="item folder (default: render the items of --objects, 6 views each)")
+    add_objects_option(p, duplicates=False, help=OBJECTS_HELP + "; without --items its items are rendered")
     p.add_argument("--seed", type=int, default=0, help="stream seed (default 0)")
     p.add_argument("--width", type=int, default=320, help="image width, pixels (default 320)")
     p.add_argument("--height", type=int, default=240, help="image height, pixels (default 240)")
@@ -169,7 +172,8 @@ def _register_synth(inner: argparse._SubParsersAction) -> None:
     p.add_argument("--object-area", type=float, default=None,
                    help="resize every cut-out to this area, pixels (default: the sim top view's scale)")
     p.add_argument("--authors-augmentation", action="store_true",
-                   help="the authors' code's augmentation: R/G scaling, its probabilities, whole-image affine")
+                   help="the authors' code's synthesis: stack until 90%% coverage or --max-objects, R/G x{1, 1.5} "
+                        "and S, V x{0.5, 2} at p 0.3, blur 0.3, whole-image colour and affine at p 0.8")
     p.add_argument("--overwrite", action="store_true", help="replace a dataset already in --out")
     _progress(p)
     p.set_defaults(func=run_synth)
@@ -179,15 +183,15 @@ def run_synth(args: argparse.Namespace) -> int:
     from pilepick.data.items import read_items, render_items
     from pilepick.data.synthesis import AugmentConfig, SynthConfig, build_synth_dataset
 
-    if args.items is not None:
-        items = read_items(args.items)
-    else:
-        from pilepick.assets import load_catalog
+    if args.items is not None and args.objects is not None:
+        from pilepick.errors import InvalidArgumentError
 
-        items = render_items(load_catalog(), progress=args.progress)
-    augment = AugmentConfig.authors_code() if args.authors_augmentation else AugmentConfig()
-    config = SynthConfig(width=args.width, height=args.height, max_objects=args.max_objects,
-                         object_area=args.object_area, augment=augment, image_affine=args.authors_augmentation)
+        raise InvalidArgumentError("give --items (rendered or photographed items) or --objects, not both")
+    items = read_items(args.items) if args.items is not None else render_items(load_objects_arg(args),
+                                                                                 progress=args.progress)
+    sizes = dict(width=args.width, height=args.height, max_objects=args.max_objects, object_area=args.object_area)
+    config = SynthConfig.authors_code(**sizes) if args.authors_augmentation else SynthConfig(
+        augment=AugmentConfig(), **sizes)
     summary = build_synth_dataset(args.out, args.num_images, items, config, seed=args.seed,
                                   overwrite=args.overwrite, progress=args.progress)
     print(f"wrote {summary.num_images} images, {summary.num_instances} instances to {args.out}/ in "

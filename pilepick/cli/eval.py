@@ -1,4 +1,5 @@
-"""``pilepick eval``: score a trained segmenter on a dataset split (mPQ, mSQ, mDQ, mAP, per class)."""
+"""``pilepick eval``: score a trained segmenter, or any model's predictions file, on a dataset split
+(mPQ, mSQ, mDQ, mAP, per class; detection recall by visible fraction, occluded-area ratio)."""
 
 from __future__ import annotations
 
@@ -6,19 +7,34 @@ import argparse
 import json
 from pathlib import Path
 
+from pilepick.cli.objects import add_objects_option, check_data_classes, load_objects_arg
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("eval", help="score trained segmenter weights on a dataset (mPQ, mSQ, mDQ, mAP)")
-    p.add_argument("--weights", type=Path, required=True, help="weights file (OUT/best.pt of pilepick train)")
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--weights", type=Path, help="weights file (OUT/best.pt of pilepick train)")
+    source.add_argument("--predictions", type=Path,
+                        help="any model's predictions: a COCO results-style JSON list of {image_id, category_id, "
+                             "score, visible_mask, occluded_mask (RLE)} (see pilepick.segment.results_file)")
     p.add_argument("--data", type=Path, required=True, help="dataset folder, split folder or annotations.json")
     p.add_argument("--split", default="test", help="split of a dataset folder with splits (default test)")
     p.add_argument("--variant", choices=("paper", "authors"), default="paper",
                    help="paper: visible-mask matching, SQ over bg/visible/occluded (default); "
-                        "authors: the authors' code (amodal matching, SQ over visible/occluded)")
+                        "authors: the authors' code (amodal VOC-style matching, SQ over visible/occluded, "
+                        "empty-vs-empty IoU 0.5, classes without ground truth left out of the means)")
+    p.add_argument("--background", choices=("union-box", "own-boxes"), default="union-box",
+                   help="paper variant's background region: the box around both masks (default) or each "
+                        "mask's own box")
     p.add_argument("--score-threshold", type=float, default=None,
                    help="PQ counts detections with at least this score (default: the one stored with the weights, "
-                        "chosen on validation by pilepick train; 0.5 if none). mAP uses every detection")
+                        "chosen on validation by pilepick train; 0.5 if none; 0.05 is the authors' count of every "
+                        "detection). mAP uses every detection")
+    p.add_argument("--save-predictions", type=Path, default=None,
+                   help="with --weights: also write the model's detections as a predictions file")
     p.add_argument("--max-images", type=int, default=None, help="evaluate the first N images (default all)")
+    add_objects_option(p, duplicates=False, help="the object set the data and weights are for: checks that the "
+                                                 "dataset's classes are its classes (default: no check)")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores)")
     p.add_argument("--json", action="store_true", help="print the scores as JSON (fractions in [0, 1])")
     p.add_argument("--out", type=Path, default=None, help="also write the JSON scores to this file")
@@ -31,26 +47,46 @@ def run(args: argparse.Namespace) -> int:
 
     import torch
 
-    from pilepick.data.coco import atomic_write_bytes
+    from pilepick.core.io import atomic_write_bytes
     from pilepick.data.dataset import PileDataset, split_if_any
     from pilepick.errors import InvalidArgumentError
-    from pilepick.segment.evaluation import evaluate_model, stored_score_threshold
-    from pilepick.segment.weights import load_weights
+    from pilepick.segment.breakdown import detection_breakdown
+    from pilepick.segment.evaluation import DEFAULT_SCORE_THRESHOLD, score_predictions, stored_score_threshold
+    from pilepick.segment.results_file import read_predictions, write_predictions
 
     torch.set_num_threads(args.threads or os.cpu_count() or 1)
     if args.max_images is not None and args.max_images < 1:
         raise InvalidArgumentError(f"--max-images {args.max_images} must be >= 1")
-    model, config, metadata = load_weights(args.weights)
-    threshold = stored_score_threshold(metadata) if args.score_threshold is None else args.score_threshold
+    if args.save_predictions is not None and args.weights is None:
+        raise InvalidArgumentError("--save-predictions needs --weights (a predictions file is already saved)")
+    if args.weights is not None:  # the weights first: a missing file says how to get one
+        from pilepick.segment.evaluation import predict_dataset
+        from pilepick.segment.weights import load_weights
+
+        model, config, metadata = load_weights(args.weights)
     dataset = PileDataset(args.data, split=split_if_any(args.data, args.split))
     count = len(dataset) if args.max_images is None else min(args.max_images, len(dataset))
-    result = evaluate_model(model, dataset, score_threshold=threshold, variant=args.variant,
-                            indices=range(count), progress=args.progress)
+    if args.objects is not None:
+        check_data_classes(load_objects_arg(args), dataset.class_names, f"the dataset {dataset.path}")
+    if args.weights is not None:
+        threshold = stored_score_threshold(metadata) if args.score_threshold is None else args.score_threshold
+        images = predict_dataset(model, dataset, range(count), args.progress)
+        if args.save_predictions is not None:
+            write_predictions(args.save_predictions, images, [int(dataset.record(k).id) for k in range(count)])
+        source, model_name = {"weights": str(args.weights)}, config.variant
+    else:
+        threshold = DEFAULT_SCORE_THRESHOLD if args.score_threshold is None else args.score_threshold
+        images = read_predictions(args.predictions, dataset, range(count))
+        source, model_name = {"predictions": str(args.predictions)}, "predictions file"
+    background = args.background.replace("-", "_")
+    result = score_predictions(images, threshold, variant=args.variant, background=background)
+    breakdown = detection_breakdown([(im.gt, [p for p in im.pred if p.score >= threshold]) for im in images],
+                                    variant=args.variant)
     scores = result.overall.to_dict()
     for c in scores["classes"]:
         c["name"] = dataset.class_names.get(c["class_id"], str(c["class_id"]))
-    report = {"weights": str(args.weights), "annotations": str(dataset.path), "score_threshold": threshold,
-              "model": config.variant, **scores}
+    report = {**source, "annotations": str(dataset.path), "score_threshold": threshold,
+              "model": model_name, **scores, **breakdown.to_dict()}
     text = json.dumps(report, indent=1)
     if args.out is not None:
         atomic_write_bytes(args.out, (text + "\n").encode("utf-8"))
@@ -58,8 +94,10 @@ def run(args: argparse.Namespace) -> int:
         print(text)
         return 0
     print(result.overall.table(dataset.class_names))
-    print(f"\n{config.variant} on {count} images of {dataset.path} ({args.variant} PQ, score >= "
+    print("\n" + breakdown.table())
+    print(f"\n{model_name} on {count} images of {dataset.path} ({args.variant} PQ, score >= "
           f"{threshold}): mPQ {scores['mpq']:.3f}  mSQ {scores['msq']:.3f}  mDQ {scores['mdq']:.3f}  "
           f"mAP {scores['map']:.3f}  mSQ visible {scores['msq_visible']:.3f}  "
-          f"mSQ occluded {scores['msq_occluded']:.3f}")
+          f"mSQ occluded {scores['msq_occluded']:.3f}  VOC AP50 amodal (the paper's mAP) "
+          f"{scores['voc_ap50_amodal']:.3f}")
     return 0

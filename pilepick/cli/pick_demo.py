@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from pilepick.cli.objects import add_objects_option, load_objects_arg
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("pick-demo", help="pick the top-most object of a pile N times; write picks.json and pick.gif")
@@ -14,13 +16,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--picks", type=int, default=3, help="how many picks (default 3)")
     p.add_argument("--robot", choices=("arm", "floating"), default="arm", help="the arm or the floating cup")
     p.add_argument("--gif-every", type=int, default=5, help="control ticks (20 ms) between GIF frames")
+    add_objects_option(p)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from pilepick.assets.robot import ArmConfig, FloatingCupConfig
-    from pilepick.data.coco import atomic_write_bytes
+    from pilepick.core.io import atomic_write_bytes
     from pilepick.errors import InvalidArgumentError
     from pilepick.policies.pixels import highest_mask, pick_pixel
     from pilepick.robot.pick import pick
@@ -32,7 +35,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.picks < 1:
         raise InvalidArgumentError(f"--picks {args.picks} must be >= 1")
-    pile = make_pile(args.seed, args.num_objects, robot=ArmConfig() if args.robot == "arm" else FloatingCupConfig())
+    pile = make_pile(args.seed, args.num_objects, robot=ArmConfig() if args.robot == "arm" else FloatingCupConfig(),
+                     catalog=load_objects_arg(args), allow_duplicates=args.allow_duplicates)
     robot = make_robot(pile.scene)
     results = []
     with SceneRenderer(pile.scene) as renderer:

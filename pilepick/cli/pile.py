@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from pilepick.cli.objects import add_objects_option, load_objects_arg
+
 if TYPE_CHECKING:
     from pilepick.sim.ground_truth import GroundTruth
 
@@ -18,23 +20,23 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="comma-separated class names instead of a random draw")
     p.add_argument("--width", type=int, default=None, help="image width, pixels (default 320)")
     p.add_argument("--height", type=int, default=None, help="image height, pixels (default 240)")
-    p.add_argument("--assets", type=Path, default=None, help="catalog folder (default: the committed catalog)")
+    add_objects_option(p)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from pilepick.assets import load_catalog
     from pilepick.data.scenes import write_scene
     from pilepick.data.visualize import draw_overlay
-    from pilepick.data.coco import write_rgb
+    from pilepick.core.io import write_rgb
     from pilepick.sim.ground_truth import render_ground_truth
     from pilepick.sim.pile import make_pile
     from pilepick.sim.render import DEFAULT_SIZE, SceneRenderer
 
-    catalog = load_catalog(args.assets)
+    catalog = load_objects_arg(args)
     classes = [c.strip() for c in args.classes.split(",")] if args.classes else None
-    pile = make_pile(args.seed, None if classes else args.num_objects, classes, catalog=catalog)
+    pile = make_pile(args.seed, None if classes else args.num_objects, classes, catalog=catalog,
+                     allow_duplicates=args.allow_duplicates)
     width, height = args.width or DEFAULT_SIZE[0], args.height or DEFAULT_SIZE[1]
     with SceneRenderer(pile.scene, width, height) as renderer:
         gt = render_ground_truth(renderer)

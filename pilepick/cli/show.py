@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pilepick.data.coco import write_rgb
+    from pilepick.core.io import write_rgb
     from pilepick.data.dataset import PileDataset
     from pilepick.data.visualize import draw_overlay
     from pilepick.errors import InvalidArgumentError

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pilepick.cli.objects import add_objects_option, check_data_classes, load_objects_arg
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     from pilepick.segment.config import BACKBONES, VARIANTS
@@ -17,7 +19,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     source.add_argument("--synthetic", action="store_true",
                         help="synthesise piles on the fly from instance images (the paper's 2D synthesis)")
     p.add_argument("--items", type=Path, default=None,
-                   help="with --synthetic: item folder (default: render the committed catalog's items)")
+                   help="with --synthetic: item folder (default: render the items of --objects)")
+    p.add_argument("--authors-augmentation", action="store_true",
+                   help="with --synthetic: the authors' code's synthesis (as pilepick dataset synth "
+                        "--authors-augmentation)")
+    add_objects_option(p, duplicates=False, help=(
+        "the object set the model is for (an external set or a generated catalog): its classes size the "
+        "class-specific layers (default: the data's classes); with --init, weights for other classes are "
+        "fine-tuned with those layers resized; with --synthetic and no --items its items are rendered"))
     p.add_argument("--val", type=Path, default=None,
                    help="validation data (default: the val split of --data; none for --synthetic)")
     p.add_argument("--out", type=Path, required=True, help="output folder (best.pt, last.pt, checkpoint.pt, ...)")
@@ -36,9 +45,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rois-per-image", type=int, default=None, help="override the preset's RoIs per image")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores)")
     p.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
+    p.add_argument("--precision", choices=("bf16", "fp32"), default=None,
+                   help="arithmetic of the forward pass: bf16 autocast (the default where the CPU or GPU "
+                        "supports bfloat16: about 2x faster per step) or fp32; weights stay fp32")
     p.add_argument("--init", type=Path, default=None,
                    help="start from these weights (same model settings) instead of a seeded initialisation: "
-                        "fine-tune on new data, or train a finished model further")
+                        "fine-tune on new data or new classes (see --objects), or train a finished model further")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     p.add_argument("--overwrite", action="store_true", help="start again in an --out that holds a run")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
@@ -57,16 +69,20 @@ def run(args: argparse.Namespace) -> int:
 
     if args.items is not None and not args.synthetic:
         raise InvalidArgumentError("--items is only used with --synthetic")
+    if args.authors_augmentation and not args.synthetic:
+        raise InvalidArgumentError("--authors-augmentation is only used with --synthetic")
     torch.set_num_threads(args.threads or os.cpu_count() or 1)
-    source, val = _sources(args)
+    catalog = None if args.objects is None else load_objects_arg(args)
+    source, val = _sources(args, catalog)
     overrides = {k: v for k, v in (("backbone", args.backbone), ("base_width", args.base_width),
                                    ("rois_per_image", args.rois_per_image)) if v is not None}
-    num_classes = max(c.id for c in source.categories)
+    num_classes = max(c.id for c in source.categories) if catalog is None else _num_classes(catalog, source)
     preset = SegmenterConfig.cpu if args.preset == "cpu" else SegmenterConfig.paper
     model_config = preset(num_classes, variant=args.model, **overrides)
     config = TrainConfig(iters=args.iters, batch_size=args.batch_size, seed=args.seed,
                          sgd=SGDConfig(lr=args.lr, warmup_iters=args.warmup), val_every=args.val_every,
-                         val_images=args.val_images, checkpoint_every=args.checkpoint_every)
+                         val_images=args.val_images, checkpoint_every=args.checkpoint_every,
+                         precision=args.precision)
     result = train(args.out, model_config, config, source, val, init=args.init, resume=args.resume,
                    overwrite=args.overwrite, progress=args.progress, device=args.device)
     best = "" if result.best_val is None else (
@@ -76,7 +92,13 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sources(args: argparse.Namespace):  # -> (TrainSource, PileDataset | None)
+def _num_classes(catalog, source) -> int:  # (Catalog, TrainSource) -> int
+    """The set's largest class id, after checking that the data's classes are the set's."""
+    check_data_classes(catalog, {c.id: c.name for c in source.categories}, "the training data")
+    return max(m.class_id for m in catalog)
+
+
+def _sources(args: argparse.Namespace, catalog=None):  # -> (TrainSource, PileDataset | None)
     from pilepick.data.dataset import PileDataset, split_if_any
     from pilepick.segment.trainer import DatasetSource
 
@@ -88,12 +110,13 @@ def _sources(args: argparse.Namespace):  # -> (TrainSource, PileDataset | None)
         return source, val
     from pilepick.data.dataset import SyntheticPileDataset
     from pilepick.data.items import read_items, render_items
-    from pilepick.data.synthesis import Synthesizer
+    from pilepick.data.synthesis import SynthConfig, Synthesizer
 
     if args.items is not None:
         items = read_items(args.items)
     else:
-        from pilepick.assets import load_catalog
+        from pilepick.assets import load_objects
 
-        items = render_items(load_catalog(), progress=args.progress)
-    return SyntheticPileDataset(Synthesizer(items), seed=args.seed), val
+        items = render_items(load_objects(catalog), progress=args.progress)
+    config = SynthConfig.authors_code() if args.authors_augmentation else None
+    return SyntheticPileDataset(Synthesizer(items, config), seed=args.seed), val

@@ -1,7 +1,7 @@
 """The on-disk annotation format: COCO-style JSON with amodal and visible masks.
 
-This module is the only reader and the only writer of pilepick annotations and
-of their RGB and depth images. Single scenes, simulated and synthetic datasets
+This module is the only reader and the only writer of pilepick annotations; their RGB and
+depth images are read and written by :mod:`pilepick.core.io` (re-exported here). Single scenes, simulated and synthetic datasets
 and model predictions all go through it, and pycocotools reads the files as
 ordinary COCO instance annotations (``segmentation`` is the amodal mask).
 
@@ -26,21 +26,22 @@ file in the destination folder, which then replaces the destination.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
-import secrets
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 from pycocotools import mask as mask_utils
 
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.checks import as_binary_mask
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.instance import Instance
+# The image files and the atomic writer live in pilepick.core.io; these names stay importable from here.
+from pilepick.core.io import MAX_DEPTH_M, atomic_write_bytes, read_depth, read_rgb, write_depth, write_rgb
 
 __all__ = [
     "AnnotationSet",
@@ -62,9 +63,6 @@ __all__ = [
 ]
 
 PathLike = str | os.PathLike[str]
-
-#: Largest depth a 16-bit millimetre PNG can hold, in metres.
-MAX_DEPTH_M = 65.535
 
 _IMAGE_KEYS = frozenset({"id", "file_name", "width", "height", "depth_file"})
 _ANNOTATION_KEYS = frozenset(
@@ -89,17 +87,20 @@ _ANNOTATION_KEYS = frozenset(
 # --- records ---------------------------------------------------------------------------------
 
 
-@dataclass(eq=False)
-class InstanceRecord:
-    """One object instance in one image.
+@dataclass(frozen=True, eq=False, kw_only=True)
+class InstanceRecord(Instance):
+    """One object instance of one image, as an annotation file holds it: an
+    :class:`~pilepick.core.instance.Instance` (class id, visible and occluded masks, score; the
+    amodal mask derived) with its file-only fields. Build it from the file's amodal + visible
+    masks with :meth:`from_amodal`.
 
     Attributes:
-        category_id: id of a :class:`Category` of the set.
-        amodal: ``(H, W) bool`` full mask, hidden parts included.
-        visible: ``(H, W) bool`` visible mask, a subset of ``amodal``.
+        class_id: id of a :class:`Category` of the set (also readable as ``category_id``).
+        visible: ``(H, W) bool`` visible mask.
+        occluded: ``(H, W) bool`` hidden part of the silhouette, disjoint from ``visible``.
+        score: confidence, for predictions; None (the default here) for ground truth.
         id: annotation id (>= 1, unique in the set); the writer assigns one when None.
         occluded_by: annotation ids of the instances (same image) that occlude this one.
-        score: confidence, for predictions; None for ground truth.
         extra: JSON-serialisable extras stored as top-level annotation keys, e.g.
             ``{"pose": [x, y, z, qw, qx, qy, qz], "instance": 3}``. NumPy values are
             written as lists/scalars and read back as such.
@@ -107,36 +108,49 @@ class InstanceRecord:
     Equality compares masks by value.
     """
 
-    category_id: int
-    amodal: np.ndarray
-    visible: np.ndarray
+    score: float | None = None
     id: int | None = None
     occluded_by: list[int] = field(default_factory=list)
-    score: float | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
-    @property
-    def occluded(self) -> np.ndarray:
-        """``(H, W) bool`` hidden part: ``amodal & ~visible``."""
-        return np.logical_and(self.amodal, np.logical_not(self.visible))
+    @classmethod
+    def from_amodal(cls, category_id: int, amodal: np.ndarray, visible: np.ndarray,
+                    **fields: Any) -> InstanceRecord:
+        """The record of the file's convention: ``(H, W)`` amodal and visible masks, visible a
+        subset of amodal; ``occluded = amodal & ~visible``. ``fields``: score, id, occluded_by, extra.
+
+        Raises:
+            InvalidArgumentError: masks that are not binary ``(H, W)`` arrays of one shape, or
+                visible pixels outside the amodal mask (besides :class:`Instance`'s checks).
+        """
+        amodal = as_binary_mask("amodal mask", amodal)
+        visible = as_binary_mask("visible mask", visible)
+        if amodal.shape != visible.shape:
+            raise InvalidArgumentError(
+                f"amodal {amodal.shape} and visible {visible.shape} masks must have the same shape")
+        outside = int(np.count_nonzero(visible & ~amodal))
+        if outside:
+            raise InvalidArgumentError(
+                f"visible mask has {outside} pixels outside the amodal mask; "
+                "expected visible to be a subset of amodal")
+        return cls(category_id, visible, amodal & ~visible, **fields)
 
     @property
-    def occlusion_ratio(self) -> float:
-        """Occluded pixels / amodal pixels; 0.0 when the amodal mask is empty."""
-        amodal = int(np.count_nonzero(self.amodal))
-        return int(np.count_nonzero(self.occluded)) / amodal if amodal else 0.0
+    def category_id(self) -> int:
+        """The class id under the file's name for it."""
+        return self.class_id
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, InstanceRecord):
             return NotImplemented
         return (
-            self.category_id == other.category_id
+            self.class_id == other.class_id
             and self.id == other.id
             and self.occluded_by == other.occluded_by
             and self.score == other.score
             and self.extra == other.extra
-            and _masks_equal(self.amodal, other.amodal)
             and _masks_equal(self.visible, other.visible)
+            and _masks_equal(self.occluded, other.occluded)
         )
 
 
@@ -196,6 +210,22 @@ class AnnotationSet:
     def depth_path(self, image: ImageRecord) -> Path | None:
         """Path of ``image``'s depth file, or None when it has none."""
         return None if image.depth_file is None else self._resolve(image.depth_file)
+
+    def read_depth(self, image: ImageRecord) -> np.ndarray | None:
+        """``image``'s (H, W) float32 depth in metres, checked against the record's size; None without one.
+
+        Raises:
+            AssetFileError: the depth file is missing.
+            CorruptFileError: it is not a 16-bit depth PNG, or its size is not the record's.
+        """
+        path = self.depth_path(image)
+        if path is None:
+            return None
+        depth = read_depth(path)
+        if depth.shape != (image.height, image.width):
+            raise CorruptFileError(f"depth image {str(path)!r} is {depth.shape[1]}x{depth.shape[0]}, but image "
+                                   f"{image.id} ({image.file_name!r}) is {image.width}x{image.height}")
+        return depth
 
     def _resolve(self, relative: str) -> Path:
         if self.root is None:
@@ -473,14 +503,9 @@ def _instance_to_coco(
             f"{where} has category_id {inst.category_id!r}, expected one of {sorted(category_ids)}"
         )
     shape = (image.height, image.width)
+    # The file boundary: the record's visible + occluded masks become the format's amodal + visible.
     amodal = _instance_mask(where, "amodal", inst.amodal, shape)
     visible = _instance_mask(where, "visible", inst.visible, shape)
-    outside = int(np.count_nonzero(visible & ~amodal))
-    if outside:
-        raise InvalidArgumentError(
-            f"{where}: visible mask has {outside} pixels outside the amodal mask; "
-            "expected visible to be a subset of amodal"
-        )
     occluded_by = _check_occluded_by(where, inst, ids_here)
     amodal_rle = encode_rle(amodal)
     visible_rle = encode_rle(visible)
@@ -715,10 +740,10 @@ def _instance_from_coco(
         not isinstance(score, (int, float)) or isinstance(score, bool) or not math.isfinite(score)
     ):
         _type_error(where, "score", "a finite number or null", score)
-    return InstanceRecord(
-        category_id=category_id,
-        amodal=amodal,
-        visible=visible,
+    return InstanceRecord.from_amodal(
+        category_id,
+        amodal,
+        visible,
         id=ann_id,
         occluded_by=list(occluded_by),
         score=None if score is None else float(score),
@@ -775,157 +800,7 @@ def _type_error(where: str, key: str, expected: str, value: Any) -> Any:
     raise CorruptFileError(f"{where}.{key} is {_short(value)}, expected {expected}")
 
 
-# --- images ----------------------------------------------------------------------------------
-
-
-def write_rgb(path: PathLike, rgb: np.ndarray) -> None:
-    """Atomically write an RGB image as PNG.
-
-    Args:
-        path: destination, must end in ``.png``; parent folders are created.
-        rgb: ``(H, W, 3) uint8`` in RGB channel order.
-    """
-    path = _png_path(path)
-    is_rgb = isinstance(rgb, np.ndarray) and rgb.ndim == 3 and rgb.shape[2] == 3
-    if not is_rgb or rgb.dtype != np.uint8:
-        raise InvalidArgumentError(f"rgb must be an (H, W, 3) uint8 array, got {_describe(rgb)}")
-    atomic_write_bytes(path, _encode_png(path, np.ascontiguousarray(rgb[..., ::-1])))
-
-
-def read_rgb(path: PathLike) -> np.ndarray:
-    """Read an 8-bit image as ``(H, W, 3) uint8`` RGB (grey is replicated, alpha dropped).
-
-    Raises:
-        AssetFileError: the file does not exist.
-        CorruptFileError: not a decodable 8-bit image.
-    """
-    image = _read_image(Path(path))
-    if image.dtype != np.uint8:
-        raise CorruptFileError(f"image {str(path)!r} is {image.dtype}, expected 8-bit RGB")
-    if image.ndim == 2:
-        return np.repeat(image[:, :, None], 3, axis=2)
-    if image.shape[2] == 4:
-        image = image[:, :, :3]
-    elif image.shape[2] != 3:
-        raise CorruptFileError(f"image {str(path)!r} has {image.shape[2]} channels, expected 3")
-    return np.ascontiguousarray(image[:, :, ::-1])
-
-
-def write_depth(path: PathLike, depth: np.ndarray) -> None:
-    """Atomically write a depth map as a 16-bit PNG in millimetres.
-
-    Depths are rounded to the nearest millimetre, so values below 0.5 mm become 0.
-    0 means "no depth": NaN and +inf are stored as 0 as well, as depth sensors do.
-
-    Args:
-        path: destination, must end in ``.png``; parent folders are created.
-        depth: ``(H, W)`` floating-point depth in metres, in ``[0, 65.535]`` or NaN/+inf.
-
-    Raises:
-        InvalidArgumentError: wrong shape or dtype, a negative value (or -inf), or a
-            value that rounds above 65535 mm.
-    """
-    path = _png_path(path)
-    is_2d = isinstance(depth, np.ndarray) and depth.ndim == 2
-    if not is_2d or not np.issubdtype(depth.dtype, np.floating):
-        raise InvalidArgumentError(
-            f"depth must be an (H, W) float array in metres, got {_describe(depth)}"
-        )
-    metres = depth.astype(np.float64)
-    metres[np.isnan(metres) | np.isposinf(metres)] = 0.0
-    if metres.size and metres.min() < 0:
-        raise InvalidArgumentError(f"depth must be >= 0 m, got a minimum of {metres.min()} m")
-    millimetres = np.rint(metres * 1000.0)
-    if millimetres.size and millimetres.max() > 65535:
-        raise InvalidArgumentError(
-            f"depth must be <= {MAX_DEPTH_M} m to fit a 16-bit millimetre PNG, "
-            f"got a maximum of {metres.max()} m"
-        )
-    atomic_write_bytes(path, _encode_png(path, millimetres.astype(np.uint16)))
-
-
-def read_depth(path: PathLike) -> np.ndarray:
-    """Read a 16-bit millimetre depth PNG as ``(H, W) float32`` metres (0 = no depth).
-
-    Raises:
-        AssetFileError: the file does not exist.
-        CorruptFileError: not a decodable single-channel 16-bit image.
-    """
-    image = _read_image(Path(path))
-    if image.dtype != np.uint16 or image.ndim != 2:
-        channels = 1 if image.ndim == 2 else image.shape[2]
-        raise CorruptFileError(
-            f"depth image {str(path)!r} is {image.dtype} with {channels} channel(s), "
-            "expected a single-channel 16-bit PNG"
-        )
-    return image.astype(np.float32) / np.float32(1000.0)
-
-
-def _png_path(path: PathLike) -> Path:
-    path = Path(path)
-    if path.suffix.lower() != ".png":
-        raise InvalidArgumentError(f"image path {str(path)!r} must end in '.png'")
-    return path
-
-
-def _encode_png(path: Path, image: np.ndarray) -> bytes:
-    ok, buffer = cv2.imencode(".png", image)
-    if not ok:
-        raise InvalidArgumentError(f"could not encode {str(path)!r} as PNG")
-    return buffer.tobytes()
-
-
-def _read_image(path: Path) -> np.ndarray:
-    if not path.is_file():
-        raise AssetFileError(f"image file {str(path)!r} does not exist (or is not a file)")
-    data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
-    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
-    if image is None:
-        raise CorruptFileError(f"image file {str(path)!r} cannot be decoded")
-    return image
-
-
 # --- helpers ---------------------------------------------------------------------------------
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file next to ``path``, then rename it over ``path``.
-
-    The one atomic writer of the project: a file is either the old one or the complete new one.
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-    try:
-        # os.open with mode 0o666 lets the umask pick the final permissions.
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-
-
-def as_binary_mask(name: str, mask: Any) -> np.ndarray:
-    """Validate a ``(H, W)`` bool or integer 0/1 mask (any array-like); return it as bool.
-
-    The one mask check of the project's formats and metrics.
-    """
-    if not isinstance(mask, np.ndarray) and isinstance(mask, (list, tuple)):
-        mask = np.asarray(mask)
-    if not isinstance(mask, np.ndarray) or mask.ndim != 2:
-        raise InvalidArgumentError(f"{name} must be an (H, W) array, got {_describe(mask)}")
-    if mask.dtype == np.bool_:
-        return mask
-    if not np.issubdtype(mask.dtype, np.integer):
-        raise InvalidArgumentError(f"{name} must be bool (or integer 0/1), got dtype {mask.dtype}")
-    if mask.size and (mask.min() < 0 or mask.max() > 1):
-        bad = mask[(mask != 0) & (mask != 1)].flat[0]
-        raise InvalidArgumentError(f"{name} must contain only 0 and 1, found value {bad}")
-    return mask != 0
 
 
 def _masks_equal(a: Any, b: Any) -> bool:
@@ -948,12 +823,6 @@ def _is_int(value: Any) -> bool:
 
 def _is_int_list(value: Any) -> bool:
     return isinstance(value, (list, tuple)) and all(_is_int(v) for v in value)
-
-
-def _describe(value: Any) -> str:
-    if isinstance(value, np.ndarray):
-        return f"shape {value.shape} dtype {value.dtype}"
-    return type(value).__name__
 
 
 def _short(value: Any, limit: int = 60) -> str:

@@ -28,7 +28,8 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset, IterableDataset, get_worker_info
 
-from pilepick.data.coco import AnnotationSet, Category, ImageRecord, read_annotations, read_rgb
+from pilepick.core.io import read_rgb
+from pilepick.data.coco import AnnotationSet, Category, ImageRecord, read_annotations
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 __all__ = [
@@ -140,6 +141,10 @@ class PileDataset(Dataset):
                  transforms: Transform | None = None) -> None:
         self.path = resolve_annotations(root_or_annotations_json, split)
         self.annotations: AnnotationSet = read_annotations(self.path)
+        if self.annotations.info.get("kind") == "sim":  # a split of `pilepick dataset sim`: only when complete
+            from pilepick.data.sim_dataset import check_complete
+
+            check_complete(self.path)
         self.transforms = transforms
         self.split = split
 
@@ -170,6 +175,10 @@ class PileDataset(Dataset):
             raise CorruptFileError(f"image {str(path)!r} is {rgb.shape[1]}x{rgb.shape[0]}, but {str(self.path)!r} "
                                    f"says {record.width}x{record.height}")
         return rgb
+
+    def depth(self, index: int) -> np.ndarray | None:
+        """(H, W) float32 depth (metres) of sample ``index``, checked against its record's size; None without."""
+        return self.annotations.read_depth(self.record(index))
 
     def __getitem__(self, index: int) -> tuple[torch.Tensor, Target]:
         image, target = image_to_tensor(self.rgb(index)), record_to_target(self.record(index))

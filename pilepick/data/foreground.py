@@ -11,8 +11,9 @@ Two methods:
   that dark pixels inside an object's outline are still object: this is how it generalises past
   the thresholding failures instead of copying them.
 
-:func:`evaluate_extraction` scores both against exact masks (sim items);
-:func:`extract_masks` and :func:`extract_folder_masks` run either on images a user brings.
+:func:`extract_masks` and :func:`extract_folder_masks` run either on images a user brings;
+:func:`pilepick.data.items.evaluate_extraction` scores both against the exact masks of rendered
+items. This module knows nothing of item sets (``data.items`` imports it, not the reverse).
 """
 
 from __future__ import annotations
@@ -30,17 +31,17 @@ from torch import nn
 from torch.nn import functional as F
 from tqdm import tqdm
 
+from pilepick.core.checks import IMAGE_SUFFIXES
+from pilepick.core.io import read_rgb, write_mask
 from pilepick.errors import AssetFileError, InvalidArgumentError
 
 __all__ = [
     "METHODS",
     "CNNConfig",
-    "ExtractionReport",
     "ForegroundCNN",
     "ForegroundNet",
     "ThresholdConfig",
     "clean_mask",
-    "evaluate_extraction",
     "extract_folder_masks",
     "extract_masks",
     "mask_iou",
@@ -351,35 +352,6 @@ def _one_cycle(step: int, total: int, peak: float, warmup: float = 0.15) -> floa
     return peak * (0.01 + 0.99 * 0.5 * (1.0 + math.cos(math.pi * t)))
 
 
-class _Adam:
-    """Adam (Kingma & Ba) over a parameter list.
-
-    Written out instead of ``torch.optim.Adam`` because torch.optim imports ``torch._dynamo``,
-    which loads triton's LLVM; in a process that already holds a Mesa (llvmpipe) EGL context,
-    as every rendering one does, that segfaults.
-    """
-
-    def __init__(self, params: list[nn.Parameter], weight_decay: float,
-                 betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8) -> None:
-        self.params, self.weight_decay, self.betas, self.eps = params, weight_decay, betas, eps
-        self.m = [torch.zeros_like(p) for p in params]
-        self.v = [torch.zeros_like(p) for p in params]
-        self.t = 0
-
-    @torch.no_grad()
-    def step(self, lr: float) -> None:
-        self.t += 1
-        b1, b2 = self.betas
-        c1, c2 = 1.0 - b1 ** self.t, 1.0 - b2 ** self.t
-        for p, m, v in zip(self.params, self.m, self.v):
-            if p.grad is None:
-                continue
-            g = p.grad.add(p, alpha=self.weight_decay) if self.weight_decay else p.grad
-            m.mul_(b1).add_(g, alpha=1.0 - b1)
-            v.mul_(b2).addcmul_(g, g, value=1.0 - b2)
-            p.addcdiv_(m, (v / c2).sqrt_().add_(self.eps), value=-lr / c1)
-
-
 def train_foreground_cnn(images: Sequence[np.ndarray], labels: Sequence[np.ndarray],
                          config: CNNConfig | None = None, *, progress: bool = False) -> ForegroundCNN:
     """Train a :class:`ForegroundNet` on images and (noisy) masks, e.g. the threshold masks.
@@ -410,7 +382,8 @@ def train_foreground_cnn(images: Sequence[np.ndarray], labels: Sequence[np.ndarr
     with _CpuSettings(config.threads):
         torch.manual_seed(config.seed)  # nn.Module initialisation draws from torch's default generator
         net = ForegroundNet(config.channels)
-        adam = _Adam(list(net.parameters()), config.weight_decay)
+        # torch.optim after a render is safe: import pilepick loads triton's LLVM before any GL context.
+        adam = torch.optim.Adam(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
         losses = []
         net.train()
         for step in tqdm(range(config.iterations), desc="foreground cnn", unit="it", disable=not progress):
@@ -420,7 +393,9 @@ def train_foreground_cnn(images: Sequence[np.ndarray], labels: Sequence[np.ndarr
             loss = F.binary_cross_entropy_with_logits(net(x), y)
             net.zero_grad(set_to_none=True)
             loss.backward()
-            adam.step(_one_cycle(step, config.iterations, config.lr))
+            for group in adam.param_groups:
+                group["lr"] = _one_cycle(step, config.iterations, config.lr)
+            adam.step()
             losses.append(float(loss.detach()))
         net.eval()
     return ForegroundCNN(net=net, config=config, train_time=time.perf_counter() - t0, losses=losses)
@@ -447,68 +422,6 @@ def extract_masks(images: Sequence[np.ndarray], method: str = "cnn", *,
     return [model.predict(image) for image in images]
 
 
-@dataclass
-class ExtractionReport:
-    """IoU of extracted masks against exact ones.
-
-    Attributes:
-        names: Object name of each scored view.
-        threshold_iou: (V,) IoU of the threshold masks, per view.
-        cnn_iou: (V,) IoU of the CNN masks, per view.
-        cnn_train_time: Wall-clock training time of the CNN, s.
-    """
-
-    names: list[str]
-    threshold_iou: np.ndarray
-    cnn_iou: np.ndarray
-    cnn_train_time: float
-
-    @property
-    def mean_threshold(self) -> float:
-        """Mean over objects of each object's mean view IoU (thresholding)."""
-        return self._per_object_mean(self.threshold_iou)
-
-    @property
-    def mean_cnn(self) -> float:
-        """Mean over objects of each object's mean view IoU (CNN)."""
-        return self._per_object_mean(self.cnn_iou)
-
-    def per_object(self) -> dict[str, tuple[float, float]]:
-        """Object name -> (threshold IoU, CNN IoU), means over its views."""
-        names = np.asarray(self.names)
-        return {n: (float(self.threshold_iou[names == n].mean()), float(self.cnn_iou[names == n].mean()))
-                for n in dict.fromkeys(self.names)}
-
-    def _per_object_mean(self, iou: np.ndarray) -> float:
-        names = np.asarray(self.names)
-        return float(np.mean([iou[names == n].mean() for n in dict.fromkeys(self.names)]))
-
-
-def evaluate_extraction(items: object, threshold: ThresholdConfig | None = None,
-                        cnn: CNNConfig | None = None, *, progress: bool = False) -> ExtractionReport:
-    """Score thresholding and the CNN against the exact masks of an item set.
-
-    Args:
-        items: A :class:`pilepick.data.items.ItemSet` whose masks are exact (rendered items).
-        threshold: Thresholding settings (also the CNN's labels).
-        cnn: CNN settings. The CNN is trained on the threshold masks of all the set's views and
-            scored on the same views, as in the paper (no exact mask is seen in training).
-    """
-    threshold = threshold or ThresholdConfig()
-    views = [(obj.name, view) for obj in items.objects for view in obj.views]  # type: ignore[attr-defined]
-    if not views:
-        raise InvalidArgumentError("the item set has no views to score")
-    images = [v.rgb for _, v in views]
-    labels = [threshold_mask(image, threshold) for image in images]
-    model = train_foreground_cnn(images, labels, cnn, progress=progress)
-    cnn_masks = [model.predict(image) for image in images]
-    return ExtractionReport(
-        names=[n for n, _ in views],
-        threshold_iou=np.array([mask_iou(m, v.mask) for m, (_, v) in zip(labels, views)]),
-        cnn_iou=np.array([mask_iou(m, v.mask) for m, (_, v) in zip(cnn_masks, views)]),
-        cnn_train_time=model.train_time)
-
-
 def extract_folder_masks(in_dir: Path | str, out_dir: Path | str, method: str = "cnn", *,
                          threshold: ThresholdConfig | None = None, cnn: CNNConfig | None = None,
                          progress: bool = False) -> list[Path]:
@@ -516,9 +429,6 @@ def extract_folder_masks(in_dir: Path | str, out_dir: Path | str, method: str = 
 
     The mask of ``in_dir/a/b.jpg`` is ``out_dir/a/b.png``. Returns the mask paths.
     """
-    from pilepick.data.coco import read_rgb
-    from pilepick.data.items import IMAGE_SUFFIXES, write_mask
-
     root, out = Path(in_dir), Path(out_dir)
     if not root.is_dir():
         raise AssetFileError(f"image folder {str(root)!r} does not exist or is not a folder")

@@ -24,7 +24,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import cv2
 import mujoco
@@ -32,16 +32,23 @@ import numpy as np
 from tqdm import tqdm
 
 from pilepick.assets import ObjectModel
-from pilepick.data.coco import Category, atomic_write_bytes, read_rgb, write_rgb
+from pilepick.core.checks import IMAGE_SUFFIXES
+from pilepick.core.io import atomic_write_bytes, read_mask, read_rgb, write_mask, write_rgb
+from pilepick.data.coco import Category
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.sim.scene import PhysicsConfig, add_object
 
+if TYPE_CHECKING:  # the foreground module needs torch; it is imported where it is used
+    from pilepick.data.foreground import CNNConfig, ThresholdConfig
+
 __all__ = [
     "ITEMS_INDEX",
+    "ExtractionReport",
     "ItemObject",
     "ItemSet",
     "ItemView",
     "ItemsConfig",
+    "evaluate_extraction",
     "items_from_photos",
     "photo_files",
     "read_items",
@@ -52,7 +59,6 @@ __all__ = [
 ]
 
 ITEMS_INDEX = "items.json"
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
 _CAMERA = "item_cam"
 
 
@@ -338,43 +344,6 @@ def render_items(objects: Sequence[ObjectModel], config: ItemsConfig | None = No
     return ItemSet(objects=out, info={"source": "render", "mask_source": "sim", "config": asdict(config)})
 
 
-# --- masks on disk ---------------------------------------------------------------------------
-
-
-def write_mask(path: Path | str, mask: np.ndarray) -> None:
-    """Atomically write a (H, W) bool mask as a grey PNG (0 / 255)."""
-    mask = np.asarray(mask)
-    if mask.ndim != 2:
-        raise InvalidArgumentError(f"mask must be (H, W), got shape {mask.shape}")
-    path = Path(path)
-    if path.suffix.lower() != ".png":
-        raise InvalidArgumentError(f"mask path {str(path)!r} must end in '.png'")
-    ok, buffer = cv2.imencode(".png", np.where(mask != 0, 255, 0).astype(np.uint8))
-    if not ok:
-        raise InvalidArgumentError(f"could not encode {str(path)!r} as PNG")
-    atomic_write_bytes(path, buffer.tobytes())
-
-
-def read_mask(path: Path | str) -> np.ndarray:
-    """Read a mask PNG as (H, W) bool (pixels >= 128 are foreground).
-
-    Raises:
-        AssetFileError: the file does not exist.
-        CorruptFileError: not a decodable single-channel 8-bit image.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise AssetFileError(f"mask file {str(path)!r} does not exist (or is not a file)")
-    data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
-    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
-    if image is None:
-        raise CorruptFileError(f"mask file {str(path)!r} cannot be decoded")
-    if image.ndim != 2 or image.dtype != np.uint8:
-        raise CorruptFileError(f"mask file {str(path)!r} is {image.dtype} with shape {image.shape}, "
-                               "expected a single-channel 8-bit PNG")
-    return image >= 128
-
-
 # --- item folders ----------------------------------------------------------------------------
 
 
@@ -496,3 +465,70 @@ def items_from_photos(photo_dir: Path | str, method: str = "cnn", *, cnn: Any = 
             pos += 1
         objects.append(ItemObject(name=name, class_id=class_id, views=views))
     return ItemSet(objects=objects, info={"source": "photos", "photo_dir": str(root), "mask_source": method})
+
+
+# --- scoring mask extraction -----------------------------------------------------------------
+
+
+@dataclass
+class ExtractionReport:
+    """IoU of extracted masks against exact ones.
+
+    Attributes:
+        names: Object name of each scored view.
+        threshold_iou: (V,) IoU of the threshold masks, per view.
+        cnn_iou: (V,) IoU of the CNN masks, per view.
+        cnn_train_time: Wall-clock training time of the CNN, s.
+    """
+
+    names: list[str]
+    threshold_iou: np.ndarray
+    cnn_iou: np.ndarray
+    cnn_train_time: float
+
+    @property
+    def mean_threshold(self) -> float:
+        """Mean over objects of each object's mean view IoU (thresholding)."""
+        return self._per_object_mean(self.threshold_iou)
+
+    @property
+    def mean_cnn(self) -> float:
+        """Mean over objects of each object's mean view IoU (CNN)."""
+        return self._per_object_mean(self.cnn_iou)
+
+    def per_object(self) -> dict[str, tuple[float, float]]:
+        """Object name -> (threshold IoU, CNN IoU), means over its views."""
+        names = np.asarray(self.names)
+        return {n: (float(self.threshold_iou[names == n].mean()), float(self.cnn_iou[names == n].mean()))
+                for n in dict.fromkeys(self.names)}
+
+    def _per_object_mean(self, iou: np.ndarray) -> float:
+        names = np.asarray(self.names)
+        return float(np.mean([iou[names == n].mean() for n in dict.fromkeys(self.names)]))
+
+
+def evaluate_extraction(items: ItemSet, threshold: ThresholdConfig | None = None,
+                        cnn: CNNConfig | None = None, *, progress: bool = False) -> ExtractionReport:
+    """Score thresholding and the CNN against the exact masks of an item set.
+
+    Args:
+        items: An item set whose masks are exact (rendered items).
+        threshold: Thresholding settings (also the CNN's labels).
+        cnn: CNN settings. The CNN is trained on the threshold masks of all the set's views and
+            scored on the same views, as in the paper (no exact mask is seen in training).
+    """
+    from pilepick.data.foreground import ThresholdConfig, mask_iou, threshold_mask, train_foreground_cnn  # torch
+
+    threshold = threshold or ThresholdConfig()
+    views = [(obj.name, view) for obj in items.objects for view in obj.views]
+    if not views:
+        raise InvalidArgumentError("the item set has no views to score")
+    images = [v.rgb for _, v in views]
+    labels = [threshold_mask(image, threshold) for image in images]
+    model = train_foreground_cnn(images, labels, cnn, progress=progress)
+    cnn_masks = [model.predict(image) for image in images]
+    return ExtractionReport(
+        names=[n for n, _ in views],
+        threshold_iou=np.array([mask_iou(m, v.mask) for m, (_, v) in zip(labels, views)]),
+        cnn_iou=np.array([mask_iou(m, v.mask) for m, (_, v) in zip(cnn_masks, views)]),
+        cnn_train_time=model.train_time)

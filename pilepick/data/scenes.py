@@ -34,7 +34,7 @@ def truth_to_record(gt: GroundTruth, file_name: str, depth_file: str | None = No
         if not inst.amodal.any():
             continue  # outside the camera's view
         instances.append(InstanceRecord(
-            id=first_id + pos, category_id=inst.class_id, amodal=inst.amodal, visible=inst.visible,
+            inst.class_id, inst.visible, inst.occluded, id=first_id + pos,
             occluded_by=[first_id + j for j in gt.occlusion.occluders(pos)],
             extra={"instance": inst.index, "pose": [float(v) for v in inst.pose],
                    "rests_on": [first_id + j for j in gt.support.supporters(pos)],

@@ -13,19 +13,28 @@ of any dataset built by this module, whatever its seed. The seeds are recorded i
 
 Layout::
 
-    DIR/dataset.json
+    DIR/dataset.json                           written last: the dataset is complete
+    DIR/building.json                          while a build runs (or after it was killed)
     DIR/{train,val,test}/annotations.json      (pilepick.data.coco format)
     DIR/{train,val,test}/images/NNNNNN.png     RGB
     DIR/{train,val,test}/depth/NNNNNN.png      16-bit millimetres
+
+A build writes ``building.json`` (its config) first and ``dataset.json`` last, then removes
+``building.json``; :func:`check_complete` (called by :class:`pilepick.data.dataset.PileDataset`)
+refuses a split of a dataset without ``dataset.json`` or with ``building.json``. A killed build
+is finished with ``resume=True`` (``pilepick dataset sim --resume``): the splits whose annotation
+file was written are kept, the others are built again, and the files are byte-identical to those
+of an uninterrupted build.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import shutil
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -34,10 +43,10 @@ import numpy as np
 from tqdm import tqdm
 
 from pilepick.assets import Catalog, ObjectModel, load_catalog
-from pilepick.data.coco import (AnnotationSet, ImageRecord, atomic_write_bytes, write_annotations, write_depth,
-                                write_rgb)
+from pilepick.core.io import atomic_write_bytes, write_depth, write_rgb
+from pilepick.data.coco import AnnotationSet, ImageRecord, read_annotations, write_annotations
 from pilepick.data.scenes import categories_of, truth_to_record
-from pilepick.errors import InvalidArgumentError, PileGenerationError
+from pilepick.errors import CorruptFileError, InvalidArgumentError, PileGenerationError
 from pilepick.sim.ground_truth import GroundTruth, render_ground_truth
 from pilepick.sim.layout import WorkspaceLayout
 from pilepick.sim.pile import Pile, make_pile, settle
@@ -45,6 +54,7 @@ from pilepick.sim.render import SceneRenderer
 from pilepick.sim.scene import Scene, build_spec, compile_scene
 
 __all__ = [
+    "BUILD_FILE",
     "DATASET_FILE",
     "SPLITS",
     "TEST_SEED_BASE",
@@ -52,11 +62,13 @@ __all__ = [
     "SimDatasetSummary",
     "SplitSummary",
     "build_sim_dataset",
+    "check_complete",
     "split_seeds",
 ]
 
 SPLITS = ("train", "val", "test")
 DATASET_FILE = "dataset.json"
+BUILD_FILE = "building.json"
 #: Test piles have seeds in [TEST_SEED_BASE, 2 * TEST_SEED_BASE); all others below it.
 TEST_SEED_BASE = 1_000_000_000
 
@@ -77,6 +89,8 @@ class SimDatasetConfig:
         test_fraction: Share of the piles in the test split.
         camera: Camera name.
         write_depth: Write depth images.
+        allow_duplicates: Whether a class may appear more than once in a pile (so that a set
+            with fewer classes than ``num_objects`` can fill one).
     """
 
     num_scenes: int = 10
@@ -89,6 +103,7 @@ class SimDatasetConfig:
     test_fraction: float = 0.1
     camera: str = "top"
     write_depth: bool = True
+    allow_duplicates: bool = False
 
     def __post_init__(self) -> None:
         for name in ("num_scenes", "frames_per_scene", "num_objects", "width", "height"):
@@ -264,20 +279,130 @@ def _scene_frames(pool: RenderPool, pile: Pile, config: SimDatasetConfig) -> lis
     return frames
 
 
-def _prepare(out: Path, overwrite: bool) -> None:
-    existing = [p for p in (out / DATASET_FILE, *(out / s for s in SPLITS)) if p.exists()]
+def check_complete(annotations_json: Path | str) -> None:
+    """Raise unless the sim split with this annotation file belongs to a completely built dataset.
+
+    Raises:
+        CorruptFileError: the dataset folder has no ``dataset.json``, or a ``building.json``
+            (a build was killed before the end: finish it with ``--resume``).
+    """
+    folder = Path(annotations_json).parent.parent
+    if (folder / BUILD_FILE).exists() or not (folder / DATASET_FILE).is_file():
+        raise CorruptFileError(f"{str(folder)!r} is an incomplete sim dataset (no {DATASET_FILE}, or a "
+                               f"{BUILD_FILE} of a build that did not finish): finish it with "
+                               f"`pilepick dataset sim --resume` and the same options, or build it again")
+
+
+@dataclass
+class RenderedScene:
+    """The frames of one pile, ready to write: (ground truth, scene indices removed before it) each.
+
+    ``error`` is the :class:`PileGenerationError` message of a pile that could not be generated
+    (no frames; the pile is skipped).
+    """
+
+    seed: int
+    frames: list[tuple[GroundTruth, list[int]]]
+    attempts: int = 0
+    error: str | None = None
+
+
+def render_scene(pool: RenderPool, seed: int, config: SimDatasetConfig, catalog: Catalog,
+                 layout: WorkspaceLayout) -> RenderedScene:
+    """Build pile ``seed`` and render its frames with ``pool``."""
+    try:
+        pile = make_pile(seed, config.num_objects, catalog=catalog, layout=layout,
+                         allow_duplicates=config.allow_duplicates)
+    except PileGenerationError as exc:
+        return RenderedScene(seed=seed, frames=[], error=str(exc))
+    return RenderedScene(seed=seed, frames=_scene_frames(pool, pile, config), attempts=pile.attempts)
+
+
+class SceneWorker:
+    """Builds and renders scenes with one :class:`RenderPool` for all (a worker's state)."""
+
+    def __init__(self, catalog: Catalog, layout: WorkspaceLayout, config: SimDatasetConfig) -> None:
+        self._args = (config, catalog, layout)
+        self._pool = RenderPool(catalog, layout, config.width, config.height)
+
+    def render(self, seed: int) -> RenderedScene:
+        return render_scene(self._pool, seed, *self._args)
+
+    def map(self, seeds: Sequence[int]) -> Iterator[RenderedScene]:
+        """The scenes of ``seeds``, in order."""
+        return map(self.render, seeds)
+
+    def close(self) -> None:
+        self._pool.close()
+
+    def __enter__(self) -> SceneWorker:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _scenes(backend: str, catalog: Catalog, layout: WorkspaceLayout, config: SimDatasetConfig,
+            workers: int | None, address: str | None):  # -> SceneWorker | OrderedActorMap
+    """The scene source of a backend: ``local`` renders here; ``ray`` on actors that each hold a
+    :class:`SceneWorker` (Ray workers are fresh processes: no OpenGL context is inherited)."""
+    if backend == "local":
+        if address is not None or workers is not None:
+            raise InvalidArgumentError("address and workers are only used by the ray backend, not local")
+        return SceneWorker(catalog, layout, config)
+    if backend == "ray":
+        from pilepick.core.cluster import OrderedActorMap
+
+        return OrderedActorMap(functools.partial(SceneWorker, catalog, layout, config), "render", workers,
+                               address)
+    raise InvalidArgumentError(f"unknown backend {backend!r}; expected 'local' or 'ray'")
+
+
+def _prepare(out: Path, config: SimDatasetConfig, overwrite: bool, resume: bool) -> None:
+    """Make ``out`` ready for a build (and mark it as building), or check it for a resumed one."""
+    if overwrite and resume:
+        raise InvalidArgumentError("overwrite and resume exclude each other (--overwrite, --resume)")
+    wanted = json.dumps({"config": asdict(config)}, indent=1).encode("utf-8")
+    if resume:
+        marker = out / BUILD_FILE
+        if not marker.is_file():
+            raise InvalidArgumentError(f"{out} has no {BUILD_FILE}: there is no killed build to resume "
+                                       f"({'it is complete' if (out / DATASET_FILE).is_file() else 'nothing built'})")
+        if marker.read_bytes() != wanted:
+            raise InvalidArgumentError(f"{marker} was written by a build with another config; resume with the "
+                                       f"same options: {json.loads(marker.read_bytes())['config']}")
+        return
+    existing = [p for p in (out / DATASET_FILE, out / BUILD_FILE, *(out / s for s in SPLITS)) if p.exists()]
     if existing and not overwrite:
-        raise InvalidArgumentError(f"{out} already holds a dataset ({existing[0].name}); choose another folder "
-                                   "or pass overwrite=True (--overwrite)")
+        raise InvalidArgumentError(f"{out} already holds a dataset ({existing[0].name}); choose another folder, "
+                                   "pass overwrite=True (--overwrite), or resume=True (--resume) to finish a killed "
+                                   "build")
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(out / BUILD_FILE, wanted)  # first: an old dataset.json must not vouch for new splits
+    (out / DATASET_FILE).unlink(missing_ok=True)
     for split in SPLITS:
         if (out / split).is_dir():
             shutil.rmtree(out / split)
-    out.mkdir(parents=True, exist_ok=True)
+
+
+def _finished_split(out: Path, split: str, config: SimDatasetConfig) -> SplitSummary | None:
+    """The summary of a split that a killed build finished (its annotation file written), or None."""
+    path = out / split / "annotations.json"
+    if not path.is_file():
+        return None
+    annotations = read_annotations(path)
+    if annotations.info.get("config") != asdict(config):
+        return None
+    return SplitSummary(pile_seeds=list(annotations.info["pile_seeds"]),
+                        skipped_seeds=list(annotations.info["skipped_seeds"]), num_images=len(annotations.images),
+                        num_instances=sum(len(r.instances) for r in annotations.images))
 
 
 def build_sim_dataset(out_dir: Path | str, config: SimDatasetConfig | None = None, *,
                       catalog: Catalog | None = None, layout: WorkspaceLayout | None = None,
-                      overwrite: bool = False, progress: bool = True) -> SimDatasetSummary:
+                      overwrite: bool = False, resume: bool = False, progress: bool = True,
+                      backend: str = "local", workers: int | None = None,
+                      address: str | None = None) -> SimDatasetSummary:
     """Render piles into ``out_dir`` as train/val/test splits (see the module docstring).
 
     Args:
@@ -286,7 +411,11 @@ def build_sim_dataset(out_dir: Path | str, config: SimDatasetConfig | None = Non
         catalog: Object catalog; the committed default when None.
         layout: Workspace geometry.
         overwrite: Replace an existing dataset in ``out_dir`` (its split folders are deleted).
+        resume: Finish a killed build in ``out_dir`` (same config): keep its finished splits.
         progress: Show a tqdm progress bar.
+        backend: ``local`` (this process) or ``ray`` (piles built and rendered as tasks on Ray
+            actors, ``workers`` of them, at ``address``: see :mod:`pilepick.core.cluster`), then
+            written here in seed order: the files are the same bytes.
 
     Deterministic: the same config and catalog give byte-identical files. A pile that cannot be
     generated (:class:`PileGenerationError`) is left out and listed as skipped.
@@ -295,30 +424,35 @@ def build_sim_dataset(out_dir: Path | str, config: SimDatasetConfig | None = Non
     config = config or SimDatasetConfig()
     catalog = catalog if catalog is not None else load_catalog()
     layout = layout or WorkspaceLayout()
-    if config.num_objects > len(catalog):
+    if config.num_objects > len(catalog) and not config.allow_duplicates:
         raise InvalidArgumentError(
-            f"num_objects {config.num_objects} exceeds the {len(catalog)} classes of the catalog")
+            f"num_objects {config.num_objects} exceeds the {len(catalog)} classes of the catalog "
+            "(allow duplicates: --allow-duplicates, allow_duplicates=True)")
     out = Path(out_dir)
     seeds = split_seeds(config)
-    _prepare(out, overwrite)
+    _prepare(out, config, overwrite, resume)
     categories = categories_of(catalog)
     summaries = {name: SplitSummary() for name in SPLITS}
     bar = tqdm(total=config.num_scenes, desc="sim scenes", unit="scene", disable=not progress)
-    with RenderPool(catalog, layout, config.width, config.height) as pool:
+    with _scenes(backend, catalog, layout, config, workers, address) as scenes:
         for split in SPLITS:
+            finished = _finished_split(out, split, config) if resume else None
+            if finished is not None:
+                summaries[split] = finished
+                bar.update(len(seeds[split]))
+                continue
             summary = summaries[split]
             records: list[ImageRecord] = []
             next_id = 1
-            for scene_index, seed in enumerate(seeds[split]):
-                try:
-                    pile = make_pile(seed, config.num_objects, catalog=catalog, layout=layout)
-                except PileGenerationError as exc:
-                    warnings.warn(f"skipping pile seed {seed}: {exc}", RuntimeWarning, stacklevel=2)
+            for scene_index, scene in enumerate(scenes.map(seeds[split])):
+                seed = scene.seed
+                if scene.error is not None:
+                    warnings.warn(f"skipping pile seed {seed}: {scene.error}", RuntimeWarning, stacklevel=2)
                     summary.skipped_seeds.append(seed)
                     bar.update()
                     continue
                 summary.pile_seeds.append(seed)
-                for frame, (gt, removed) in enumerate(_scene_frames(pool, pile, config)):
+                for frame, (gt, removed) in enumerate(scene.frames):
                     stem = f"{len(records):06d}.png"
                     depth_file = f"depth/{stem}" if config.write_depth else None
                     write_rgb(out / split / "images" / stem, gt.rgb)
@@ -327,7 +461,7 @@ def build_sim_dataset(out_dir: Path | str, config: SimDatasetConfig | None = Non
                     record = truth_to_record(
                         gt, f"images/{stem}", depth_file, image_id=len(records) + 1, first_id=next_id,
                         extra={"split": split, "pile_seed": seed, "scene": scene_index, "frame": frame,
-                               "removed": removed, "attempts": pile.attempts})
+                               "removed": removed, "attempts": scene.attempts})
                     next_id += len(gt.instances)
                     summary.num_instances += len(record.instances)
                     records.append(record)
@@ -337,6 +471,7 @@ def build_sim_dataset(out_dir: Path | str, config: SimDatasetConfig | None = Non
                 images=records, categories=categories, info=_info(config, split, summary)))
     bar.close()
     _write_dataset_file(out, config, summaries, categories)
+    (out / BUILD_FILE).unlink()
     return SimDatasetSummary(out_dir=out, splits=summaries, wall_time=time.perf_counter() - t0)
 
 

@@ -33,8 +33,10 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from pilepick.data.coco import AnnotationSet, Category, ImageRecord, InstanceRecord, write_annotations, write_rgb
-from pilepick.data.items import ItemSet, atomic_write_bytes
+from pilepick.core.instance import Instance
+from pilepick.core.io import atomic_write_bytes, write_rgb
+from pilepick.data.coco import AnnotationSet, Category, ImageRecord, InstanceRecord, write_annotations
+from pilepick.data.items import ItemSet
 from pilepick.errors import InvalidArgumentError
 from pilepick.sim.layout import WorkspaceLayout
 from pilepick.sim.occlusion import occlusion_status
@@ -71,6 +73,8 @@ class AugmentConfig:
         blur_sigma: Range of the blending's sigma, pixels.
         rg_prob: Probability of scaling the R and G channels (authors' code: 0.3; paper: none).
         rg_scales: Factors R and G are each drawn from.
+        sv_choices: When non-empty, the S and V scaling draws one factor from these values
+            (the same for S and V; authors' code: {0.5, 2}) instead of ``sv_scale``.
     """
 
     hsv_prob: float = 0.5
@@ -84,8 +88,11 @@ class AugmentConfig:
     blur_sigma: tuple[float, float] = (0.0, 1.0)
     rg_prob: float = 0.0
     rg_scales: tuple[float, ...] = (1.0, 1.5)
+    sv_choices: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
+        if any(not v > 0 for v in self.sv_choices):
+            raise InvalidArgumentError(f"sv_choices {self.sv_choices} must be positive factors")
         for name in ("hsv_prob", "affine_prob", "blur_prob", "rg_prob"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise InvalidArgumentError(f"{name} {getattr(self, name)} must be a probability in [0, 1]")
@@ -99,8 +106,8 @@ class AugmentConfig:
 
     @classmethod
     def authors_code(cls) -> AugmentConfig:
-        """The authors' code's probabilities: colour steps 0.3, blur 0.3, affine 0.8."""
-        return cls(hsv_prob=0.3, rg_prob=0.3, blur_prob=0.3, affine_prob=0.8)
+        """The authors' code's steps: R/G x{1, 1.5} and S, V x{0.5, 2} at p 0.3, blur 0.3, affine 0.8."""
+        return cls(hsv_prob=0.3, rg_prob=0.3, blur_prob=0.3, affine_prob=0.8, sv_choices=(0.5, 2.0))
 
     @classmethod
     def none(cls) -> AugmentConfig:
@@ -126,6 +133,11 @@ class SynthConfig:
         pile_height: Height above the bin floor at which item views are matched in scale, m.
         image_affine: Also transform the whole stacked image (authors' code; off by default).
         image_scale: Range of the whole-image affine's scale.
+        image_prob: Probability of the whole-image steps when ``image_affine`` is on (authors: 0.8).
+        image_color: With the whole-image steps, also apply the colour steps of ``augment``
+            (R/G and S/V scaling) to the whole image, background included (authors' code).
+        stack_until_coverage: Paste until ``coverage_limit`` or ``max_objects`` instead of
+            drawing a count up front (the authors' code; off by default).
         augment: Per-object augmentation.
         camera: Camera of the empty-bin background.
     """
@@ -142,6 +154,18 @@ class SynthConfig:
     image_scale: tuple[float, float] = (0.5, 2.0)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
     camera: str = "top"
+    image_prob: float = 1.0
+    image_color: bool = False
+    stack_until_coverage: bool = False
+
+    @classmethod
+    def authors_code(cls, **changes: Any) -> SynthConfig:
+        """The authors' code's synthesis (``--authors-augmentation``): stack until 90 % coverage
+        or 16 objects, their per-object steps, whole-image colour and affine at p 0.8."""
+        values: dict[str, Any] = dict(augment=AugmentConfig.authors_code(), image_affine=True, image_prob=0.8,
+                                      image_color=True, stack_until_coverage=True)
+        values.update(changes)
+        return cls(**values)
 
     def __post_init__(self) -> None:
         if self.width < 16 or self.height < 16:
@@ -157,6 +181,8 @@ class SynthConfig:
         lo, hi = self.image_scale
         if not 0 < lo <= hi:
             raise InvalidArgumentError(f"image_scale {self.image_scale} must be a positive range")
+        if not 0.0 <= self.image_prob <= 1.0:
+            raise InvalidArgumentError(f"image_prob {self.image_prob} must be a probability in [0, 1]")
 
 
 # --- the background ----------------------------------------------------------------------------
@@ -205,30 +231,23 @@ def render_empty_bin(width: int = 320, height: int = 240, *, layout: WorkspaceLa
 # --- synthetic images --------------------------------------------------------------------------
 
 
-@dataclass
-class SynthInstance:
-    """One pasted object of a synthetic image.
+@dataclass(frozen=True, eq=False, kw_only=True)
+class SynthInstance(Instance):
+    """One pasted object of a synthetic image: an :class:`~pilepick.core.instance.Instance`
+    (``amodal``, the whole pasted mask, is derived) with where it came from.
 
     Attributes:
         class_id: Its class.
-        name: Its class name.
-        view: Which instance image of its class was pasted.
-        paste_index: Its place in the paste order (0 = first = bottom).
-        amodal: (H, W) bool, the whole pasted mask.
         visible: (H, W) bool, where it is the top paste.
+        occluded: (H, W) bool, the part of its pasted mask covered by later pastes.
+        name: Its class name (keyword-only).
+        view: Which instance image of its class was pasted (keyword-only).
+        paste_index: Its place in the paste order, 0 = first = bottom (keyword-only).
     """
 
-    class_id: int
     name: str
     view: int
     paste_index: int
-    amodal: np.ndarray
-    visible: np.ndarray
-
-    @property
-    def occluded(self) -> np.ndarray:
-        """(H, W) bool, ``amodal & ~visible``."""
-        return self.amodal & ~self.visible
 
 
 @dataclass
@@ -327,15 +346,7 @@ class Synthesizer:
             (2,) float (dx, dy) shift of the paste position, pixels.
         """
         aug = self.config.augment
-        rgb = cut.rgb
-        if rng.random() < aug.rg_prob:
-            factors = np.array([rng.choice(aug.rg_scales), rng.choice(aug.rg_scales), 1.0], np.float32)
-            rgb = np.clip(rgb * factors, 0, 255).astype(np.uint8)
-        if rng.random() < aug.hsv_prob:
-            hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV).astype(np.float32)
-            hsv[..., 1] *= _log_uniform(rng, *aug.sv_scale)
-            hsv[..., 2] *= _log_uniform(rng, *aug.sv_scale)
-            rgb = cv2.cvtColor(np.clip(hsv, 0, 255).astype(np.uint8), cv2.COLOR_HSV2RGB)
+        rgb = self._colour(cut.rgb, rng)
         alpha = cut.mask.astype(np.float32)
         premult = rgb.astype(np.float32) * alpha[..., None]
         scale, angle, shear, shift = 1.0, 0.0, 0.0, np.zeros(2)
@@ -354,6 +365,23 @@ class Synthesizer:
                 alpha = cv2.GaussianBlur(alpha, (0, 0), sigma)
         return premult, alpha, hard, shift
 
+    def _colour(self, rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The colour steps of ``config.augment`` on an ``(h, w, 3) uint8`` image."""
+        aug = self.config.augment
+        if rng.random() < aug.rg_prob:
+            factors = np.array([rng.choice(aug.rg_scales), rng.choice(aug.rg_scales), 1.0], np.float32)
+            rgb = np.clip(rgb * factors, 0, 255).astype(np.uint8)
+        if rng.random() < aug.hsv_prob:
+            hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV).astype(np.float32)
+            if aug.sv_choices:
+                factor = float(rng.choice(aug.sv_choices))
+                hsv[..., 1:] *= factor
+            else:
+                hsv[..., 1] *= _log_uniform(rng, *aug.sv_scale)
+                hsv[..., 2] *= _log_uniform(rng, *aug.sv_scale)
+            rgb = cv2.cvtColor(np.clip(hsv, 0, 255).astype(np.uint8), cv2.COLOR_HSV2RGB)
+        return rgb
+
     # --- one image ---------------------------------------------------------------------------
 
     def generate(self, rng: np.random.Generator) -> SynthImage:
@@ -365,7 +393,8 @@ class Synthesizer:
         top = np.full((h, w), -1, dtype=np.int32)
         covered = np.zeros((h, w), dtype=bool)
         pasted: list[tuple[_Cutout, np.ndarray]] = []
-        count = int(rng.integers(cfg.min_objects, cfg.max_objects + 1))
+        count = cfg.max_objects if cfg.stack_until_coverage else int(rng.integers(cfg.min_objects,
+                                                                                   cfg.max_objects + 1))
         order: list[int] = []
         coverage = 0.0
         while len(pasted) < count and coverage < cfg.coverage_limit:
@@ -384,14 +413,18 @@ class Synthesizer:
             covered |= amodal
             coverage = int(np.count_nonzero(covered & region)) / self._region_area
         amodals = [a for _, a in pasted]
-        if cfg.image_affine:
+        whole = cfg.image_affine and (cfg.image_prob >= 1.0 or rng.random() < cfg.image_prob)
+        if whole:
             canvas, top, amodals = self._image_affine(rng, canvas, top, amodals)
         rgb = np.clip(np.rint(canvas), 0, 255).astype(np.uint8)
+        if whole and cfg.image_color:
+            rgb = self._colour(rgb, rng)
         instances = []
         for k, ((cut, _), amodal) in enumerate(zip(pasted, amodals)):
             visible = top == k
             if visible.any():
-                instances.append(SynthInstance(cut.class_id, cut.name, cut.view, k, amodal, visible))
+                instances.append(SynthInstance(cut.class_id, visible, amodal & ~visible,
+                                               name=cut.name, view=cut.view, paste_index=k))
         return SynthImage(rgb=rgb, instances=instances, num_pasted=len(pasted), coverage=coverage)
 
     def image(self, seed: int, index: int) -> SynthImage:
@@ -434,7 +467,7 @@ class Synthesizer:
         occluded = np.stack([i.occluded for i in image.instances]) if n else np.zeros((0, h, w), bool)
         status = occlusion_status(visible, occluded)
         records = [InstanceRecord(
-            id=first_id + pos, category_id=inst.class_id, amodal=inst.amodal, visible=inst.visible,
+            inst.class_id, inst.visible, inst.occluded, id=first_id + pos,
             occluded_by=[first_id + j for j in status.occluders(pos)],
             extra={"item": inst.name, "view": inst.view, "paste_index": inst.paste_index})
             for pos, inst in enumerate(image.instances)]

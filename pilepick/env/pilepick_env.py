@@ -14,19 +14,29 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pilepick.assets import Catalog, load_catalog
+from pilepick.assets import Catalog, ObjectsSource, load_objects
 from pilepick.assets.robot import ArmConfig, FloatingCupConfig
-from pilepick.env.scoring import EpisodeScores, judge_pick
-from pilepick.errors import InvalidArgumentError, PileGenerationError, UnknownNameError
+from pilepick.env.scoring import EpisodeScores, PickJudgement, judge_pick
+from pilepick.errors import (EpisodeEndedError, InvalidArgumentError, NotCopyableError, PileGenerationError,
+                             UnknownNameError)
 from pilepick.robot.pick import PickResult, pick
+from pilepick.robot.recording import FrameRecorder
 from pilepick.robot.robots import SuctionRobot, make_robot
 from pilepick.sim.ground_truth import GroundTruth, SupportGraph, render_ground_truth
 from pilepick.sim.occlusion import OcclusionStatus
 from pilepick.sim.pile import Pile, make_pile
+from pilepick.sim.camera import CameraModel
 from pilepick.sim.render import DEFAULT_SIZE, SceneRenderer
 
 DIFFICULTIES = ("any", "occluded")
+REWARDS = ("sparse", "shaped")
+RENDER_MODES = (None, "rgb_array", "rgb_array_list")
 MAX_DEPTH = 10.0  # m, upper bound of the depth observation
+
+
+def _is_int(value: Any) -> bool:
+    """An integer that is not a bool (numpy counts ``timedelta64`` as an integer type: not here)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_, np.timedelta64))
 
 
 @dataclass(frozen=True)
@@ -45,6 +55,23 @@ class EnvConfig:
         success_reward: Reward when the target reaches the box.
         pick_cost: Reward subtracted per pick.
         max_pile_tries: Piles tried per reset to meet the difficulty.
+        objects: The object set: None (the committed catalog), a folder (an external set in the
+            obj2mjcf layout, or a generated catalog; see :func:`pilepick.assets.load_objects`) or a
+            loaded :class:`~pilepick.assets.Catalog`.
+        allow_duplicates: Whether a class may appear more than once in a pile (a set with fewer
+            classes than ``num_objects`` needs it).
+        privileged: Put the ground truth (``info["ground_truth"]``) in ``info`` and judge every
+            pick's order. False renders only the observation each step (RGB and depth: several
+            times faster, and about 1.5 MB less per step through vector-env pipes); the order
+            scores (``order_correct``, ``unnecessary_picks``, ``premature_target_picks``) are then
+            None, and the ``shaped`` reward is not available.
+        reward: ``sparse`` (default): ``success_reward`` when the target reaches the box, minus
+            ``pick_cost`` per pick. ``shaped``: the same, minus ``order_penalty`` for each pick that
+            breaks the picking order (removes an object that is not a required obstacle, lifts
+            nothing, or goes for the target while it is occluded).
+        order_penalty: Penalty of the ``shaped`` reward per order-breaking pick.
+        render_every: With ``render_mode="rgb_array_list"``: control ticks (of 0.01 s) between
+            the frames of the arm's motion that :meth:`PilePickEnv.render` returns.
     """
 
     num_objects: int = 10
@@ -57,6 +84,12 @@ class EnvConfig:
     success_reward: float = 1.0
     pick_cost: float = 0.02
     max_pile_tries: int = 20
+    objects: ObjectsSource = None
+    allow_duplicates: bool = False
+    privileged: bool = True
+    reward: str = "sparse"
+    order_penalty: float = 0.1
+    render_every: int = 10
 
     def __post_init__(self) -> None:
         if self.difficulty not in DIFFICULTIES:
@@ -65,6 +98,15 @@ class EnvConfig:
             raise UnknownNameError(f"unknown robot {self.robot!r}; expected 'arm' or 'floating'")
         if self.num_objects < 1:
             raise InvalidArgumentError(f"num_objects {self.num_objects} must be >= 1")
+        if self.reward not in REWARDS:
+            raise UnknownNameError(f"unknown reward {self.reward!r}; expected one of {REWARDS}")
+        if self.reward == "shaped" and not self.privileged:
+            raise InvalidArgumentError("reward 'shaped' judges each pick on the ground truth: it needs privileged=True")
+        for name in ("width", "height", "render_every"):
+            if not _is_int(getattr(self, name)) or getattr(self, name) < 1:
+                raise InvalidArgumentError(f"{name} {getattr(self, name)!r} must be an integer >= 1")
+        if self.pick_budget is not None and (not _is_int(self.pick_budget) or self.pick_budget < 1):
+            raise InvalidArgumentError(f"pick_budget {self.pick_budget!r} must be None or an integer >= 1")
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,47 +162,75 @@ class _Episode:
     budget: int
     pile_seed: int
     bin_mask: np.ndarray  # (H, W) int8, see PilePickEnv
+    camera: CameraModel  # the top camera (fixed)
+    rgb: np.ndarray  # (H, W, 3) uint8, the top camera now
+    depth: np.ndarray  # (H, W) float32 metres, the top camera now
     scores: EpisodeScores = field(default_factory=EpisodeScores)
-    truth: GroundTruth | None = None
+    truth: GroundTruth | None = None  # now; None when the env is not privileged (after reset)
     last_pick: PickResult | None = None
+    ended: bool = False  # terminated or truncated: step() refuses until reset()
+    frames: list[np.ndarray] = field(default_factory=list)  # rgb_array_list frames not yet rendered
 
 
 class PilePickEnv(gym.Env):
     """Target retrieval from a pile with a suction robot.
 
-    Observation: ``{"rgb": (H, W, 3) uint8, "depth": (H, W) float32 metres, "target": class id,
+    Observation: ``{"rgb": (H, W, 3) uint8, "depth": (H, W, 1) float32 metres (the image
+    convention: one channel), "target": class id,
     "bin_mask": (H, W) int8}`` from the top camera. ``bin_mask`` is 1 on the pixels that see the
     source bin's floor (its interior, projected at floor height): what a calibrated cell knows
     of its bin, the same in every step, with nothing about the objects.
-    Action: the pixel to pick, ``MultiDiscrete([H, W])`` as (row, col).
-    Reward: ``success_reward`` when the target reaches the box, minus ``pick_cost`` per pick.
+    Action: the pixel to pick, ``MultiDiscrete([H, W])`` as (row, col): two integers (not bools),
+    e.g. a list, tuple or integer array; anything else raises :class:`InvalidArgumentError`.
+    Reward (``EnvConfig.reward``): ``sparse``: ``success_reward`` (1) when the target reaches the
+    box, minus ``pick_cost`` (0.02) per pick, so an episode returns ``1 - 0.02 * picks`` on
+    success and ``-0.02 * picks`` otherwise; ``shaped``: also minus ``order_penalty`` per pick
+    that breaks the picking order (see :mod:`pilepick.env.scoring`).
+    The episode terminates when the target lies in the box and is truncated after the pick
+    budget, when the source bin is empty or when the target left the bin elsewhere; stepping
+    after either raises :class:`EpisodeEndedError` until ``reset()``.
+
+    Render modes: ``rgb_array`` (the oblique camera now) and ``rgb_array_list`` (the frames of
+    the arm's motion since the last ``render()``, one every ``render_every`` control ticks, and
+    the end of each pick: a video of the picks, e.g. for ``RecordVideo``).
 
     ``reset(seed=..., options={...})`` options: ``num_objects``, ``classes`` (names or ids),
     ``target`` (a class name or id among the pile's), ``difficulty`` (``any`` | ``occluded``).
 
-    ``info``: ``ground_truth`` (a :class:`StateTruth`: privileged state of the objects still in
-    the source bin), ``target_index`` (position of the target in it, or -1 when it has left the
+    ``info``: ``is_success`` (the target is in the box; what SB3's Monitor and EvalCallback read),
+    ``ground_truth`` (a :class:`StateTruth`: privileged state of the objects still in the source
+    bin; left out with ``privileged=False``), ``target_index`` (position of the target in it, or -1 when it has left the
     bin), ``pile_seed``, ``pick`` (the last :class:`~pilepick.robot.pick.PickResult`), ``scores``
     (see :mod:`pilepick.env.scoring`). Everything in ``info`` and the observation is
     deterministic given the reset seed and the actions (the pick's ``wall_time`` is left out of
     its equality).
+
+    Rendering contexts belong to the process that made them: make the env in each worker (as
+    gymnasium's vector envs do). A process forked from one that had rendered cannot render
+    (:class:`~pilepick.errors.RenderContextError`, at once, not a hang). The env cannot be
+    copied (:class:`~pilepick.errors.NotCopyableError`): make another with the same config.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 10}
 
     def __init__(self, config: EnvConfig | None = None, render_mode: str | None = None,
                  catalog: Catalog | None = None, **overrides: Any) -> None:
         super().__init__()
         base = config or EnvConfig()
         self.config = EnvConfig(**{**base.__dict__, **overrides}) if overrides else base
-        if render_mode not in (None, "rgb_array"):
-            raise UnknownNameError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
+        if render_mode not in RENDER_MODES:
+            raise UnknownNameError(f"unknown render_mode {render_mode!r}; expected one of {RENDER_MODES}")
         self.render_mode = render_mode
-        self.catalog = catalog if catalog is not None else load_catalog()
+        if catalog is not None and self.config.objects is not None:
+            raise InvalidArgumentError("give catalog or objects, not both (objects= takes a Catalog too)")
+        self.catalog = load_objects(catalog if catalog is not None else self.config.objects)
+        # what a learned perception checks its classes against (public, not privileged)
+        self._catalog_info = {"root": str(self.catalog.root), "fingerprint": self.catalog.fingerprint,
+                              "classes": self.catalog.classes}
         h, w = self.config.height, self.config.width
         self.observation_space = spaces.Dict({
             "rgb": spaces.Box(0, 255, (h, w, 3), np.uint8),
-            "depth": spaces.Box(0.0, MAX_DEPTH, (h, w), np.float32),
+            "depth": spaces.Box(0.0, MAX_DEPTH, (h, w, 1), np.float32),
             "target": spaces.Discrete(max(o.class_id for o in self.catalog) + 1),
             "bin_mask": spaces.MultiBinary([h, w]),
         })
@@ -169,7 +239,11 @@ class PilePickEnv(gym.Env):
 
     # ----------------------------------------------------------------- reset
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
-        super().reset(seed=seed)
+        if seed is not None and (not _is_int(seed) or seed < 0):
+            raise InvalidArgumentError(f"seed {seed!r} must be None or an integer >= 0")
+        if options is not None and not isinstance(options, dict):
+            raise InvalidArgumentError(f"options must be a dict or None, got {type(options).__name__}")
+        super().reset(seed=None if seed is None else int(seed))
         options = dict(options or {})
         unknown = set(options) - {"num_objects", "classes", "target", "difficulty"}
         if unknown:
@@ -184,7 +258,7 @@ class PilePickEnv(gym.Env):
             pile_seed = int(self.np_random.integers(2**31 - 1))
             pile = make_pile(pile_seed, None if options.get("classes") else options.get("num_objects",
                              self.config.num_objects), options.get("classes"), catalog=self.catalog,
-                             robot=robot_config)
+                             robot=robot_config, allow_duplicates=self.config.allow_duplicates)
             renderer = SceneRenderer(pile.scene, self.config.width, self.config.height)
             truth = render_ground_truth(renderer)
             target = self._choose_target(truth, options.get("target"), difficulty)
@@ -197,7 +271,10 @@ class PilePickEnv(gym.Env):
         budget = self.config.pick_budget or len(pile.scene.instances)
         bin_mask = truth.camera.polygon_mask(pile.scene.layout.source_bin.floor_corners()).astype(np.int8)
         self._episode = _Episode(pile=pile, robot=make_robot(pile.scene), renderer=renderer, target=target,
-                                 budget=budget, pile_seed=pile_seed, bin_mask=bin_mask, truth=truth)
+                                 budget=budget, pile_seed=pile_seed, bin_mask=bin_mask, camera=truth.camera,
+                                 rgb=truth.rgb, depth=truth.depth, truth=truth if self.config.privileged else None)
+        if self.render_mode == "rgb_array_list":
+            self._episode.frames.append(renderer.rgb("oblique"))
         return self._observation(), self._info()
 
     def _choose_target(self, truth: GroundTruth, wanted: str | int | None, difficulty: str) -> int | None:
@@ -218,34 +295,72 @@ class PilePickEnv(gym.Env):
     # ------------------------------------------------------------------ step
     def step(self, action: Any) -> tuple[dict, float, bool, bool, dict]:
         ep = self._require_episode()
+        if ep.ended:
+            raise EpisodeEndedError(f"the episode ended after {ep.scores.num_picks} picks (terminated or "
+                                    "truncated): call reset() before step()")
         row, col = self._check_action(action)
-        truth = ep.truth
-        assert truth is not None
-        positions = {inst.index: p for p, inst in enumerate(truth.instances)}
-        target_pos = positions.get(ep.target)
-        seen = int(truth.instance_map[row, col])
-        result = pick(ep.robot, (row, col), truth.depth, truth.camera,
-                      destination=lambda k: "target_box" if k == ep.target else "obstacle_bin")
+        result = self._pick(ep, row, col)
         in_box = ep.pile.scene.layout.target_box.contains(
             ep.pile.scene.data.xipos[ep.pile.scene.instances[ep.target].body_id])
-        if target_pos is not None:
-            judgement = judge_pick(truth.occlusion, target_pos, positions.get(result.picked) if result.picked is not None
-                                   else None, positions.get(seen))
+        judgement = self._judge(ep, row, col, result)
+        if judgement is not None:
             ep.scores.add(judgement, len(result.dragged), result.sim_time, in_box)
+        else:
+            ep.scores.add_unjudged(result.picked is None, len(result.dragged), result.sim_time, in_box)
         ep.last_pick = result
         remaining = self._in_source_bin()
-        ep.truth = render_ground_truth(ep.renderer, indices=remaining)
+        if self.config.privileged:
+            ep.truth = render_ground_truth(ep.renderer, indices=remaining)
+            ep.rgb, ep.depth = ep.truth.rgb, ep.truth.depth
+        else:
+            ep.rgb, ep.depth = ep.renderer.rgb("top"), ep.renderer.depth("top")
         reward = (self.config.success_reward if in_box else 0.0) - self.config.pick_cost
+        if self.config.reward == "shaped" and judgement is not None and judgement.breaks_order:
+            reward -= self.config.order_penalty
         terminated = bool(in_box)
         target_lost = ep.target not in remaining  # and not in the box: it cannot succeed any more
         truncated = not terminated and (ep.scores.num_picks >= ep.budget or not remaining or target_lost)
+        ep.ended = terminated or truncated
         return self._observation(), float(reward), terminated, bool(truncated), self._info()
 
+    def _pick(self, ep: _Episode, row: int, col: int) -> PickResult:
+        """Pick at (row, col); with ``rgb_array_list``, film the motion into ``ep.frames``."""
+        recorder = None
+        if self.render_mode == "rgb_array_list":
+            recorder = FrameRecorder(ep.renderer, "oblique", every=self.config.render_every)
+            recorder.attach(ep.robot)
+        try:
+            return pick(ep.robot, (row, col), ep.depth, ep.camera,
+                        destination="obstacle_bin", overrides={ep.target: "target_box"})
+        finally:
+            if recorder is not None:
+                recorder.detach(ep.robot)
+                recorder.capture()
+                ep.frames.extend(recorder.frames)
+
+    def _judge(self, ep: _Episode, row: int, col: int, result: PickResult) -> PickJudgement | None:
+        """The pick judged on the ground truth before it; None without privileged ground truth."""
+        truth = ep.truth
+        if truth is None:
+            return None
+        positions = {inst.index: p for p, inst in enumerate(truth.instances)}
+        target_pos = positions.get(ep.target)
+        if target_pos is None:  # cannot happen: the episode ends when the target leaves the bin
+            return None
+        lifted = positions.get(result.picked) if result.picked is not None else None
+        return judge_pick(truth.occlusion, target_pos, lifted, positions.get(int(truth.instance_map[row, col])))
+
     def _check_action(self, action: Any) -> tuple[int, int]:
-        a = np.asarray(action)
+        if isinstance(action, (list, tuple)) and any(not _is_int(v) for v in action):
+            raise InvalidArgumentError(f"action must be two integers (row, col), not bools or other types; got "
+                                       f"{action!r:.200}")
+        try:
+            a = np.asarray(action)
+        except (ValueError, TypeError) as exc:  # ragged or unconvertible
+            raise InvalidArgumentError(f"action must be two integers (row, col); got {action!r:.200} ({exc})") from None
         if a.shape != (2,):
             raise InvalidArgumentError(f"action must have shape (2,) = (row, col), got shape {a.shape}")
-        if not np.issubdtype(a.dtype, np.integer):
+        if a.dtype.kind not in "iu":  # not bool ('b'), timedelta64 ('m'), float, object, ...
             raise InvalidArgumentError(f"action must be integers (row, col), got dtype {a.dtype}")
         h, w = self.config.height, self.config.width
         if not (0 <= a[0] < h and 0 <= a[1] < w):
@@ -253,9 +368,7 @@ class PilePickEnv(gym.Env):
         return int(a[0]), int(a[1])
 
     def _in_source_bin(self) -> list[int]:
-        scene = self._require_episode().pile.scene
-        return [i.index for i in scene.instances
-                if not scene.is_parked(i.index) and scene.layout.source_bin.contains(scene.data.xipos[i.body_id])]
+        return self._require_episode().pile.scene.in_source_bin()
 
     # ------------------------------------------------------- obs, info, render
     def _require_episode(self) -> _Episode:
@@ -265,23 +378,24 @@ class PilePickEnv(gym.Env):
 
     def _observation(self) -> dict:
         ep = self._require_episode()
-        truth = ep.truth
-        assert truth is not None
-        return {"rgb": truth.rgb, "depth": np.clip(truth.depth, 0.0, MAX_DEPTH).astype(np.float32),
+        return {"rgb": ep.rgb, "depth": np.clip(ep.depth, 0.0, MAX_DEPTH).astype(np.float32)[..., None],
                 "target": np.int64(ep.pile.scene.instances[ep.target].class_id), "bin_mask": ep.bin_mask.copy()}
 
     def _info(self) -> dict:
         ep = self._require_episode()
         truth = ep.truth
-        assert truth is not None
-        indices = [i.index for i in truth.instances]
-        return {
-            "ground_truth": StateTruth.of(truth),
+        indices = [i.index for i in truth.instances] if truth is not None else self._in_source_bin()
+        info = {
+            "is_success": bool(ep.scores.success),
             "target_index": indices.index(ep.target) if ep.target in indices else -1,
             "pile_seed": ep.pile_seed,
             "pick": ep.last_pick,
             "scores": ep.scores.to_dict(),
+            "catalog": self._catalog_info,
         }
+        if truth is not None:
+            info["ground_truth"] = StateTruth.of(truth)
+        return info
 
     @property
     def robot(self) -> SuctionRobot:
@@ -293,10 +407,25 @@ class PilePickEnv(gym.Env):
         """The current episode's renderer."""
         return self._require_episode().renderer
 
-    def render(self) -> np.ndarray | None:
-        if self.render_mode != "rgb_array":
-            return None
-        return self._require_episode().renderer.rgb("oblique")
+    def render(self) -> np.ndarray | list[np.ndarray] | None:
+        """``rgb_array``: (H, W, 3) uint8, the oblique camera now. ``rgb_array_list``: the frames
+        since the last call (the arm's motion of the picks since then), then none until the next
+        step. None without a render mode."""
+        if self.render_mode == "rgb_array":
+            return self._require_episode().renderer.rgb("oblique")
+        if self.render_mode == "rgb_array_list":
+            ep = self._require_episode()
+            frames, ep.frames = ep.frames, []
+            return frames
+        return None
+
+    def __deepcopy__(self, memo: dict) -> PilePickEnv:
+        raise NotCopyableError("PilePickEnv cannot be copied (it holds a MuJoCo simulation and an OpenGL context): "
+                               "make another with PilePickEnv(env.config) or gymnasium.make(...) and reset it with "
+                               "the same seed")
+
+    def __copy__(self) -> PilePickEnv:
+        return self.__deepcopy__({})
 
     def close(self) -> None:
         if self._episode is not None:

@@ -11,6 +11,9 @@ its occluders, ...). The target is *occluded* while it has at least one occluder
 - ``unnecessary_picks``: picks that removed an object that was not a required obstacle.
 - ``premature_target_picks``: picks at the target (lifting it, or aimed at it) while it was occluded.
 - ``collateral``: objects that left the source bin without being the picked one.
+- ``judged``: the picks were judged on the ground truth (False for an environment made with
+  ``privileged=False``: ``order_correct``, ``unnecessary_picks`` and ``premature_target_picks``
+  are then None, as no occlusion graph was rendered).
 - ``sim_time``: simulated seconds of the picks. (Wall-clock time is not a score: it differs between
   runs, and scores are deterministic given the seed and actions; :mod:`pilepick.bench` measures it.)
 """
@@ -83,6 +86,7 @@ class EpisodeScores:
     collateral: int = 0
     sim_time: float = 0.0
     order_broken: bool = False
+    judged: bool = True
 
     def add(self, judgement: PickJudgement, collateral: int, sim_time: float, target_in_box: bool) -> None:
         """Account for one pick."""
@@ -97,5 +101,18 @@ class EpisodeScores:
         self.success = target_in_box
         self.order_correct = self.success and not self.order_broken
 
+    def add_unjudged(self, failed: bool, collateral: int, sim_time: float, target_in_box: bool) -> None:
+        """Account for one pick without its judgement (no ground truth): the order scores become unknown."""
+        self.judged = False
+        self.num_picks += 1
+        self.failed_picks += failed
+        self.collateral += collateral
+        self.sim_time += sim_time
+        self.success = target_in_box
+
     def to_dict(self) -> dict:
-        return asdict(self)
+        out = asdict(self)
+        if not self.judged:
+            for key in ("order_correct", "order_broken", "unnecessary_picks", "premature_target_picks"):
+                out[key] = None
+        return out

@@ -3,6 +3,7 @@
 from pilepick.perception.base import Perceived, PerceivedInstance, Perception, perceived_from_masks
 from pilepick.perception.learned import LearnedPerception
 from pilepick.perception.oracle import OraclePerception
+from pilepick.perception.registry import PERCEPTIONS, check_perception, make_perception
 
 __all__ = ["Perceived", "PerceivedInstance", "Perception", "perceived_from_masks", "LearnedPerception",
-           "OraclePerception"]
+           "OraclePerception", "PERCEPTIONS", "check_perception", "make_perception"]

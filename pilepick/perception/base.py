@@ -10,32 +10,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pilepick.core.instance import Instance
 from pilepick.errors import InvalidArgumentError
 from pilepick.sim.occlusion import DEFAULT_INTER_THRESHOLD, DEFAULT_OCCLUDED_THRESHOLD, OcclusionStatus, occlusion_status
 
 
-@dataclass(frozen=True)
-class PerceivedInstance:
-    """One object as perceived.
-
-    Attributes:
-        class_id: Catalog class id.
-        score: Confidence in [0, 1] (1 for ground truth).
-        visible: (H, W) bool visible mask.
-        occluded: (H, W) bool occluded mask (hidden part of the silhouette).
-    """
-
-    class_id: int
-    score: float
-    visible: np.ndarray
-    occluded: np.ndarray
+#: One object as perceived: the project's one instance type (class id, visible and occluded
+#: ``(H, W) bool`` masks, score in [0, 1], 1 for ground truth). Build it as
+#: ``PerceivedInstance(class_id, visible, occluded, score)``.
+PerceivedInstance = Instance
 
 
 @dataclass(frozen=True)
 class Perceived:
     """All instances of one observation and their occlusion status (indices agree)."""
 
-    instances: tuple[PerceivedInstance, ...]
+    instances: tuple[Instance, ...]
     status: OcclusionStatus
 
     def subset(self, keep: list[int]) -> Perceived:
@@ -68,7 +58,7 @@ def perceived_from_masks(class_ids: np.ndarray, scores: np.ndarray, visible: np.
             f"{len(occluded)} must have the same length")
     status = occlusion_status(visible, occluded, inter_threshold=inter_threshold,
                               occluded_threshold=occluded_threshold)
-    instances = tuple(PerceivedInstance(int(c), float(s), np.asarray(v, bool), np.asarray(o, bool))
+    instances = tuple(Instance(int(c), v, o, float(s))
                       for c, s, v, o in zip(class_ids, scores, visible, occluded))
     return Perceived(instances=instances, status=status)
 

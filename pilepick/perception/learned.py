@@ -2,13 +2,23 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from pilepick.assets.catalog import default_assets_dir
-from pilepick.perception.base import Perceived, Perception
-from pilepick.sim.occlusion import check_threshold
+from pilepick.core.checks import check_threshold
+from pilepick.core.classes import class_mismatches, describe_classes
+from pilepick.errors import CatalogMismatchError
+from pilepick.perception.base import Perceived, Perception, perceived_from_masks
 
-__all__ = ["DEFAULT_WEIGHTS_FILE", "TARGET_SCORE_THRESHOLD", "LearnedPerception", "default_weights_path"]
+if TYPE_CHECKING:
+    from pilepick.segment.model import OcclusionMaskRCNN
+
+__all__ = ["DEFAULT_WEIGHTS_FILE", "TARGET_SCORE_THRESHOLD", "LearnedPerception", "default_weights_path",
+           "predict_perceived"]
 
 #: The shipped relook weights, relative to the assets folder (see assets/weights/MODEL_CARD.md).
 DEFAULT_WEIGHTS_FILE = "weights/relook.pt"
@@ -57,11 +67,51 @@ class LearnedPerception(Perception):
         self.target_score_threshold = (self.score_threshold if target_score_threshold is None
                                        else check_threshold("target_score_threshold", target_score_threshold))
         self.name = self.config.variant
+        self._checked: set[str] = set()
+
+    @property
+    def classes(self) -> dict[int, str] | None:
+        """``{class id: name}`` the weights were trained on (None for weights saved without)."""
+        from pilepick.segment.weights import weights_classes
+
+        return weights_classes(self.metadata)
+
+    def check_catalog(self, classes: Mapping[int, str], source: str = "the env's catalog") -> None:
+        """Raise CatalogMismatchError unless every class the weights know has the same name in
+        ``classes`` (``{class id: name}``, e.g. ``Catalog.classes``); ``source`` names them.
+
+        Weights saved without their classes (older files) cannot be checked and pass.
+        """
+        own = self.classes
+        if own is None:
+            return
+        wrong = class_mismatches(own, classes)
+        if wrong:
+            raise CatalogMismatchError(
+                f"weights {str(self.weights)!r} were trained on {describe_classes(own, 'their classes')}, "
+                f"which {describe_classes(classes, source)} names differently: {', '.join(wrong[:5])}"
+                f"{' ...' if len(wrong) > 5 else ''}; use weights trained on these objects (pilepick train "
+                "--objects DIR) or the objects the weights were trained on")
 
     def perceive(self, observation: dict, info: dict) -> Perceived:
-        from pilepick.segment.model import predict_perceived
-
+        catalog = info.get("catalog") if isinstance(info, dict) else None
+        if catalog is not None and catalog["fingerprint"] not in self._checked:
+            self.check_catalog(catalog["classes"], f"the env's catalog {catalog['root']!r}")
+            self._checked.add(catalog["fingerprint"])
         target = observation.get("target")  # no target (e.g. plain images): one threshold
         lower = None if target is None else {int(target): min(self.score_threshold, self.target_score_threshold)}
         return predict_perceived(self.model, observation["rgb"], score_threshold=self.score_threshold,
                                  class_thresholds=lower)
+
+
+def predict_perceived(model: OcclusionMaskRCNN, rgb: np.ndarray, *, score_threshold: float = 0.0,
+                      class_thresholds: Mapping[int, float] | None = None) -> Perceived:
+    """Run ``model`` on one ``(H, W, 3) uint8`` RGB image and return a :class:`Perceived`.
+
+    The detections are those of :func:`pilepick.segment.model.predict_image` (same thresholds);
+    their occlusion status comes from :func:`pilepick.perception.base.perceived_from_masks`.
+    """
+    from pilepick.segment.model import predict_image  # torch is imported only when used
+
+    pred = predict_image(model, rgb, score_threshold=score_threshold, class_thresholds=class_thresholds)
+    return perceived_from_masks(pred.class_ids, pred.scores, pred.visible, pred.occluded)

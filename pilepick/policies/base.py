@@ -11,7 +11,11 @@ import numpy as np
 
 from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perceived
-from pilepick.policies.pixels import highest_mask, pick_pixel, unexplained_regions
+from pilepick.policies.filters import authors_filter
+from pilepick.policies.pixels import SURFACES, depth_image, highest_mask, pick_pixel, unexplained_regions
+
+#: Default of :func:`~pilepick.policies.pixels.pick_pixel`'s ``surface`` for every policy.
+DEFAULT_SURFACE = "median"
 
 
 class Policy(ABC):
@@ -21,6 +25,12 @@ class Policy(ABC):
     pixel is then the instance's :func:`~pilepick.policies.pixels.pick_pixel`, away from the
     pixels already picked in this episode (so a failed pick is retried elsewhere). :meth:`act`
     adds what every policy needs when perception is imperfect (see there).
+
+    Args:
+        surface: where on an instance's mask to pick (:data:`~pilepick.policies.pixels.SURFACES`):
+            a depth band around its median depth (default) or around its highest pixel.
+        filters: apply the authors' clean-up of the perceived instances first
+            (:func:`~pilepick.policies.filters.authors_filter`).
     """
 
     name: str = "policy"
@@ -28,7 +38,10 @@ class Policy(ABC):
     max_failed_picks: int = 2  # failed picks inside an instance before it is set aside
     unchanged_depth: float = 0.005  # metres: a pick pixel whose depth moved less than this failed
 
-    def __init__(self) -> None:
+    def __init__(self, surface: str = DEFAULT_SURFACE, filters: bool = False) -> None:
+        if surface not in SURFACES:
+            raise InvalidArgumentError(f"surface must be one of {SURFACES}, got {surface!r}")
+        self.surface, self.filters = surface, bool(filters)
         self.reset(0)
 
     def reset(self, seed: int | None = None) -> None:
@@ -56,16 +69,18 @@ class Policy(ABC):
           and ``observation["bin_mask"]``): digging on through objects perception missed;
         * then the set-aside instances are tried again; with nothing at all, the image centre.
         """
-        depth = observation["depth"]
+        depth = depth_image(observation)
         if self._last is not None:
             (row, col), before = self._last
             if abs(float(depth[row, col]) - before) < self.unchanged_depth:
                 self.failed.append((row, col))
+        if self.filters:
+            perceived = perceived.subset(authors_filter(perceived, int(observation["target"])))
         region = self._region(observation, perceived)
         if region is None:
             pixel = (depth.shape[0] // 2, depth.shape[1] // 2)
         else:
-            pixel = pick_pixel(self._untried(region), depth)
+            pixel = pick_pixel(self._untried(region), depth, surface=self.surface)
             self.tried.append(pixel)
         self._last = (pixel, float(depth[pixel]))
         return np.array(pixel, dtype=np.int64)
@@ -97,7 +112,7 @@ class Policy(ABC):
         observation has no ``bin_mask``)."""
         if "bin_mask" not in observation:
             return None
-        depth = observation["depth"]
+        depth = depth_image(observation)
         explained = np.zeros(depth.shape, bool)
         for inst in perceived.instances:
             explained |= inst.visible
@@ -153,7 +168,7 @@ class GreedyPolicy(Policy):
 
     def choose(self, observation: dict, perceived: Perceived) -> int | None:
         target = target_instance(observation, perceived)
-        return target if target is not None else highest(perceived, observation["depth"])
+        return target if target is not None else highest(perceived, depth_image(observation))
 
 
 class HeightPolicy(Policy):
@@ -166,7 +181,7 @@ class HeightPolicy(Policy):
     name = "height"
 
     def choose(self, observation: dict, perceived: Perceived) -> int | None:
-        return highest(perceived, observation["depth"])
+        return highest(perceived, depth_image(observation))
 
 
 class OcclusionPolicy(Policy):
@@ -181,35 +196,80 @@ class OcclusionPolicy(Policy):
 
     Args:
         max_depth: Recursion depth of the obstacle search (the authors' code uses 3).
+        target_gate: when given, the target counts as occluded only if its own occlusion ratio
+            (occluded / amodal area) is at least this (the paper's demo: 0.3; the authors'
+            code: 0.1); below it, the target is picked although it has occluders.
+        surface, filters: as :class:`Policy`.
     """
 
     name = "occlusion"
 
-    def __init__(self, max_depth: int = 3) -> None:
-        super().__init__()
-        if max_depth < 1:
-            raise InvalidArgumentError(f"max_depth {max_depth} must be >= 1")
-        self.max_depth = max_depth
+    def __init__(self, max_depth: int = 3, target_gate: float | None = None, **options: object) -> None:
+        super().__init__(**options)  # type: ignore[arg-type]
+        if isinstance(max_depth, bool) or not isinstance(max_depth, int) or max_depth < 1:
+            raise InvalidArgumentError(f"max_depth {max_depth!r} must be an int >= 1")
+        if target_gate is not None and not 0.0 <= target_gate <= 1.0:
+            raise InvalidArgumentError(f"target_gate {target_gate!r} must be in [0, 1] or None")
+        self.max_depth, self.target_gate = max_depth, target_gate
 
     def choose(self, observation: dict, perceived: Perceived) -> int | None:
-        depth = observation["depth"]
+        depth = depth_image(observation)
         target = target_instance(observation, perceived, visible_only=False)
         if target is None:
             return highest(perceived, depth)
         status = perceived.status
         ancestors = status.ancestors(target, max_depth=self.max_depth)
+        if self.target_gate is not None and _occlusion_ratio(perceived, target) < self.target_gate:
+            ancestors = []
         if not ancestors:
             return target if perceived.instances[target].visible.any() else highest(perceived, depth)
         free = [k for k in ancestors if not status.occluders(k)]
         return highest(perceived, depth, among=free or ancestors)
 
 
+def _occlusion_ratio(perceived: Perceived, k: int) -> float:
+    inst = perceived.instances[k]
+    amodal = int(np.count_nonzero(inst.visible | inst.occluded))
+    return int(np.count_nonzero(inst.occluded)) / amodal if amodal else 0.0
+
+
 POLICIES: dict[str, type[Policy]] = {p.name: p for p in (RandomPolicy, GreedyPolicy, HeightPolicy, OcclusionPolicy)}
 
+#: Options a policy spec may set, with their parsers (see :func:`make_policy`).
+POLICY_OPTIONS = {"surface": str, "filters": lambda v: v.lower() in ("1", "true", "yes", "on"),
+                  "max_depth": int, "target_gate": float}
 
-def make_policy(name: str) -> Policy:
-    """A policy by name: one of ``random``, ``greedy``, ``height``, ``occlusion``."""
+
+def parse_policy_spec(spec: str) -> tuple[str, dict[str, object]]:
+    """``"name"`` or ``"name:key=value,key=value"`` -> (name, options); raises UnknownNameError for
+    an unknown name or option and InvalidArgumentError for a value that does not parse."""
+    name, _, rest = str(spec).partition(":")
+    if name not in POLICIES:
+        raise UnknownNameError(f"unknown policy {name!r}; expected one of {sorted(POLICIES)}")
+    options: dict[str, object] = {}
+    for item in filter(None, rest.split(",")):
+        key, eq, value = item.partition("=")
+        if key not in POLICY_OPTIONS or not eq:
+            raise UnknownNameError(f"policy option {item!r} in {spec!r} is not KEY=VALUE with KEY one of "
+                                   f"{sorted(POLICY_OPTIONS)}")
+        try:
+            options[key] = POLICY_OPTIONS[key](value)
+        except ValueError:
+            raise InvalidArgumentError(f"policy option {key}={value!r} in {spec!r} does not parse") from None
+    return name, options
+
+
+def make_policy(spec: str) -> Policy:
+    """A policy by name, one of ``random``, ``greedy``, ``height``, ``occlusion``, optionally with
+    options: ``"occlusion:surface=top,filters=1,target_gate=0.3,max_depth=3"`` (``surface`` and
+    ``filters`` for every policy, ``max_depth`` and ``target_gate`` for ``occlusion``)."""
+    name, options = parse_policy_spec(spec)
     try:
-        return POLICIES[name]()
-    except KeyError:
-        raise UnknownNameError(f"unknown policy {name!r}; expected one of {sorted(POLICIES)}") from None
+        return POLICIES[name](**options)
+    except TypeError as err:
+        raise InvalidArgumentError(f"policy {name!r} does not take the options of {spec!r}: {err}") from None
+
+
+def check_policy(spec: str) -> None:
+    """Raise UnknownNameError / InvalidArgumentError unless :func:`make_policy` accepts ``spec``."""
+    make_policy(spec)

@@ -9,27 +9,47 @@ import numpy as np
 from pilepick.errors import InvalidArgumentError
 
 
+def depth_image(observation: dict) -> np.ndarray:
+    """(H, W) depth (metres) of an observation, whose ``"depth"`` is (H, W, 1); (H, W) is taken as is."""
+    depth = np.asarray(observation["depth"])
+    return depth[..., 0] if depth.ndim == 3 else depth
+
+
+#: Where :func:`pick_pixel` looks for an object's surface: a depth band around the mask's
+#: median depth (robust to a predicted mask that spills onto a higher neighbour: the spill is a
+#: minority of the pixels) or around its highest pixel.
+SURFACES = ("median", "top")
+
+
 def pick_pixel(visible: np.ndarray, depth: np.ndarray, top_band: float = 0.03,
-               flat_tol: float = 0.003) -> tuple[int, int]:
+               flat_tol: float = 0.003, surface: str = "median") -> tuple[int, int]:
     """The (row, col) to pick an object at.
 
-    Among the object's visible pixels within ``top_band`` metres of its highest one (its top
-    surface), keep those whose depth changes by less than ``flat_tol`` metres to their neighbours
-    (flat), and return the one farthest from the region's border (distance-transform maximum;
-    of a ridge of maxima, the pixel nearest the ridge's middle).
-    Falls back to the top surface, then the whole visible mask, when a set is empty.
+    Among the object's visible pixels within ``top_band`` metres of its surface depth (the
+    mask's depth nearest its median, or with ``surface="top"`` its highest pixel), keep those whose
+    depth changes by less than ``flat_tol`` metres to their neighbours (flat), and return the one
+    farthest from the region's border (distance-transform maximum; of a ridge of maxima, the pixel
+    nearest the ridge's middle).
+    Falls back to the surface band, then the whole visible mask, when a set is empty.
 
     Args:
         visible: (H, W) bool visible mask; must have at least one pixel.
         depth: (H, W) float depth, metres.
+        surface: ``"median"`` or ``"top"`` (see :data:`SURFACES`).
     """
+    if surface not in SURFACES:
+        raise InvalidArgumentError(f"surface must be one of {SURFACES}, got {surface!r}")
     visible = np.asarray(visible, bool)
     if visible.shape != depth.shape or visible.ndim != 2:
         raise InvalidArgumentError(f"visible {visible.shape} and depth {depth.shape} must be equal (H, W) shapes")
     if not visible.any():
         raise InvalidArgumentError("the visible mask is empty: nothing to pick")
     d = np.where(np.isfinite(depth), depth, np.inf).astype(np.float32)
-    top = visible & (d <= d[visible].min() + top_band)
+    values = d[visible]
+    if surface == "top":
+        top = visible & (d <= values.min() + top_band)
+    else:
+        top = visible & (np.abs(d - _median_surface(values)) <= top_band)
     grad = np.maximum(np.abs(cv2.Sobel(d, cv2.CV_32F, 1, 0, ksize=3)), np.abs(cv2.Sobel(d, cv2.CV_32F, 0, 1, ksize=3)))
     flat = top & (grad / 4.0 < flat_tol)  # Sobel 3x3 sums 4 unit differences
     region = next(r for r in (flat, top, visible) if r.any())
@@ -38,6 +58,16 @@ def pick_pixel(visible: np.ndarray, depth: np.ndarray, top_band: float = 0.03,
     rows, cols = np.nonzero(dist >= dist.max() - 0.5)
     k = int(np.argmin((rows - rows.mean()) ** 2 + (cols - cols.mean()) ** 2))
     return int(rows[k]), int(cols[k])
+
+
+def _median_surface(values: np.ndarray) -> float:
+    """The depth (m) among ``values`` nearest their median, the higher (smaller) of a tie: for a
+    mask on two levels of equal area the median lies between them, and no pixel is there."""
+    finite = values[np.isfinite(values)]
+    if not finite.size:
+        return float("inf")
+    gap = np.abs(finite - np.median(finite))
+    return float(finite[gap <= gap.min() + 1e-6].min())
 
 
 def top_depth(visible: np.ndarray, depth: np.ndarray, quantile: float = 0.1) -> float:

@@ -10,8 +10,8 @@ pixel raises.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
-from collections.abc import Callable
 from enum import Enum
 
 import mujoco
@@ -46,6 +46,7 @@ class PickConfig:
     press_depth: float = 0.006  # pressing on after first touch, for a seal
     suction_wait: float = 0.1
     carry_clearance: float = 0.12  # above the highest wall, for the object's lower end
+    held_reach: float = 0.15  # how far a held object may hang below the cup while it is carried
     release_clearance: float = 0.03  # lowest end of the held object above the destination's floor
     release_wait: float = 0.3
     settle_wait: float = 0.3
@@ -72,7 +73,7 @@ class PickResult:
         picked: Instance index of the lifted object, or None.
         picked_name: Its class name.
         destination: Container the object was meant for ("" when nothing was lifted and the
-            destination was to be chosen from the lifted object).
+            destination depended on the lifted object, through ``overrides``).
         placed_in: Container it ended in (``source_bin``, ``obstacle_bin``, ``target_box``), ``floor``,
             or None when nothing was lifted.
         dragged: Other instances that left the source bin during the pick.
@@ -171,12 +172,6 @@ def _where(robot: SuctionRobot, index: int) -> str:
     return "floor"
 
 
-def _in_source(robot: SuctionRobot) -> set[int]:
-    scene = robot.scene
-    return {i.index for i in scene.instances
-            if not scene.is_parked(i.index) and scene.layout.source_bin.contains(scene.data.xipos[i.body_id])}
-
-
 def _wait(robot: SuctionRobot, seconds: float) -> None:
     position, rotation = robot.tool_pose()
     for _ in range(max(1, int(round(seconds / robot.control_dt)))):
@@ -185,7 +180,8 @@ def _wait(robot: SuctionRobot, seconds: float) -> None:
 
 
 def pick(robot: SuctionRobot, pixel: tuple[int, int], depth: np.ndarray, camera: CameraModel,
-         destination: str | Callable[[int], str] = "obstacle_bin", config: PickConfig | None = None) -> PickResult:
+         destination: str = "obstacle_bin", config: PickConfig | None = None, *,
+         overrides: Mapping[int, str] | None = None) -> PickResult:
     """Pick whatever is at ``pixel`` of the top camera and place it in ``destination``.
 
     Args:
@@ -194,42 +190,44 @@ def pick(robot: SuctionRobot, pixel: tuple[int, int], depth: np.ndarray, camera:
         depth: (H, W) float32 depth, metres, from ``camera``.
         camera: The camera model of the depth image.
         destination: ``obstacle_bin`` or ``target_box`` (any container name of the layout but the
-            source bin), or a function of the lifted instance's index that returns one, called once
-            the object is held (e.g. the target to the box, everything else to the obstacle bin).
+            source bin): where the lifted object goes.
         config: Speeds and distances (default: :func:`default_pick_config`).
+        overrides: Instance index -> container name, for the instances that go elsewhere than
+            ``destination`` once lifted (e.g. ``{target: "target_box"}``).
 
     Raises:
         InvalidArgumentError: The pixel is outside the image, not integer, NaN, or has no depth;
-            the destination is unknown.
+            a destination is unknown.
     """
     config = config or default_pick_config(robot)
     t0, sim0, steps0, ik0 = time.perf_counter(), robot.sim_time, robot.physics_steps, robot.ik_iterations
     containers: dict[str, Container] = {c.name: c for c in robot.scene.layout.containers
                                         if c.name != robot.scene.layout.source_bin.name}
-    choose = destination if callable(destination) else (lambda _index: destination)
-    if not callable(destination):
-        _check_destination(destination, containers)
+    overrides = dict(overrides or {})
+    for name in (destination, *overrides.values()):
+        _check_destination(name, containers)
     row, col = camera.check_pixel(*pixel)
     point, normal = surface_at_pixel(depth, camera, row, col, config.normal_window)
-    before = _in_source(robot)
-    result = PickResult(success=False, picked=None, picked_name=None, destination="", placed_in=None,
-                        dragged=[], failure=None, pixel=(row, col), point=point.tolist(), normal=normal.tolist())
+    before = set(robot.scene.in_source_bin())
+    result = PickResult(success=False, picked=None, picked_name=None, destination="" if overrides else destination,
+                        placed_in=None, dragged=[], failure=None, pixel=(row, col), point=point.tolist(),
+                        normal=normal.tolist())
 
-    def destination_of(index: int) -> Container:
-        result.destination = _check_destination(choose(index), containers)
-        return containers[result.destination]
+    def container_for(index: int) -> Container:
+        return containers[overrides.get(index, destination)]
 
-    if not callable(destination):
-        result.destination = destination
-    result.failure = _execute(robot, point, normal, destination_of, config, result)
-    destination = result.destination
+    failure, picked = _execute(robot, point, normal, container_for, config)
+    if picked is not None:
+        result.picked, result.picked_name = picked, robot.scene.instances[picked].name
+        result.destination = overrides.get(picked, destination)
     mujoco.mj_forward(robot.scene.model, robot.scene.data)
     if result.picked is not None:
         result.placed_in = _where(robot, result.picked)
-        if result.failure is None and result.placed_in != destination:
-            result.failure = Failure.DROPPED.value
-    result.success = result.failure is None and result.placed_in == destination
-    result.dragged = sorted(before - _in_source(robot) - {result.picked})
+        if failure is None and result.placed_in != result.destination:
+            failure = Failure.DROPPED.value
+    result.failure = failure
+    result.success = failure is None and result.placed_in == result.destination
+    result.dragged = sorted(before - set(robot.scene.in_source_bin()) - {result.picked})
     result.sim_time = robot.sim_time - sim0
     result.wall_time = time.perf_counter() - t0
     result.physics_steps = robot.physics_steps - steps0
@@ -244,17 +242,22 @@ def _check_destination(name: str, containers: dict[str, Container]) -> str:
 
 
 def _execute(robot: SuctionRobot, point: np.ndarray, normal: np.ndarray,
-             destination_of: Callable[[int], Container], config: PickConfig, result: PickResult) -> str | None:
-    """Run the motion sequence; return a failure value or None. Always ends at home, suction off."""
+             container_for: Callable[[int], Container], config: PickConfig) -> tuple[str | None, int | None]:
+    """Run the motion sequence. Always ends at home, suction off.
+
+    Returns:
+        (failure, picked): a :class:`Failure` value or None, and the index of the instance that
+        was lifted (carried to ``container_for(index)``), or None when nothing was lifted.
+    """
     rotation = approach_rotation(normal, config.max_tilt_deg, reference_x=robot.tool_pose()[1][:, 0])
     axis = rotation[:, 2]  # into the surface
     above = point - axis * config.approach_distance
     bottom = point + axis * config.max_overshoot
     if not (robot.reachable(above, rotation) and robot.reachable(point, rotation)):
         go_home(robot, config.transit_speed)
-        return Failure.UNREACHABLE.value
+        return Failure.UNREACHABLE.value, None
     walls = max(c.wall_height for c in robot.scene.layout.containers)
-    transit_z = walls + config.carry_clearance + 0.15
+    transit_z = walls + config.carry_clearance + config.held_reach
     start, _ = robot.tool_pose()
     waypoints = [np.array([start[0], start[1], max(start[2], transit_z)]),
                  np.array([above[0], above[1], max(above[2], transit_z)]), above]
@@ -263,13 +266,13 @@ def _execute(robot: SuctionRobot, point: np.ndarray, normal: np.ndarray,
             continue  # a transit waypoint out of reach: go straight on to the next one
         if not move_linear(robot, waypoint, rotation, config.transit_speed).arrived:
             go_home(robot, config.transit_speed)
-            return Failure.IK_FAILED.value
+            return Failure.IK_FAILED.value, None
     move_linear(robot, bottom, rotation, config.descend_speed,
                 stop=lambda: bool(robot.touched_instances() or robot.touches_workspace()))
     touched = robot.touched_instances()
     if not touched:
         go_home(robot, config.transit_speed)
-        return Failure.NO_CONTACT.value
+        return Failure.NO_CONTACT.value, None
     robot.set_suction(True)
     here, _ = robot.tool_pose()
     move_linear(robot, here + axis * config.press_depth, rotation, config.descend_speed, settle=False)
@@ -281,19 +284,18 @@ def _execute(robot: SuctionRobot, point: np.ndarray, normal: np.ndarray,
     if not held:
         robot.set_suction(False)
         go_home(robot, config.transit_speed)
-        return Failure.NOT_LIFTED.value
-    result.picked = held[0]
-    result.picked_name = robot.scene.instances[held[0]].name
-    box = destination_of(result.picked)
+        return Failure.NOT_LIFTED.value, None
+    picked = held[0]
+    box = container_for(picked)
     drop = np.array([box.center[0], box.center[1], lift_z])
     move_linear(robot, drop, rotation, config.transit_speed,
-                stop=lambda: result.picked not in robot.touched_instances(max_distance=robot.margin))
-    if result.picked in robot.touched_instances(max_distance=robot.margin):
-        reach = max(robot.scene.instances[result.picked].model.size)  # how far it can hang below the cup
+                stop=lambda: picked not in robot.touched_instances(max_distance=robot.margin))
+    if picked in robot.touched_instances(max_distance=robot.margin):
+        reach = max(robot.scene.instances[picked].model.size)  # how far it can hang below the cup
         move_linear(robot, [drop[0], drop[1], box.floor_z + reach + config.release_clearance], rotation,
                     config.lift_speed)
     robot.set_suction(False)
     _wait(robot, config.release_wait)
     go_home(robot, config.transit_speed)
     _wait(robot, config.settle_wait)
-    return None
+    return None, picked

@@ -7,7 +7,7 @@ from pathlib import Path
 import imageio.v3 as iio
 import numpy as np
 
-from pilepick.data.coco import atomic_write_bytes
+from pilepick.core.io import atomic_write_bytes
 from pilepick.robot.robots import SuctionRobot
 from pilepick.sim.render import SceneRenderer
 

@@ -2,7 +2,7 @@
 
 * :mod:`pilepick.segment.metrics`: PQ over background / visible / occluded masks, mask AP.
 * :mod:`pilepick.segment.config`: :class:`SegmenterConfig` (CPU default and paper presets).
-* :mod:`pilepick.segment.model`: :class:`OcclusionMaskRCNN`, :func:`predict_perceived`.
+* :mod:`pilepick.segment.model`: :class:`OcclusionMaskRCNN`, :func:`predict_image`.
 * :mod:`pilepick.segment.weights`: :func:`save_weights`, :func:`load_weights`.
 * :mod:`pilepick.segment.training`: :func:`train_step`, :class:`SGDConfig`.
 """
@@ -27,7 +27,8 @@ _LAZY = {
     "OcclusionMaskRCNN": "model",
     "build_model": "model",
     "image_to_tensor": "model",
-    "predict_perceived": "model",
+    "ImagePrediction": "model",
+    "predict_image": "model",
     "target_from_masks": "model",
     "SGDConfig": "training",
     "make_sgd": "training",
@@ -45,6 +46,7 @@ def __getattr__(name: str) -> Any:
 
 __all__ = [
     "EvaluationResult",
+    "ImagePrediction",
     "OcclusionInstance",
     "OcclusionMaskRCNN",
     "OcclusionSegmentationEvaluator",
@@ -57,7 +59,7 @@ __all__ = [
     "instances_from_records",
     "load_weights",
     "make_sgd",
-    "predict_perceived",
+    "predict_image",
     "save_weights",
     "target_from_masks",
     "train_step",

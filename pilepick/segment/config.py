@@ -19,12 +19,14 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
+from pilepick.core.checks import check_positive_int  # also importable from here
 from pilepick.errors import InvalidArgumentError
 
 __all__ = ["BACKBONES", "NORMS", "VARIANTS", "SegmenterConfig"]
 
-#: Model variants: stage-1 softmax masks, the same with the mask loss doubled, and relook.
-VARIANTS = ("softmax", "softmax_x2", "relook")
+#: Model variants: stage-1 softmax masks, the same with the mask loss doubled, relook, and the
+#: peer "maskrcnn": torchvision's stock Mask R-CNN, binary visible masks (pilepick.segment.stock).
+VARIANTS = ("softmax", "softmax_x2", "relook", "maskrcnn")
 #: ResNet depths usable as the C4 backbone.
 BACKBONES = ("resnet18", "resnet34", "resnet50", "resnet101")
 #: Normalisation layers: GroupNorm (default; trains from scratch at batch 1-2) or BatchNorm.
@@ -44,7 +46,8 @@ class SegmenterConfig:
     Attributes:
         num_classes: foreground classes K; labels are 1..K (0 is background). The model's
             label is used as the catalog class id.
-        variant: ``"softmax"``, ``"softmax_x2"`` (mask loss x2) or ``"relook"`` (paper).
+        variant: ``"softmax"``, ``"softmax_x2"`` (mask loss x2), ``"relook"`` (paper), or
+            ``"maskrcnn"`` (the stock torchvision peer, :mod:`pilepick.segment.stock`).
         backbone: ResNet depth of the C4 trunk (conv1..res4) and of the res5 head.
         base_width: channels of conv1/res2 (64 = the standard ResNet); smaller values
             narrow every stage proportionally (CPU default 32; tests use less).
@@ -202,12 +205,6 @@ class SegmenterConfig:
 def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
     if value not in choices:
         raise InvalidArgumentError(f"{name} must be one of {choices}, got {value!r}")
-
-
-def check_positive_int(name: str, value: Any) -> None:
-    """Raise InvalidArgumentError naming ``name`` unless ``value`` is an int >= 1 (not a bool)."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise InvalidArgumentError(f"{name} must be an int >= 1, got {value!r}")
 
 
 def _check_fraction(name: str, value: Any) -> None:

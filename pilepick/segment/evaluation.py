@@ -24,6 +24,7 @@ from tqdm import tqdm
 from pilepick.data.dataset import PileDataset, image_to_tensor
 from pilepick.errors import InvalidArgumentError
 from pilepick.segment.metrics import (
+    Background,
     EvaluationResult,
     OcclusionInstance,
     OcclusionSegmentationEvaluator,
@@ -32,7 +33,7 @@ from pilepick.segment.metrics import (
     instances_from_records,
 )
 from pilepick.segment.model import OcclusionMaskRCNN
-from pilepick.sim.occlusion import check_threshold
+from pilepick.core.checks import check_threshold
 
 __all__ = [
     "DEFAULT_SCORE_THRESHOLD",
@@ -81,10 +82,11 @@ def predict_dataset(model: OcclusionMaskRCNN, dataset: PileDataset, indices: Seq
 
 
 def score_predictions(images: Sequence[ImagePredictions], score_threshold: float, *,
-                      variant: Variant = "paper", compute_ap: bool = True) -> EvaluationResult:
+                      variant: Variant = "paper", compute_ap: bool = True,
+                      background: Background = "union_box") -> EvaluationResult:
     """PQ of the detections with ``score >= score_threshold``; mask AP of all of them."""
     check_threshold("score_threshold", score_threshold)
-    pq = OcclusionSegmentationEvaluator(variant=variant, compute_ap=False)
+    pq = OcclusionSegmentationEvaluator(variant=variant, compute_ap=False, background=background)
     ap = OcclusionSegmentationEvaluator(variant=variant, compute_ap=True) if compute_ap else None
     for image in images:
         pq.add(image.gt, [p for p in image.pred if p.score >= score_threshold])
@@ -99,7 +101,7 @@ def score_predictions(images: Sequence[ImagePredictions], score_threshold: float
 def _with_ap(pq: SummaryScores, ap: SummaryScores) -> SummaryScores:
     by_class = {c.class_id: c.ap for c in ap.classes}
     classes = tuple(replace(c, ap=by_class.get(c.class_id)) for c in pq.classes)
-    return replace(pq, classes=classes, map=ap.map, ap50=ap.ap50)
+    return replace(pq, classes=classes, map=ap.map, ap50=ap.ap50, voc_ap50_amodal=ap.voc_ap50_amodal)
 
 
 def choose_score_threshold(images: Sequence[ImagePredictions], grid: Sequence[float] = THRESHOLD_GRID, *,
@@ -121,7 +123,8 @@ def stored_score_threshold(metadata: dict[str, Any]) -> float:
 
 def evaluate_model(model: OcclusionMaskRCNN, dataset: PileDataset, *,
                    score_threshold: float = DEFAULT_SCORE_THRESHOLD, variant: Variant = "paper",
-                   indices: Sequence[int] | None = None, progress: bool = False) -> EvaluationResult:
+                   indices: Sequence[int] | None = None, progress: bool = False,
+                   background: Background = "union_box") -> EvaluationResult:
     """Predict ``dataset``'s images with ``model`` and score them (see the module docstring).
 
     Args:
@@ -132,7 +135,10 @@ def evaluate_model(model: OcclusionMaskRCNN, dataset: PileDataset, *,
             ``"authors"`` (amodal matching, SQ over visible/occluded).
         indices: the images to evaluate (default: all).
         progress: show a tqdm bar.
+        background: the paper variant's background region, ``"union_box"`` (default) or
+            ``"own_boxes"`` (see :mod:`pilepick.segment.metrics`).
     """
     check_threshold("score_threshold", score_threshold)
-    return score_predictions(predict_dataset(model, dataset, indices, progress), score_threshold, variant=variant)
+    return score_predictions(predict_dataset(model, dataset, indices, progress), score_threshold,
+                             variant=variant, background=background)
 

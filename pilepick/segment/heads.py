@@ -30,10 +30,10 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torchvision.models.detection.faster_rcnn import FastRCNNPredictor
 from torchvision.models.detection.roi_heads import RoIHeads, fastrcnn_loss
-from torchvision.ops import roi_align
 
 from pilepick.segment.config import FEATURE_STRIDE, SegmenterConfig
 from pilepick.segment.masks import NUM_MASK_CLASSES, instance_density_map, mask_targets
+from pilepick.segment.roi_pool import roi_align_separable
 
 __all__ = ["OcclusionRoIHeads"]
 
@@ -97,9 +97,23 @@ class OcclusionRoIHeads(RoIHeads):
 
     def roi_features(self, features: Tensor, boxes: list[Tensor]) -> Tensor:
         """RoIAlign ``(B, C, h, w)`` stride-16 features on per-image ``(R_i, 4)`` input-pixel
-        boxes -> ``(sum R_i, C, S, S)``."""
-        return roi_align(features, boxes, self.roi_size, spatial_scale=1.0 / FEATURE_STRIDE,
-                         sampling_ratio=self.sampling_ratio)
+        boxes -> ``(sum R_i, C, S, S)``, in float32 also under autocast (as torchvision's
+        ``roi_align``); :mod:`pilepick.segment.roi_pool` says why it is two matrix products."""
+        return roi_align_separable(features.float(), boxes, self.roi_size, 1.0 / FEATURE_STRIDE,
+                                   self.sampling_ratio)
+
+    def upsample(self, x: Tensor) -> Tensor:
+        """``mask_deconv`` (2x2, stride 2): ``(R, C5, S, S) -> (R, C_m, 2S, 2S)``.
+
+        Computed as a 1x1 convolution to ``4 C_m`` channels and a pixel shuffle: the same
+        function, since the deconvolution's 2x2 output blocks do not overlap, but one matrix
+        product, whose backward is several times faster on the CPU than a transposed
+        convolution's. The parameters stay those of ``mask_deconv``.
+        """
+        w = self.mask_deconv.weight                                       # (C5, C_m, 2, 2)
+        weight = w.permute(1, 2, 3, 0).reshape(w.shape[1] * 4, w.shape[0], 1, 1)
+        bias = self.mask_deconv.bias
+        return F.pixel_shuffle(F.conv2d(x, weight, None if bias is None else bias.repeat_interleave(4)), 2)
 
     def box_outputs(self, res5_out: Tensor) -> tuple[Tensor, Tensor]:
         """``(R, C5, S, S)`` -> class logits ``(R, K + 1)`` and box deltas ``(R, 4 (K + 1))``."""
@@ -108,7 +122,7 @@ class OcclusionRoIHeads(RoIHeads):
     def stage1_logits(self, res5_out: Tensor, labels: Tensor) -> Tensor:
         """``(R, C5, S, S)`` res5 output and ``(R,)`` labels in 1..K -> ``(R, 3, M, M)``
         mask logits of each RoI's label."""
-        x = self.mask_logits(F.relu(self.mask_deconv(res5_out)))
+        x = self.mask_logits(F.relu(self.upsample(res5_out)))
         x = x.view(x.shape[0], self.num_classes, NUM_MASK_CLASSES, *x.shape[2:])
         return x[torch.arange(x.shape[0], device=x.device), labels - 1]
 
@@ -126,7 +140,7 @@ class OcclusionRoIHeads(RoIHeads):
         )
         relook = F.relu(self.relook_conv(torch.cat([density, features], dim=1)))
         x = self.res5(self.roi_features(relook, boxes))
-        return self.relook_logits(F.relu(self.mask_deconv(x)))
+        return self.relook_logits(F.relu(self.upsample(x)))
 
     # --- forward ---------------------------------------------------------------------------
 

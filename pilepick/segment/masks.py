@@ -14,9 +14,9 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 from torch import Tensor
-from torchvision.ops import roi_align
 
 from pilepick.errors import InvalidArgumentError
+from pilepick.segment.roi_pool import roi_align_separable
 
 __all__ = [
     "BACKGROUND",
@@ -131,9 +131,14 @@ def mask_targets(labels: Tensor, boxes: Tensor, matched: Tensor, size: int) -> T
     if boxes.shape[0] == 0:
         return torch.zeros((0, size, size), dtype=torch.int64, device=boxes.device)
     used, inverse = torch.unique(matched, return_inverse=True)
-    one_hot = F.one_hot(labels[used].long(), NUM_MASK_CLASSES).permute(0, 3, 1, 2).to(boxes.dtype)
-    rois = torch.cat([inverse[:, None].to(boxes.dtype), boxes], dim=1)
-    resized = roi_align(one_hot, rois, (size, size), spatial_scale=1.0)
+    used_labels = labels[used]
+    # a comparison per class: cheaper than F.one_hot's scatter and its permuted copy
+    one_hot = torch.stack([used_labels == c for c in range(NUM_MASK_CLASSES)], dim=1).to(boxes.dtype)
+    # RoIAlign (adaptive sampling) of each RoI on its own GT's map, the RoIs grouped by GT
+    order = torch.argsort(inverse, stable=True)
+    groups = [boxes[order[inverse[order] == k]] for k in range(len(used))]
+    resized = torch.empty((boxes.shape[0], NUM_MASK_CLASSES, size, size), dtype=boxes.dtype, device=boxes.device)
+    resized[order] = roi_align_separable(one_hot, groups, size, spatial_scale=1.0, sampling_ratio=0)
     return resized.argmax(dim=1)
 
 

@@ -10,39 +10,50 @@ mask classes, background / visible / occluded:
   The ``"paper"`` variant matches on the **visible** masks (the paper's text); the
   ``"authors"`` variant on the **amodal** masks, visible | occluded (the authors' code).
   The matching IoU is the plain ``|p & g| / |p | g|``, and 0 when both masks are empty, so
-  an instance with an empty matching mask is never matched.
+  an instance with an empty matching mask is never matched. ``"paper"`` falls back to the
+  best GT still free; ``"authors"`` matches VOC-style as the authors' code: a prediction
+  whose best GT (over all GT of its class) is already taken is a false positive.
 * **SQ per true positive (TP).** ``"paper"``: the mean of IoU_background, IoU_visible and
   IoU_occluded (``SQ_multi``). ``"authors"``: the mean of IoU_visible and IoU_occluded.
 * **Mask-class IoU.** Two empty masks of a class (e.g. neither GT nor prediction has an
-  occluded part) agree perfectly: IoU 1. One empty and one not: IoU 0.
-* **Background region.** Over a whole image background IoU would be ~1 for every pair, so
-  it is taken inside a region ``R``: the smallest axis-aligned box holding both the GT and
-  the predicted amodal masks (the bounding box of their union). Background of an instance
-  is ``R & ~amodal``. This follows the authors' practice of scoring per-instance masks
-  cropped to a box, and unlike the GT box alone it is symmetric in GT and prediction and
-  sees every pixel that either calls "object". Visible and occluded IoUs are unchanged by
-  the crop (both masks lie inside ``R``).
+  occluded part) agree perfectly: IoU 1 (``"paper"``); the authors' code returns 0.5 there
+  (its overlap function's empty-union value), so with ``"authors"`` a perfect prediction
+  of an unoccluded object scores SQ 0.75. One empty and one not: IoU 0.
+* **Background region** (``"paper"`` only; the paper leaves it open). Over a whole image
+  background IoU would be ~1 for every pair, so it is taken inside a box.
+  ``background="union_box"`` (default): one region ``R`` for the pair, the smallest
+  axis-aligned box holding both the GT and the predicted amodal masks; background of an
+  instance is ``R & ~amodal``. This is symmetric in GT and prediction and sees every pixel
+  that either calls "object". ``background="own_boxes"``: each instance's background is
+  taken inside its own amodal box, ``box(amodal) & ~amodal`` (as the authors' per-instance
+  labels are cropped to the instance's box). Visible and occluded IoUs are the same either way.
 * **Per class** (classes with neither GT nor predictions are skipped):
   ``DQ = TP / (TP + FP/2 + FN/2)``, ``SQ = sum(SQ per TP) / TP``, ``PQ = SQ * DQ``, and the
   SQs of the visible and the occluded IoUs alone. With no TP, SQ (and its parts) is 0.
   Counts and IoU sums are accumulated over the whole dataset first, then divided: this is
   not a mean of per-image PQs.
-* **Means** (mPQ, mSQ, mDQ, mSQ_visible, mSQ_occluded) are over the evaluated classes.
-  An empty evaluation (no GT and no prediction anywhere) has no class: every mean is then
-  0.0, and ``num_classes`` says 0.
+* **Means** (mPQ, mSQ, mDQ, mSQ_visible, mSQ_occluded) are over the evaluated classes
+  (``"paper"``: every class with GT or predictions; a class with only false positives counts
+  as PQ 0). ``"authors"``: only classes with GT enter the means (the authors' PQ is NaN for
+  the others and their class mean skips NaN); such a class is still listed, with
+  ``in_mean`` False. An empty evaluation has no class: every mean is then 0.0, and
+  ``num_classes`` says 0.
 * **Groups.** The authors evaluate each test video separately and average. Give each image
   a ``group`` key to get one result per group and the mean of each summary number over
   the groups that evaluated at least one class.
 * **Mask AP** of the visible masks: pycocotools ``COCOeval`` (``iouType="segm"``) on RLE
   visible masks, AP@[.5:.95] and AP50 (at most 100 detections per image). A category
   contributes only if it has GT; with no GT at all, AP is 0.0.
+* **VOC AP50 of the amodal masks** (``voc_ap50_amodal``): the authors' ``map``, the number
+  that compares with the paper's mAP column. Per class with GT, detections by score matched
+  VOC-style at amodal IoU >= 0.5 (a detection whose best GT is taken is a false positive),
+  AP = area under the precision envelope (all points, VOC 2010+); mean over classes with GT.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
-import math
 from collections.abc import Hashable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
@@ -52,10 +63,13 @@ from pycocotools import mask as mask_utils
 from pycocotools.coco import COCO
 from pycocotools.cocoeval import COCOeval
 
-from pilepick.data.coco import AnnotationSet, InstanceRecord, as_binary_mask
+from pilepick.core.instance import Instance
+from pilepick.data.coco import AnnotationSet, InstanceRecord
 from pilepick.errors import InvalidArgumentError
 
 __all__ = [
+    "AUTHORS_EMPTY_IOU",
+    "Background",
     "ClassScores",
     "EvaluationResult",
     "ImageMatching",
@@ -64,7 +78,6 @@ __all__ = [
     "OcclusionSegmentationEvaluator",
     "SummaryScores",
     "Variant",
-    "as_occlusion_instances",
     "evaluate",
     "evaluate_annotations",
     "instances_from_records",
@@ -74,63 +87,18 @@ __all__ = [
 
 Variant = Literal["paper", "authors"]
 _VARIANTS = ("paper", "authors")
-_SUMMARY_KEYS = ("mpq", "msq", "mdq", "msq_visible", "msq_occluded", "map", "ap50")
+Background = Literal["union_box", "own_boxes"]
+_BACKGROUNDS = ("union_box", "own_boxes")
+#: The authors' mask IoU when both masks are empty (their overlap function's empty-union value).
+AUTHORS_EMPTY_IOU = 0.5
+_SUMMARY_KEYS = ("mpq", "msq", "mdq", "msq_visible", "msq_occluded", "map", "ap50", "voc_ap50_amodal")
 
 
 # --- instances -------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True, eq=False)
-class OcclusionInstance:
-    """One GT or predicted instance.
-
-    Attributes:
-        class_id: class id, an int >= 1.
-        visible: ``(H, W) bool`` visible mask.
-        occluded: ``(H, W) bool`` occluded (hidden) mask, disjoint from ``visible``.
-        score: confidence used to order predictions; any finite float (1.0 for GT).
-    """
-
-    class_id: int
-    visible: np.ndarray
-    occluded: np.ndarray
-    score: float = 1.0
-
-    def __post_init__(self) -> None:
-        if isinstance(self.class_id, (bool, np.bool_)) or not isinstance(
-            self.class_id, (int, np.integer)
-        ):
-            raise InvalidArgumentError(f"class_id must be an int >= 1, got {self.class_id!r}")
-        if self.class_id < 1:
-            raise InvalidArgumentError(f"class_id must be >= 1, got {self.class_id}")
-        score = float(self.score)
-        if not math.isfinite(score):
-            raise InvalidArgumentError(f"score must be finite, got {self.score!r}")
-        visible = as_binary_mask("visible", self.visible)
-        occluded = as_binary_mask("occluded", self.occluded)
-        if visible.shape != occluded.shape:
-            raise InvalidArgumentError(
-                f"visible {visible.shape} and occluded {occluded.shape} masks must have the same shape"
-            )
-        both = int(np.count_nonzero(visible & occluded))
-        if both:
-            raise InvalidArgumentError(
-                f"{both} pixels are both visible and occluded; expected disjoint masks"
-            )
-        object.__setattr__(self, "class_id", int(self.class_id))
-        object.__setattr__(self, "score", score)
-        object.__setattr__(self, "visible", visible)
-        object.__setattr__(self, "occluded", occluded)
-
-    @property
-    def amodal(self) -> np.ndarray:
-        """``(H, W) bool`` full silhouette, ``visible | occluded``."""
-        return self.visible | self.occluded
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        """``(H, W)`` of the masks."""
-        return self.visible.shape  # type: ignore[return-value]
+#: The metric's instance type is the project's one validated instance type.
+OcclusionInstance = Instance
 
 
 def instances_from_records(
@@ -152,35 +120,31 @@ def instances_from_records(
     ]
 
 
-def as_occlusion_instances(items: Iterable[Any]) -> list[OcclusionInstance]:
-    """Accept :class:`OcclusionInstance`, ``InstanceRecord`` or anything with ``class_id``,
-    ``visible``, ``occluded`` and (optionally) ``score`` attributes, such as
-    :class:`pilepick.perception.base.PerceivedInstance`."""
-    out: list[OcclusionInstance] = []
-    for k, item in enumerate(items):
-        if isinstance(item, OcclusionInstance):
-            out.append(item)
-        elif isinstance(item, InstanceRecord):
-            out.extend(instances_from_records([item]))
-        elif all(hasattr(item, a) for a in ("class_id", "visible", "occluded")):
-            out.append(OcclusionInstance(item.class_id, item.visible, item.occluded,
-                                         getattr(item, "score", 1.0)))
-        else:
+def _checked_instances(items: Iterable[Any], role: str) -> list[OcclusionInstance]:
+    """``items`` as a list, each an :class:`OcclusionInstance` (the project's one instance type,
+    which ``InstanceRecord``, ``PerceivedInstance`` and the ground truth's ``InstanceTruth`` are);
+    ``role`` "gt" or "pred". A prediction must have a score."""
+    out = list(items)
+    for k, item in enumerate(out):
+        if not isinstance(item, Instance):
             raise InvalidArgumentError(
-                f"instance {k} is a {type(item).__name__}; expected an OcclusionInstance, an "
-                "InstanceRecord or an object with class_id, visible and occluded"
+                f"{role} instance {k} is a {type(item).__name__}; expected an OcclusionInstance "
+                "(pilepick.core.instance.Instance)"
             )
+        if role == "pred" and item.score is None:
+            raise InvalidArgumentError(f"pred instance {k} has no score; expected a finite number")
     return out
 
 
 # --- matching one image ----------------------------------------------------------------------
 
 
-def mask_class_iou(a: np.ndarray, b: np.ndarray) -> float:
-    """IoU of two bool masks of one mask class; 1.0 when both are empty."""
+def mask_class_iou(a: np.ndarray, b: np.ndarray, *, empty: float = 1.0) -> float:
+    """IoU of two bool masks of one mask class; ``empty`` (1.0, the authors' code: 0.5) when
+    both are empty."""
     union = int(np.count_nonzero(a | b))
     if union == 0:
-        return 1.0
+        return float(empty)
     return int(np.count_nonzero(a & b)) / union
 
 
@@ -215,19 +179,24 @@ def match_instances(
     *,
     variant: Variant = "paper",
     iou_threshold: float = 0.5,
+    background: Background = "union_box",
 ) -> ImageMatching:
     """Greedy per-class matching of one image's predictions to its GT (see module doc).
 
     Args:
-        gt, pred: instances of one image (anything :func:`as_occlusion_instances` takes),
+        gt, pred: instances of one image (:class:`OcclusionInstance` s; predictions with a score),
             all with masks of one shape ``(H, W)``.
-        variant: ``"paper"`` (match on visible, SQ over bg/visible/occluded) or
-            ``"authors"`` (match on amodal, SQ over visible/occluded).
+        variant: ``"paper"`` (match on visible with fallback to the best free GT, SQ over
+            bg/visible/occluded, empty-vs-empty IoU 1) or ``"authors"`` (the authors' code:
+            match on amodal VOC-style, SQ over visible/occluded, empty-vs-empty IoU 0.5).
         iou_threshold: minimum matching IoU, in (0, 1].
+        background: the background term's region, ``"union_box"`` or ``"own_boxes"``
+            (``"paper"`` only).
     """
     variant = _check_variant(variant)
     iou_threshold = _check_iou_threshold(iou_threshold)
-    gt_i, pred_i = as_occlusion_instances(gt), as_occlusion_instances(pred)
+    background = _check_background(background)
+    gt_i, pred_i = _checked_instances(gt, "gt"), _checked_instances(pred, "pred")
     _check_shapes(gt_i, pred_i)
     matches: list[Match] = []
     matched_gt: set[int] = set()
@@ -244,13 +213,15 @@ def match_instances(
         )
         free = np.ones(len(g_idx), dtype=bool)
         for row, pk in enumerate(p_idx):
-            candidates = np.where(free, ious[row], -1.0)
+            # paper: best free GT; authors (VOC): best GT, a false positive if already taken
+            candidates = np.where(free, ious[row], -1.0) if variant == "paper" else ious[row]
             col = int(np.argmax(candidates))
-            if candidates[col] < iou_threshold:
+            if candidates[col] < iou_threshold or not free[col]:
                 continue
             free[col] = False
             gk = g_idx[col]
-            matches.append(_score_pair(pk, gk, float(ious[row, col]), pred_i[pk], gt_i[gk], variant))
+            matches.append(_score_pair(pk, gk, float(ious[row, col]), pred_i[pk], gt_i[gk], variant,
+                                       background))
             matched_gt.add(gk)
             matched_pred.add(pk)
     return ImageMatching(
@@ -276,15 +247,29 @@ def _iou_matrix(preds: list[np.ndarray], gts: list[np.ndarray]) -> np.ndarray:
 
 
 def _score_pair(
-    pk: int, gk: int, match_iou: float, p: OcclusionInstance, g: OcclusionInstance, variant: str
+    pk: int, gk: int, match_iou: float, p: OcclusionInstance, g: OcclusionInstance, variant: str,
+    background: str = "union_box",
 ) -> Match:
+    empty = 1.0 if variant == "paper" else AUTHORS_EMPTY_IOU
     y0, y1, x0, x1 = _enclosing_box(p.amodal | g.amodal)
     crop = (slice(y0, y1), slice(x0, x1))
-    iou_bg = mask_class_iou(~p.amodal[crop], ~g.amodal[crop])
-    iou_vis = mask_class_iou(p.visible[crop], g.visible[crop])
-    iou_occ = mask_class_iou(p.occluded[crop], g.occluded[crop])
+    if background == "union_box":
+        iou_bg = mask_class_iou(~p.amodal[crop], ~g.amodal[crop], empty=empty)
+    else:
+        iou_bg = mask_class_iou(_own_box_background(p.amodal), _own_box_background(g.amodal), empty=empty)
+    iou_vis = mask_class_iou(p.visible[crop], g.visible[crop], empty=empty)
+    iou_occ = mask_class_iou(p.occluded[crop], g.occluded[crop], empty=empty)
     sq = (iou_bg + iou_vis + iou_occ) / 3.0 if variant == "paper" else (iou_vis + iou_occ) / 2.0
     return Match(pk, gk, match_iou, iou_bg, iou_vis, iou_occ, sq)
+
+
+def _own_box_background(amodal: np.ndarray) -> np.ndarray:
+    """``(H, W) bool``: the pixels of ``amodal``'s bounding box outside it (empty if it is)."""
+    out = np.zeros_like(amodal)
+    if amodal.any():
+        y0, y1, x0, x1 = _enclosing_box(amodal)
+        out[y0:y1, x0:x1] = ~amodal[y0:y1, x0:x1]
+    return out
 
 
 def _enclosing_box(mask: np.ndarray) -> tuple[int, int, int, int]:
@@ -302,7 +287,8 @@ class ClassScores:
     """Scores of one class, as fractions in [0, 1] (counts are ints).
 
     ``ap`` is the class's visible-mask AP@[.5:.95], None when AP was not computed or the
-    class has no GT.
+    class has no GT. ``in_mean``: whether the class enters the means (False only for a class
+    without GT in the ``"authors"`` variant).
     """
 
     class_id: int
@@ -316,6 +302,7 @@ class ClassScores:
     sq_occluded: float
     sq_background: float
     ap: float | None = None
+    in_mean: bool = True
 
 
 @dataclass(frozen=True)
@@ -326,8 +313,12 @@ class SummaryScores:
         variant: ``"paper"`` or ``"authors"``.
         num_images: images evaluated.
         classes: evaluated classes (GT or predictions present), ascending class id.
-        mpq, msq, mdq, msq_visible, msq_occluded: means over ``classes`` (0.0 if none).
-        map, ap50: visible-mask AP@[.5:.95] and AP@0.5; None when not computed.
+        mpq, msq, mdq, msq_visible, msq_occluded: means over the ``classes`` with
+            ``in_mean`` (0.0 if none).
+        map, ap50: visible-mask COCO AP@[.5:.95] and AP@0.5; None when not computed.
+        voc_ap50_amodal: the authors' ``map``, VOC AP at IoU 0.5 on amodal masks (the one
+            that compares with the paper's mAP); None when not computed.
+        background: the background term's region (``"union_box"`` or ``"own_boxes"``).
     """
 
     variant: str
@@ -340,6 +331,8 @@ class SummaryScores:
     msq_occluded: float
     map: float | None = None
     ap50: float | None = None
+    voc_ap50_amodal: float | None = None
+    background: str = "union_box"
 
     @property
     def num_classes(self) -> int:
@@ -350,6 +343,7 @@ class SummaryScores:
         """JSON-serialisable dict; scores are fractions in [0, 1]."""
         return {
             "variant": self.variant,
+            "background": self.background,
             "num_images": self.num_images,
             "num_classes": self.num_classes,
             **{k: getattr(self, k) for k in _SUMMARY_KEYS},
@@ -426,6 +420,8 @@ class _ImageForAP:
     width: int
     gt: list[tuple[int, dict[str, Any]]]  # (class id, visible RLE)
     pred: list[tuple[int, float, dict[str, Any]]]  # (class id, score, visible RLE)
+    gt_amodal: list[dict[str, Any]] = field(default_factory=list)  # amodal RLE, one per gt
+    pred_amodal: list[dict[str, Any]] = field(default_factory=list)  # amodal RLE, one per pred
 
 
 class OcclusionSegmentationEvaluator:
@@ -440,10 +436,12 @@ class OcclusionSegmentationEvaluator:
     """
 
     def __init__(
-        self, *, variant: Variant = "paper", iou_threshold: float = 0.5, compute_ap: bool = True
+        self, *, variant: Variant = "paper", iou_threshold: float = 0.5, compute_ap: bool = True,
+        background: Background = "union_box",
     ) -> None:
         self.variant: str = _check_variant(variant)
         self.iou_threshold = _check_iou_threshold(iou_threshold)
+        self.background: str = _check_background(background)
         self.compute_ap = bool(compute_ap)
         self._tallies: dict[Hashable, dict[int, _Tally]] = {}  # group -> class -> tally
         self._images: list[tuple[Hashable, _ImageForAP | None]] = []
@@ -456,7 +454,7 @@ class OcclusionSegmentationEvaluator:
         """Match one image's predictions to its GT and accumulate the counts.
 
         Args:
-            gt, pred: the image's instances (see :func:`as_occlusion_instances`).
+            gt, pred: the image's instances (see :func:`match_instances`).
             group: the image's group key (e.g. video name); either every image has one or
                 none does.
 
@@ -470,9 +468,10 @@ class OcclusionSegmentationEvaluator:
                 f"{'with' if self._grouped else 'without'} a group; give every image a group or none"
             )
         self._grouped = grouped
-        gt_i, pred_i = as_occlusion_instances(gt), as_occlusion_instances(pred)
+        gt_i, pred_i = _checked_instances(gt, "gt"), _checked_instances(pred, "pred")
         matching = match_instances(gt_i, pred_i, variant=self.variant,  # type: ignore[arg-type]
-                                   iou_threshold=self.iou_threshold)
+                                   iou_threshold=self.iou_threshold,
+                                   background=self.background)  # type: ignore[arg-type]
         tallies = self._tallies.setdefault(group, {})
         for m in matching.matches:
             t = tallies.setdefault(gt_i[m.gt_index].class_id, _Tally())
@@ -513,23 +512,30 @@ class OcclusionSegmentationEvaluator:
         wanted = set(groups)
         images = [im for g, im in self._images if g in wanted]
         per_class_ap: dict[int, float] = {}
-        map_, ap50 = None, None
+        map_, ap50, voc = None, None, None
         if self.compute_ap:
             map_, ap50, per_class_ap = _visible_mask_ap(images)  # type: ignore[arg-type]
+            voc = _voc_amodal_ap50(images, self.iou_threshold)  # type: ignore[arg-type]
+        authors = self.variant == "authors"
         classes = tuple(
-            _class_scores(c, merged[c], per_class_ap.get(c)) for c in sorted(merged)
+            _class_scores(c, merged[c], per_class_ap.get(c),
+                          in_mean=not authors or merged[c].tp + merged[c].fn > 0)
+            for c in sorted(merged)
         )
+        counted = [c for c in classes if c.in_mean]
         return SummaryScores(
             variant=self.variant,
             num_images=len(images),
             classes=classes,
-            mpq=_mean(c.pq for c in classes),
-            msq=_mean(c.sq for c in classes),
-            mdq=_mean(c.dq for c in classes),
-            msq_visible=_mean(c.sq_visible for c in classes),
-            msq_occluded=_mean(c.sq_occluded for c in classes),
+            mpq=_mean(c.pq for c in counted),
+            msq=_mean(c.sq for c in counted),
+            mdq=_mean(c.dq for c in counted),
+            msq_visible=_mean(c.sq_visible for c in counted),
+            msq_occluded=_mean(c.sq_occluded for c in counted),
             map=map_,
             ap50=ap50,
+            voc_ap50_amodal=voc,
+            background=self.background,
         )
 
     @staticmethod
@@ -540,10 +546,12 @@ class OcclusionSegmentationEvaluator:
             width=int(shape[1]),
             gt=[(g.class_id, _rle(g.visible)) for g in gt],
             pred=[(p.class_id, p.score, _rle(p.visible)) for p in pred],
+            gt_amodal=[_rle(g.amodal) for g in gt],
+            pred_amodal=[_rle(p.amodal) for p in pred],
         )
 
 
-def _class_scores(class_id: int, t: _Tally, ap: float | None) -> ClassScores:
+def _class_scores(class_id: int, t: _Tally, ap: float | None, *, in_mean: bool = True) -> ClassScores:
     denominator = t.tp + 0.5 * t.fp + 0.5 * t.fn
     dq = t.tp / denominator if denominator else 0.0
     sq = t.sq / t.tp if t.tp else 0.0
@@ -559,6 +567,7 @@ def _class_scores(class_id: int, t: _Tally, ap: float | None) -> ClassScores:
         sq_occluded=t.occluded / t.tp if t.tp else 0.0,
         sq_background=t.background / t.tp if t.tp else 0.0,
         ap=ap,
+        in_mean=in_mean,
     )
 
 
@@ -573,10 +582,11 @@ def evaluate(
     variant: Variant = "paper",
     iou_threshold: float = 0.5,
     compute_ap: bool = True,
+    background: Background = "union_box",
 ) -> EvaluationResult:
     """Evaluate ``(gt, pred)`` or ``(gt, pred, group)`` tuples, one per image."""
     ev = OcclusionSegmentationEvaluator(variant=variant, iou_threshold=iou_threshold,
-                                        compute_ap=compute_ap)
+                                        compute_ap=compute_ap, background=background)
     for k, item in enumerate(images):
         if len(item) not in (2, 3):
             raise InvalidArgumentError(
@@ -594,6 +604,7 @@ def evaluate_annotations(
     variant: Variant = "paper",
     iou_threshold: float = 0.5,
     compute_ap: bool = True,
+    background: Background = "union_box",
 ) -> EvaluationResult:
     """Evaluate a prediction :class:`~pilepick.data.coco.AnnotationSet` against its GT set.
 
@@ -623,7 +634,7 @@ def evaluate_annotations(
         group = image.extra[group_by]
         items.append((image.instances, predicted, group if isinstance(group, Hashable) else str(group)))
     return evaluate(items, variant=variant, iou_threshold=iou_threshold,  # type: ignore[arg-type]
-                    compute_ap=compute_ap)
+                    compute_ap=compute_ap, background=background)
 
 
 def _images_by_name(which: str, annotations: AnnotationSet) -> dict[str, Any]:
@@ -683,6 +694,57 @@ def _visible_mask_ap(images: list[_ImageForAP]) -> tuple[float, float, dict[int,
     return max(float(stats[0]), 0.0), max(float(stats[1]), 0.0), per_class
 
 
+def _voc_amodal_ap50(images: list[_ImageForAP], iou_threshold: float = 0.5) -> float:
+    """The authors' ``map``: mean over classes with GT of the VOC AP of the amodal masks.
+
+    Per class, detections of every image sorted by score (ties keep input order) are matched
+    VOC-style at ``iou_threshold``: a detection is a TP when its best-IoU GT (same image and
+    class) reaches the threshold and is still free, else an FP. AP is the area under the
+    precision envelope over recall (all points). 0.0 when there is no GT at all.
+    """
+    classes = sorted({c for im in images for c, _ in im.gt})
+    if not classes:
+        return 0.0
+    aps = []
+    for class_id in classes:
+        num_gt = 0
+        scored: list[tuple[float, int, bool]] = []  # (score, order, is TP)
+        for im in images:
+            gts = [rle for (c, _), rle in zip(im.gt, im.gt_amodal) if c == class_id]
+            dets = [(s, rle) for (c, s, _), rle in zip(im.pred, im.pred_amodal) if c == class_id]
+            num_gt += len(gts)
+            dets.sort(key=lambda d: -d[0])
+            if not dets:
+                continue
+            if gts:
+                ious = np.asarray(mask_utils.iou([d[1] for d in dets], gts, [0] * len(gts)), float)
+                ious = ious.reshape(len(dets), len(gts))
+            taken = np.zeros(len(gts), dtype=bool)
+            for row, (score, _) in enumerate(dets):
+                tp = False
+                if gts:
+                    col = int(np.argmax(ious[row]))
+                    tp = bool(ious[row, col] >= iou_threshold and not taken[col])
+                    taken[col] |= tp
+                scored.append((score, len(scored), tp))
+        aps.append(_voc_ap(scored, num_gt))
+    return float(np.mean(aps))
+
+
+def _voc_ap(scored: list[tuple[float, int, bool]], num_gt: int) -> float:
+    """All-point VOC AP of detections ``(score, order, is TP)`` against ``num_gt`` GT."""
+    if not scored:
+        return 0.0
+    scored.sort(key=lambda d: (-d[0], d[1]))
+    tp = np.cumsum([d[2] for d in scored], dtype=np.float64)
+    fp = np.cumsum([not d[2] for d in scored], dtype=np.float64)
+    recall = np.concatenate([[0.0], tp / num_gt, [1.0]])
+    precision = np.concatenate([[0.0], tp / (tp + fp), [0.0]])
+    precision = np.maximum.accumulate(precision[::-1])[::-1]
+    steps = np.flatnonzero(recall[1:] != recall[:-1])
+    return float(np.sum((recall[steps + 1] - recall[steps]) * precision[steps + 1]))
+
+
 # --- checks ----------------------------------------------------------------------------------
 
 
@@ -690,6 +752,12 @@ def _check_variant(variant: str) -> str:
     if variant not in _VARIANTS:
         raise InvalidArgumentError(f"variant must be one of {_VARIANTS}, got {variant!r}")
     return variant
+
+
+def _check_background(background: str) -> str:
+    if background not in _BACKGROUNDS:
+        raise InvalidArgumentError(f"background must be one of {_BACKGROUNDS}, got {background!r}")
+    return background
 
 
 def _check_iou_threshold(value: float) -> float:

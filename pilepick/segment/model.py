@@ -21,6 +21,7 @@ Pieces from torchvision: ``GeneralizedRCNNTransform`` (normalise, resize, batch)
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -31,18 +32,18 @@ from torchvision.models.detection.transform import GeneralizedRCNNTransform, res
 
 from pilepick.data.dataset import image_to_tensor
 from pilepick.errors import InvalidArgumentError
-from pilepick.perception.base import Perceived, perceived_from_masks
 from pilepick.segment.backbone import build_resnet_parts
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.heads import OcclusionRoIHeads
 from pilepick.segment.masks import OCCLUDED, VISIBLE, label_maps, paste_mask_labels
 
 __all__ = [
+    "ImagePrediction",
     "OcclusionMaskRCNN",
     "RPNHiddenHead",
     "build_model",
     "image_to_tensor",
-    "predict_perceived",
+    "predict_image",
     "target_from_masks",
 ]
 
@@ -219,18 +220,36 @@ def _last(flags: Tensor) -> Tensor:
     return flags.shape[1] - 1 - flags.flip(1).float().argmax(dim=1)
 
 
-# --- perception ------------------------------------------------------------------------------
+# --- prediction ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ImagePrediction:
+    """The kept detections of one image, as numpy arrays (N detections, image H x W pixels).
+
+    Attributes:
+        class_ids: ``(N,) int64`` class ids (the model's labels, 1..K).
+        scores: ``(N,) float64`` detection scores in [0, 1].
+        visible: ``(N, H, W) bool`` visible masks.
+        occluded: ``(N, H, W) bool`` occluded masks (disjoint from each instance's visible mask).
+    """
+
+    class_ids: np.ndarray
+    scores: np.ndarray
+    visible: np.ndarray
+    occluded: np.ndarray
 
 
 @torch.no_grad()
-def predict_perceived(model: OcclusionMaskRCNN, rgb: np.ndarray, *, score_threshold: float = 0.0,
-                      class_thresholds: Mapping[int, float] | None = None) -> Perceived:
-    """Run ``model`` on one ``(H, W, 3) uint8`` RGB image and return a :class:`Perceived`.
+def predict_image(model: OcclusionMaskRCNN, rgb: np.ndarray, *, score_threshold: float = 0.0,
+                  class_thresholds: Mapping[int, float] | None = None) -> ImagePrediction:
+    """Run ``model`` on one ``(H, W, 3) uint8`` RGB image and return its kept detections.
 
     Detections with ``score >= score_threshold`` are kept, or, for a class id in
     ``class_thresholds``, with a score of at least its own threshold (the model already drops
     those <= ``config.score_thresh``). The model's label is the class id. The model's train/eval
-    mode is restored afterwards.
+    mode is restored afterwards. :func:`pilepick.perception.learned.predict_perceived` turns the
+    result into a ``Perceived`` (instances and their occlusion status).
     """
     image = image_to_tensor(rgb)
     was_training = model.training
@@ -243,9 +262,9 @@ def predict_perceived(model: OcclusionMaskRCNN, rgb: np.ndarray, *, score_thresh
     for class_id, threshold in (class_thresholds or {}).items():
         thresholds[det["labels"] == class_id] = threshold
     keep = det["scores"] >= thresholds
-    return perceived_from_masks(
-        det["labels"][keep].numpy(),
-        det["scores"][keep].numpy().astype(np.float64),
-        det["visible_masks"][keep].numpy(),
-        det["occluded_masks"][keep].numpy(),
+    return ImagePrediction(
+        class_ids=det["labels"][keep].numpy(),
+        scores=det["scores"][keep].numpy().astype(np.float64),
+        visible=det["visible_masks"][keep].numpy(),
+        occluded=det["occluded_masks"][keep].numpy(),
     )

@@ -24,26 +24,26 @@ import hashlib
 import io
 import json
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
-# torch.optim loads torch._dynamo (and triton's LLVM); loading it after an EGL context exists
-# crashed on this machine (machine facts), and synthesis renders the empty bin: import it first.
 import torch
-import torch._dynamo  # noqa: F401
 from torch import Tensor
 from tqdm import tqdm
 
-from pilepick.data.coco import Category, atomic_write_bytes
+from pilepick.core.io import atomic_write_bytes
+from pilepick.data.coco import Category
 from pilepick.data.dataset import PileDataset, Target, hflip
 from pilepick.errors import CorruptFileError, InvalidArgumentError
-from pilepick.segment.config import SegmenterConfig, check_positive_int
+from pilepick.core.checks import check_positive_int
+from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.evaluation import THRESHOLD_GRID, choose_score_threshold, predict_dataset, score_predictions
-from pilepick.segment.model import OcclusionMaskRCNN, build_model
-from pilepick.segment.training import SGDConfig, make_sgd, train_step, warmup_factor
+from pilepick.segment.factory import build_segmenter
+from pilepick.segment.model import OcclusionMaskRCNN
+from pilepick.segment.training import SGDConfig, check_precision, default_precision, make_sgd, train_step, warmup_factor
 from pilepick.segment.weights import load_weights, save_weights
 
 __all__ = ["DatasetSource", "TrainConfig", "TrainResult", "TrainSource", "lr_at", "train"]
@@ -101,6 +101,9 @@ class TrainConfig:
             (stored with the weights as ``score_threshold``).
         checkpoint_every: write ``checkpoint.pt`` every this many iterations (and at the end).
         log_every: record mean losses in the history every this many iterations.
+        precision: ``"fp32"`` or ``"bf16"`` (autocast of the forward pass); None picks
+            :func:`~pilepick.segment.training.default_precision` of the device when training
+            starts (bf16 where the hardware supports it), and the run records the choice.
     """
 
     iters: int = 5000
@@ -114,6 +117,7 @@ class TrainConfig:
     score_thresholds: tuple[float, ...] = THRESHOLD_GRID
     checkpoint_every: int = 100
     log_every: int = 10
+    precision: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "lr_steps", tuple(self.lr_steps))
@@ -128,6 +132,8 @@ class TrainConfig:
             raise InvalidArgumentError(f"val_images must be >= 1 or None, got {self.val_images}")
         if not all(0.0 < s < 1.0 for s in self.lr_steps):
             raise InvalidArgumentError(f"lr_steps {self.lr_steps} must be fractions in (0, 1)")
+        if self.precision is not None:
+            check_precision(self.precision)
         if not self.score_thresholds or not all(0.0 <= t <= 1.0 for t in self.score_thresholds):
             raise InvalidArgumentError(f"score_thresholds {self.score_thresholds} must be values in [0, 1]")
 
@@ -192,24 +198,53 @@ def _batch(source: TrainSource, config: TrainConfig, iteration: int) -> tuple[li
 def _run_record(config: TrainConfig, model_config: SegmenterConfig, source: TrainSource,
                 val: PileDataset | None, init: dict[str, Any] | None) -> dict[str, Any]:
     return {"train_config": config.to_dict(), "model_config": model_config.to_dict(),
+            "classes": {str(c.id): c.name for c in source.categories},
             "data": source.describe(),
             "val": None if val is None else {"annotations": str(val.path), "images": len(val)},
             "init": init}
 
 
+def record_classes(record: dict[str, Any]) -> dict[int, str]:
+    """The training data's ``{class id: name}``, as the run record holds them."""
+    return {int(k): v for k, v in record["classes"].items()}
+
+
 def _load_init(model: OcclusionMaskRCNN, model_config: SegmenterConfig, path: Path) -> dict[str, Any]:
-    """Copy the weights in ``path`` into ``model`` (same config required); their description for
-    the run record: path, sha256 and the run they came from."""
+    """Copy the weights in ``path`` into ``model``; their description for the run record: path,
+    sha256, the run they came from and the class-specific tensors left at the seeded initialisation.
+
+    The config must be the same except ``num_classes``: fine-tuning to another object set resizes
+    the class-specific layers (see :func:`load_matching_state`)."""
     initial, config, metadata = load_weights(path)
-    if config.to_dict() != model_config.to_dict():
-        changed = sorted(k for k, v in model_config.to_dict().items() if config.to_dict().get(k) != v)
+    changed = sorted(k for k, v in model_config.to_dict().items() if config.to_dict().get(k) != v)
+    if set(changed) - {"num_classes"}:
         raise InvalidArgumentError(
             f"initial weights {str(path)!r} differ from the model to train in {changed}; "
-            "train with the same --model, --preset and overrides as they were")
-    model.load_state_dict(initial.state_dict())
+            "train with the same --model, --preset and overrides as they were (only the classes may differ)")
+    reinitialised = load_matching_state(model, initial.state_dict())
     return {"weights": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
             "iteration": metadata.get("iteration"), "data": metadata.get("data"),
-            "train_config": metadata.get("train_config")}
+            "train_config": metadata.get("train_config"), "num_classes": config.num_classes,
+            "reinitialised": reinitialised}
+
+
+def load_matching_state(model: torch.nn.Module, state: dict[str, Tensor]) -> list[str]:
+    """Copy the tensors of ``state`` whose name and shape match ``model``'s; return the names of
+    the others, which keep ``model``'s (seeded) initialisation.
+
+    With a config that differs only in ``num_classes`` those are the class-specific layers (box
+    classifier and regressor, class-specific mask logits), resized to the new classes.
+
+    Raises InvalidArgumentError when ``state`` lacks a tensor of ``model`` or has one it does not.
+    """
+    own = model.state_dict()
+    missing, unexpected = sorted(set(own) - set(state)), sorted(set(state) - set(own))
+    if missing or unexpected:
+        raise InvalidArgumentError(f"initial weights do not fit the model: missing {missing[:5]}, "
+                                   f"unexpected {unexpected[:5]}")
+    resized = sorted(k for k, v in state.items() if v.shape != own[k].shape)
+    model.load_state_dict({k: (own[k] if k in resized else v) for k, v in state.items()})
+    return resized
 
 
 def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, source: TrainSource,
@@ -226,7 +261,8 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
             :class:`~pilepick.data.dataset.SyntheticPileDataset`).
         val: validation images; without them ``best.pt`` is the final model.
         init: weights file (:func:`~pilepick.segment.weights.save_weights` format, same model
-            config) to start from instead of the seeded initialisation: fine-tuning, or more
+            config but for ``num_classes``, whose class-specific layers then start from the seeded
+            initialisation) to start from instead of the seeded initialisation: fine-tuning, or more
             iterations for a finished run (a new schedule, warm-up included). Recorded, with its
             sha256, in ``train.json`` and the weights' metadata.
         resume: continue from ``out/checkpoint.pt`` (which must come from the same run
@@ -243,11 +279,13 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
     """
     out = Path(out)
     _check_device(device)
+    if config.precision is None:
+        config = replace(config, precision=default_precision(device))
     max_id = max((c.id for c in source.categories), default=0)
     if max_id > model_config.num_classes:
         raise InvalidArgumentError(
             f"the training data has class id {max_id}, but the model has {model_config.num_classes} classes")
-    model = build_model(model_config, seed=config.seed)
+    model = build_segmenter(model_config, seed=config.seed)  # OcclusionMaskRCNN, or the stock peer
     init_record = None if init is None else _load_init(model, model_config, Path(init))
     record = _run_record(config, model_config, source, val, init_record)
     model = model.to(device)
@@ -279,7 +317,8 @@ def _loop(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer,
         images, targets = _to_device(images, targets, device)
         torch.manual_seed(int(np.random.SeedSequence([config.seed, it]).generate_state(1)[0]))
         lr = lr_at(it, config)
-        window.append(train_step(model, optimizer, images, targets, lr=lr, clip_norm=config.sgd.clip_norm))
+        window.append(train_step(model, optimizer, images, targets, lr=lr, clip_norm=config.sgd.clip_norm,
+                                 precision=config.precision or "fp32"))
         done = it + 1
         if done % config.log_every == 0 or done == config.iters:
             entry = {"iter": done, "lr": lr, **{k: float(np.mean([w[k] for w in window])) for k in window[0]}}
@@ -295,9 +334,9 @@ def _loop(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer,
     bar.close()
     final = history[-1]["val"] if history and history[-1].get("iter") == config.iters and "val" in history[-1] else None
     metadata = _metadata(record, config.iters, final)
-    save_weights(out / LAST_FILE, model, metadata=metadata)
+    save_weights(out / LAST_FILE, model, metadata=metadata, classes=record_classes(record))
     if val is None:
-        save_weights(out / BEST_FILE, model, metadata=metadata)
+        save_weights(out / BEST_FILE, model, metadata=metadata, classes=record_classes(record))
         best_iteration, best_val = config.iters, None
     else:
         assert best is not None
@@ -334,7 +373,7 @@ def _validate(out: Path, model: OcclusionMaskRCNN, config: TrainConfig, val: Pil
     history.append({"iter": done, "val": summary})
     if best is None or summary["mpq"] > best["val"]["mpq"]:
         best = {"iter": done, "val": summary}
-        save_weights(out / BEST_FILE, model, metadata=_metadata(record, done, summary))
+        save_weights(out / BEST_FILE, model, metadata=_metadata(record, done, summary), classes=record_classes(record))
     return best
 
 

@@ -2,38 +2,53 @@
 
 A weights file is a ``torch.save`` of a dict::
 
-    {"format": "pilepick-segmenter", "version": 1,
+    {"format": "pilepick-segmenter", "version": 2,
      "config": SegmenterConfig.to_dict(), "metadata": {...JSON...},
-     "state_dict": {name: tensor}}
+     "state_dict": {name: tensor}, "tensor_sha256": "..."}
 
 It loads with ``torch.load(..., weights_only=True)``: no pickled code runs on loading.
+
+* ``tensor_sha256`` (:func:`state_sha256`) is checked at load: a file whose tensors were
+  changed on disk (a flipped block in the middle still unpickles) is refused, not used.
+* ``metadata["classes"]`` (``{"id": name}``) and ``metadata["class_fingerprint"]``
+  (:func:`~pilepick.core.classes.class_fingerprint`), when the model was saved with its classes
+  (``pilepick train`` always does): what a learned perception checks against the env's catalog.
+* Version-1 files (no checksum) still load.
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from pilepick.data.coco import atomic_write_bytes
+from pilepick.core.classes import class_fingerprint, normalise_classes
+from pilepick.core.io import atomic_write_bytes
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.segment.config import SegmenterConfig
+from pilepick.segment.factory import SEGMENTER_TYPES, segmenter_class
 from pilepick.segment.model import OcclusionMaskRCNN
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "check_weights_exist", "load_weights", "save_weights"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "check_weights_exist", "load_weights", "save_weights", "state_sha256",
+           "weights_classes"]
 
 FORMAT = "pilepick-segmenter"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: Versions :func:`load_weights` reads (1: before the tensor checksum).
+READABLE_VERSIONS = (1, 2)
 
 PathLike = str | os.PathLike[str]
 
 
 def save_weights(path: PathLike, model: OcclusionMaskRCNN, config: SegmenterConfig | None = None,
-                 metadata: dict[str, Any] | None = None) -> Path:
+                 metadata: dict[str, Any] | None = None, *,
+                 classes: Mapping[int, str] | None = None) -> Path:
     """Atomically write ``model``'s weights, its config and ``metadata`` to ``path``.
 
     The file is written to a temporary file in the destination folder, then renamed over
@@ -44,12 +59,14 @@ def save_weights(path: PathLike, model: OcclusionMaskRCNN, config: SegmenterConf
         model: the model to save.
         config: must equal ``model.config`` when given (default: ``model.config``).
         metadata: JSON-serialisable extras (training steps, dataset, scores, ...).
+        classes: ``{class id: name}`` of the model's labels (ids in 1..``num_classes``), stored
+            as ``metadata["classes"]`` with their fingerprint.
 
     Returns:
         ``path`` as a :class:`~pathlib.Path`.
     """
-    if not isinstance(model, OcclusionMaskRCNN):
-        raise InvalidArgumentError(f"model must be an OcclusionMaskRCNN, got {type(model).__name__}")
+    if not isinstance(model, SEGMENTER_TYPES):
+        raise InvalidArgumentError(f"model must be an OcclusionMaskRCNN or a StockMaskRCNN, got {type(model).__name__}")
     config = model.config if config is None else config
     if config != model.config:
         raise InvalidArgumentError(
@@ -62,18 +79,49 @@ def save_weights(path: PathLike, model: OcclusionMaskRCNN, config: SegmenterConf
         raise InvalidArgumentError(f"metadata must be JSON-serialisable: {err}") from None
     if not isinstance(metadata, dict):
         raise InvalidArgumentError(f"metadata must be a dict, got {type(metadata).__name__}")
+    if classes is not None:
+        metadata.update(_class_metadata(classes, config.num_classes))
+    state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
     payload = {
         "format": FORMAT,
         "version": FORMAT_VERSION,
         "config": config.to_dict(),
         "metadata": metadata,
-        "state_dict": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
+        "state_dict": state,
+        "tensor_sha256": state_sha256(state),
     }
     path = Path(path)
     buffer = io.BytesIO()
     torch.save(payload, buffer)
     atomic_write_bytes(path, buffer.getvalue())
     return path
+
+
+def state_sha256(state: Mapping[str, torch.Tensor]) -> str:
+    """sha256 over a state dict's names, dtypes, shapes and bytes, in name order."""
+    digest = hashlib.sha256()
+    for name in sorted(state):
+        tensor = state[name].detach().cpu().contiguous()
+        digest.update(f"{name}|{tensor.dtype}|{tuple(tensor.shape)}|".encode("utf-8"))
+        digest.update(tensor.reshape(-1).view(torch.uint8).numpy().tobytes())
+    return digest.hexdigest()
+
+
+def weights_classes(metadata: Mapping[str, Any]) -> dict[int, str] | None:
+    """The ``{class id: name}`` a weights file was saved with, None for files without them."""
+    classes = metadata.get("classes")
+    return None if classes is None else normalise_classes(classes)
+
+
+def _class_metadata(classes: Mapping[int, str], num_classes: int) -> dict[str, Any]:
+    try:
+        named = normalise_classes(classes)
+    except (TypeError, ValueError, AttributeError):
+        raise InvalidArgumentError(f"classes must map int ids to names, got {classes!r}") from None
+    outside = [k for k in named if not 1 <= k <= num_classes]
+    if outside:
+        raise InvalidArgumentError(f"class ids {outside} are outside the model's 1..{num_classes}")
+    return {"classes": {str(k): v for k, v in named.items()}, "class_fingerprint": class_fingerprint(named)}
 
 
 def check_weights_exist(path: PathLike) -> Path:
@@ -98,13 +146,10 @@ def load_weights(path: PathLike) -> tuple[OcclusionMaskRCNN, SegmenterConfig, di
             bad config, or weights that do not fit the config's model.
     """
     path = check_weights_exist(path)
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises many types for a bad file
-        raise CorruptFileError(f"weights file {str(path)!r} cannot be read: {err}") from None
+    payload = _read_payload(path)
     config, metadata, state = _unpack(path, payload)
     with torch.random.fork_rng(devices=[]):  # the random init is overwritten: keep the RNG
-        model = OcclusionMaskRCNN(config)
+        model = segmenter_class(config)(config)
     try:
         model.load_state_dict(state, strict=True)
     except RuntimeError as err:
@@ -115,13 +160,27 @@ def load_weights(path: PathLike) -> tuple[OcclusionMaskRCNN, SegmenterConfig, di
     return model, config, metadata
 
 
+def _read_payload(path: Path) -> Any:
+    size = path.stat().st_size
+    expected = "expected a file written by pilepick.segment.save_weights (pilepick train writes OUT/best.pt)"
+    if size == 0:
+        raise CorruptFileError(f"weights file {str(path)!r} is empty (0 bytes); {expected}")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises many types for a bad file
+        detail = str(err).strip() or "no detail"
+        raise CorruptFileError(
+            f"weights file {str(path)!r} ({size} bytes) is truncated or not a torch file "
+            f"({type(err).__name__}: {detail}); {expected}") from None
+
+
 def _unpack(path: Path, payload: Any) -> tuple[SegmenterConfig, dict[str, Any], dict[str, Any]]:
     name = str(path)
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CorruptFileError(f"weights file {name!r} is not a {FORMAT!r} file")
-    if payload.get("version") != FORMAT_VERSION:
+    if payload.get("version") not in READABLE_VERSIONS:
         raise CorruptFileError(
-            f"weights file {name!r} has version {payload.get('version')!r}, expected {FORMAT_VERSION}"
+            f"weights file {name!r} has version {payload.get('version')!r}, expected one of {READABLE_VERSIONS}"
         )
     try:
         config = SegmenterConfig.from_dict(payload.get("config"))  # type: ignore[arg-type]
@@ -130,4 +189,11 @@ def _unpack(path: Path, payload: Any) -> tuple[SegmenterConfig, dict[str, Any], 
     metadata, state = payload.get("metadata"), payload.get("state_dict")
     if not isinstance(metadata, dict) or not isinstance(state, dict):
         raise CorruptFileError(f"weights file {name!r} lacks its metadata or state_dict")
+    if payload["version"] >= 2:
+        stored = payload.get("tensor_sha256")
+        actual = state_sha256(state)
+        if stored != actual:
+            raise CorruptFileError(
+                f"weights file {name!r} is corrupt: its tensors' sha256 is {actual[:16]}..., but the file "
+                f"records {str(stored)[:16]}...; the file was changed after it was written")
     return config, metadata, state

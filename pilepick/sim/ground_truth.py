@@ -14,13 +14,16 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from pilepick.core.instance import Instance
 from pilepick.sim.camera import CameraModel
 from pilepick.sim.occlusion import OcclusionStatus, occlusion_status
 from pilepick.sim.render import SceneRenderer
 from pilepick.sim.scene import Scene
 
-# A contact whose normal is within 60 degrees of vertical counts as one object resting on another.
-SUPPORT_MIN_NORMAL_Z = 0.5
+# j supports i when the contact forces j exerts on i (normal and friction, summed) push i up by at
+# least this share of i's weight and this many newtons. The force's direction, not the contact
+# normal's, decides: an object wedged between a wall and a round can is held by side contacts.
+SUPPORT_MIN_WEIGHT_SHARE = 0.05
 SUPPORT_MIN_FORCE = 1e-3  # N
 
 
@@ -33,30 +36,23 @@ def mask_bbox(mask: np.ndarray) -> tuple[int, int, int, int]:
     return (int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1), int(rows[-1] - rows[0] + 1))
 
 
-@dataclass(frozen=True)
-class InstanceTruth:
-    """Ground truth of one object instance.
+@dataclass(frozen=True, eq=False, kw_only=True)
+class InstanceTruth(Instance):
+    """Ground truth of one object instance: an :class:`~pilepick.core.instance.Instance`
+    (class id, visible and occluded masks, score 1.0; ``amodal`` derived) with its truth-only fields.
 
     Attributes:
-        index: Instance index in the scene.
         class_id: Catalog class id (1-based).
-        name: Catalog class name.
         visible: (H, W) bool, pixels where this object is seen.
-        amodal: (H, W) bool, the object's full silhouette (visible or hidden).
-        pose: (7,) world position (m) and quaternion (w, x, y, z) of the body frame.
+        occluded: (H, W) bool, the hidden part of its silhouette (``amodal & ~visible``).
+        index: Instance index in the scene (keyword-only).
+        name: Catalog class name (keyword-only).
+        pose: (7,) world position (m) and quaternion (w, x, y, z) of the body frame (keyword-only).
     """
 
     index: int
-    class_id: int
     name: str
-    visible: np.ndarray
-    amodal: np.ndarray
     pose: np.ndarray
-
-    @property
-    def occluded(self) -> np.ndarray:
-        """(H, W) bool, the hidden part of the silhouette."""
-        return self.amodal & ~self.visible
 
     @property
     def occlusion_ratio(self) -> float:
@@ -80,8 +76,11 @@ class SupportGraph:
     """Which object rests on which, from the contacts of the physics state.
 
     Attributes:
-        rests_on: (N, N) bool, ``rests_on[i, j]``: instance i rests on instance j.
-        on_container: (N,) bool, instance i touches a container's floor or walls from above.
+        rests_on: (N, N) bool, ``rests_on[i, j]``: instance i rests on instance j: the contact
+            forces j exerts on i (normal and friction, summed over their contacts) push i up by at
+            least ``SUPPORT_MIN_WEIGHT_SHARE`` of its weight.
+        on_container: (N,) bool, the floor, the walls of the containers (friction included) or the
+            robot carry that share of instance i's weight.
     """
 
     rests_on: np.ndarray
@@ -115,14 +114,15 @@ def _all_contacts(scene: Scene) -> mujoco.MjData:
     return scratch
 
 
-def support_graph(scene: Scene) -> SupportGraph:
-    """Support relations from the contacts of the current state (leaves the scene's data unchanged)."""
+def upward_forces(scene: Scene) -> np.ndarray:
+    """(N, N + 1) float: ``[i, j]`` is the upward (world +z) component, newtons, of the summed
+    contact forces, normal and friction, that instance j exerts on instance i; column N holds what
+    everything else (floor, containers, robot) exerts on i. From the current state's contacts."""
     model = scene.model
     data = _all_contacts(scene)
     n = len(scene.instances)
     geom_inst = scene.geom_to_instance()
-    rests_on = np.zeros((n, n), dtype=bool)
-    on_container = np.zeros(n, dtype=bool)
+    up = np.zeros((n, n + 1))
     force = np.zeros(6)
     for c in range(data.ncon):
         contact = data.contact[c]
@@ -130,17 +130,33 @@ def support_graph(scene: Scene) -> SupportGraph:
         if a == b or (a < 0 and b < 0):
             continue
         mujoco.mj_contactForce(model, data, c, force)
-        nz = float(contact.frame[2])  # normal points from geom1 to geom2
-        if force[0] < SUPPORT_MIN_FORCE or abs(nz) < SUPPORT_MIN_NORMAL_Z:
-            continue
-        upper, lower = (b, a) if nz > 0 else (a, b)
-        if upper < 0:
-            continue  # a container resting on an object does not happen
-        if lower < 0:
-            on_container[upper] = True
-        else:
-            rests_on[upper, lower] = True
-    return SupportGraph(rests_on=rests_on, on_container=on_container)
+        # Contact frame rows: normal (from geom1 to geom2), then the two tangents; the force is
+        # what geom1 exerts on geom2, in that frame.
+        fz_on_b = float(contact.frame.reshape(3, 3)[:, 2] @ force[:3])
+        if b >= 0:
+            up[b, a if a >= 0 else n] += fz_on_b
+        if a >= 0:
+            up[a, b if b >= 0 else n] -= fz_on_b
+    return up
+
+
+def support_graph(scene: Scene) -> SupportGraph:
+    """Support relations from the contact forces of the current state (leaves the scene's data unchanged).
+
+    Instance j supports i when j's contact forces on i, normal and friction summed, push i up by
+    at least ``SUPPORT_MIN_WEIGHT_SHARE`` of i's weight (and ``SUPPORT_MIN_FORCE``): the force's
+    direction decides, not the contact normal's, so an object wedged between side contacts has
+    its supporters.
+    """
+    n = len(scene.instances)
+    up = upward_forces(scene)
+    gravity = float(np.linalg.norm(scene.model.opt.gravity))
+    weight = np.array([scene.model.body_mass[i.body_id] for i in scene.instances]) * gravity
+    need = np.maximum(SUPPORT_MIN_WEIGHT_SHARE * weight, SUPPORT_MIN_FORCE)[:, None]
+    held = up >= need
+    rests_on = held[:, :n].copy()
+    np.fill_diagonal(rests_on, False)
+    return SupportGraph(rests_on=rests_on, on_container=held[:, n].copy())
 
 
 @dataclass(frozen=True)
@@ -200,7 +216,7 @@ def render_ground_truth(renderer: SceneRenderer, camera: str = "top",
         visible = instance_map == k
         instances.append(InstanceTruth(
             index=k, class_id=handle.class_id, name=handle.name,
-            visible=visible, amodal=amodal[row] | visible, pose=scene.object_pose(k)))
+            visible=visible, occluded=amodal[row] & ~visible, pose=scene.object_pose(k)))
     truth = tuple(instances)
     shape = instance_map.shape
     support = support_graph(scene)

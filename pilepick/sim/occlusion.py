@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from pilepick.core.checks import as_binary_mask, check_threshold  # check_threshold: also importable from here
 from pilepick.errors import InvalidArgumentError
 
 __all__ = [
@@ -203,8 +204,8 @@ def occlusion_status(
     """
     inter_threshold = check_threshold("inter_threshold", inter_threshold)
     occluded_threshold = check_threshold("occluded_threshold", occluded_threshold)
-    vis = _as_binary_masks("visible", visible)
-    occ = _as_binary_masks("occluded", occluded)
+    vis = as_binary_mask("visible", visible, ndim=3, allow_float=True)
+    occ = as_binary_mask("occluded", occluded, ndim=3, allow_float=True)
     if vis.shape != occ.shape:
         raise InvalidArgumentError(
             f"visible and occluded masks must have the same shape, got {vis.shape} and {occ.shape}"
@@ -245,41 +246,6 @@ def occlusion_status(
         inter_threshold=inter_threshold,
         occluded_threshold=occluded_threshold,
     )
-
-
-def check_threshold(name: str, value: float) -> float:
-    """``value`` as a float, or InvalidArgumentError naming ``name`` unless it is a number in [0, 1]."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise InvalidArgumentError(f"{name} must be a number in [0, 1], got {value!r}")
-    value = float(value)
-    if not 0.0 <= value <= 1.0:  # also rejects NaN
-        raise InvalidArgumentError(f"{name} must be in [0, 1], got {value}")
-    return value
-
-
-def _as_binary_masks(name: str, masks: np.ndarray) -> np.ndarray:
-    """Validate ``(N, H, W)`` binary masks and return them as a C-contiguous bool array."""
-    arr = np.asarray(masks)
-    if arr.ndim != 3:
-        raise InvalidArgumentError(
-            f"{name} must be (N, H, W) masks, got an array of shape {arr.shape}"
-        )
-    if arr.dtype == np.bool_:
-        return np.ascontiguousarray(arr)
-    if not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
-        raise InvalidArgumentError(f"{name} must be a bool or numeric array, got dtype {arr.dtype}")
-    if arr.size:
-        if np.issubdtype(arr.dtype, np.integer):
-            lo, hi = arr.min(), arr.max()
-            binary = lo >= 0 and hi <= 1
-        else:
-            binary = bool(np.all((arr == 0) | (arr == 1)))
-        if not binary:
-            bad = arr[(arr != 0) & (arr != 1)].flat[0]
-            raise InvalidArgumentError(
-                f"{name} must contain only 0 and 1, found value {bad!r} (dtype {arr.dtype})"
-            )
-    return np.ascontiguousarray(arr != 0)
 
 
 def _pack_rows(rows: np.ndarray) -> np.ndarray:

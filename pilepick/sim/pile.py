@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
 
-from pilepick.assets import Catalog, ObjectModel, load_catalog
+from pilepick.assets import Catalog, ObjectModel, ObjectsSource, load_objects
 from pilepick.errors import InvalidArgumentError, PileGenerationError, UnknownNameError
 from pilepick.sim.layout import WorkspaceLayout
 from pilepick.sim.scene import PhysicsConfig, RobotConfig, Scene, build_scene
@@ -264,6 +264,8 @@ def make_pile(
     physics: PhysicsConfig | None = None,
     config: PileConfig | None = None,
     robot: RobotConfig | None = None,
+    objects: ObjectsSource = None,
+    allow_duplicates: bool | None = None,
 ) -> Pile:
     """Drop objects into the source bin and simulate until all are at rest inside it.
 
@@ -271,11 +273,15 @@ def make_pile(
         seed: Seed of the class draw and the drop poses (non-negative int).
         num_objects: How many objects, when ``classes`` is None.
         classes: Class names or ids, one per instance, in drop order.
-        catalog: Object catalog; the committed default catalog when None.
+        catalog: Object catalog; the committed default catalog when None (and ``objects`` is None).
         layout: Workspace geometry.
         physics: Solver settings.
         config: Drop and settling settings.
         robot: A robot to add to the scene (it waits at home, out of the way, while the pile drops).
+        objects: The object set instead of ``catalog``: a folder (an external set or a generated
+            catalog, see :func:`pilepick.assets.load_objects`) or a :class:`Catalog`.
+        allow_duplicates: Whether a class may appear more than once (so that a small set can fill
+            a pile); None keeps ``config.allow_duplicates``.
 
     Raises:
         InvalidArgumentError: Bad counts, duplicate classes, a pile too big for the bin.
@@ -289,8 +295,12 @@ def make_pile(
         raise InvalidArgumentError(f"num_objects {num_objects!r} must be an int >= 1")
     t0 = time.perf_counter()
     config = config or PileConfig()
+    if allow_duplicates is not None:
+        config = replace(config, allow_duplicates=bool(allow_duplicates))
     layout = layout or WorkspaceLayout()
-    catalog = catalog if catalog is not None else load_catalog()
+    if catalog is not None and objects is not None:
+        raise InvalidArgumentError("give catalog or objects, not both (objects= takes a Catalog too)")
+    catalog = load_objects(objects if catalog is None else catalog)
     rng = np.random.default_rng(seed)
     objects = choose_objects(rng, catalog, num_objects, classes, config.allow_duplicates)
     _check_count(objects, layout, config)

@@ -7,14 +7,36 @@ every image kind. Rendering is headless through ``MUJOCO_GL`` (``egl`` by defaul
 
 from __future__ import annotations
 
+import os
+
 import mujoco
 import numpy as np
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.errors import InvalidArgumentError, RenderContextError
 from pilepick.sim.camera import CameraModel
 from pilepick.sim.scene import OBJECT_VISUAL_GROUP, SOLO_GROUP, Scene
 
 DEFAULT_SIZE = (320, 240)  # (width, height): fast enough for rollouts and CPU training
+
+_GL_PID: int | None = None  # the process that made this module's first OpenGL context
+
+
+def _check_own_gl_process() -> None:
+    """Fail at once, instead of hanging, in a process forked from one that had rendered.
+
+    Mesa's llvmpipe renders with threads that a forked child does not have: its first render
+    waits for them for ever (e.g. ``gymnasium.vector.AsyncVectorEnv`` with the default ``fork``
+    start method after the parent rendered). ``LP_NUM_THREADS=0`` (set before the first render)
+    makes llvmpipe render in the calling thread, which survives a fork.
+    """
+    global _GL_PID
+    pid = os.getpid()
+    if _GL_PID is not None and _GL_PID != pid and os.environ.get("LP_NUM_THREADS") != "0":
+        raise RenderContextError(
+            f"process {pid} was forked from process {_GL_PID}, which had rendered: OpenGL cannot render in a "
+            "forked copy of it (it would hang). Start workers with 'spawn' or 'forkserver', e.g. "
+            "gymnasium.vector.AsyncVectorEnv(fns, context='spawn'), or set LP_NUM_THREADS=0 before the first render")
+    _GL_PID = pid
 
 
 class SceneRenderer:
@@ -35,6 +57,7 @@ class SceneRenderer:
             )
         self.scene = scene
         self.width, self.height = width, height
+        _check_own_gl_process()
         self._renderer = mujoco.Renderer(model, height=height, width=width)
         self._option = mujoco.MjvOption()
         self._solo_option = mujoco.MjvOption()

@@ -30,7 +30,8 @@ OBJECT_VISUAL_GROUP = 2
 OBJECT_COLLISION_GROUP = 3
 SOLO_GROUP = 5
 
-# Physics settings that make mesh piles settle fast and stably (measured, see machine-facts).
+# Physics settings that make mesh piles settle fast and stably, chosen by measuring piles: with
+# them piles of 8-16 objects settle in about 210-440 steps of 5 ms (README, "Physics piles").
 TIMESTEP = 0.005
 IMPRATIO = 10.0
 OBJECT_CONDIM = 6
@@ -153,6 +154,15 @@ class Scene:
         """Whether instance ``index`` is out of the workspace (in the parking area)."""
         return bool(self.data.qpos[self.instances[index].qpos_adr] > PARKING_X - PARKING_SPACING)
 
+    def in_source_bin(self) -> list[int]:
+        """Indices, ascending, of the instances not parked whose centre of mass is inside the source bin.
+
+        Uses the current ``data.xipos`` (world frame): call ``mujoco.mj_forward`` first after moving
+        bodies by hand. The one "still in the bin" test of the robot and the environment.
+        """
+        return [i.index for i in self.instances
+                if not self.is_parked(i.index) and self.layout.source_bin.contains(self.data.xipos[i.body_id])]
+
     def set_object_pose(self, index: int, pose: np.ndarray) -> None:
         """Place instance ``index`` at a (7,) pose and zero its velocity (call :meth:`wake` after)."""
         inst = self.instances[index]
@@ -261,9 +271,12 @@ def add_object(spec: mujoco.MjSpec, k: int, obj: ObjectModel, physics: PhysicsCo
     """
     key = f"{obj.name}_{obj.class_id}"
     if spec.mesh(f"{key}/visual") is None:
-        spec.add_mesh(name=f"{key}/visual", file=str(obj.visual_mesh))
+        scale = (obj.scale, obj.scale, obj.scale)
+        spec.add_mesh(name=f"{key}/visual", file=str(obj.visual_mesh), scale=scale)
         for p, part in enumerate(obj.collision_meshes):
-            spec.add_mesh(name=f"{key}/col{p}", file=str(part))
+            col = spec.add_mesh(name=f"{key}/col{p}", file=str(part), scale=scale)
+            if obj.max_hull_vertices is not None:
+                col.maxhullvert = obj.max_hull_vertices  # fast collision for scanned meshes
         material = spec.add_material(name=f"{key}/material", rgba=(1, 1, 1, 1) if obj.texture else obj.rgba)
         if obj.texture is not None:
             spec.add_texture(name=f"{key}/texture", type=mujoco.mjtTexture.mjTEXTURE_2D, file=str(obj.texture))
@@ -279,9 +292,10 @@ def add_object(spec: mujoco.MjSpec, k: int, obj: ObjectModel, physics: PhysicsCo
     body.add_geom(name=f"obj{k}/visual", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{key}/visual",
                   material=f"{key}/material", contype=0, conaffinity=0, group=OBJECT_VISUAL_GROUP,
                   density=0.0)
+    friction = physics.friction if obj.friction is None else (obj.friction, *physics.friction[1:])
     for p in range(len(obj.collision_meshes)):
         body.add_geom(name=f"obj{k}/col{p}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{key}/col{p}",
-                      group=OBJECT_COLLISION_GROUP, condim=physics.condim, friction=physics.friction,
+                      group=OBJECT_COLLISION_GROUP, condim=physics.condim, friction=friction,
                       density=0.0, rgba=(1, 0, 0, 0.3))
 
 

@@ -1,0 +1,47 @@
+"""One entry point for "which objects": the default catalog, a generated catalog, or an external set.
+
+Every command's ``--objects DIR`` and the env's ``objects=`` go through :func:`load_objects`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pilepick.assets.catalog import CATALOG_FILE, OBJECTS_DIR, Catalog, load_catalog
+from pilepick.assets.external import load_external
+from pilepick.errors import AssetFileError, InvalidArgumentError
+
+#: What ``objects=`` accepts: a folder (str or Path), a loaded :class:`Catalog`, or None (the default catalog).
+ObjectsSource = Path | str | Catalog | None
+
+
+def is_generated_catalog(folder: Path) -> bool:
+    """Whether ``folder`` holds a generated catalog (``catalog.json`` or ``objects/catalog.json``)."""
+    return (folder / CATALOG_FILE).is_file() or (folder / OBJECTS_DIR / CATALOG_FILE).is_file()
+
+
+def load_objects(objects: ObjectsSource = None) -> Catalog:
+    """The object set ``objects`` names.
+
+    Args:
+        objects: None for the committed default catalog; a :class:`Catalog`, returned as it is;
+            a folder holding a generated catalog (``catalog.json`` or ``objects/catalog.json``),
+            loaded with :func:`~pilepick.assets.catalog.load_catalog`; any other folder is an
+            external set (one subfolder per object, the obj2mjcf layout), loaded with
+            :func:`~pilepick.assets.external.load_external` and its defaults.
+
+    Raises:
+        AssetFileError: a folder that does not exist, or that is neither kind of set.
+        InvalidArgumentError: ``objects`` of another type.
+    """
+    if objects is None:
+        return load_catalog()
+    if isinstance(objects, Catalog):
+        return objects
+    if not isinstance(objects, (str, Path)):
+        raise InvalidArgumentError(f"objects must be a folder (str or Path), a Catalog or None, got {objects!r}")
+    folder = Path(objects).expanduser()
+    if not folder.is_dir():
+        raise AssetFileError(f"objects folder {folder} does not exist; expected an external set (one subfolder per "
+                             f"object) or a generated catalog (holding {CATALOG_FILE})")
+    return load_catalog(folder) if is_generated_catalog(folder) else load_external(folder)

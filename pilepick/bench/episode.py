@@ -1,0 +1,230 @@
+"""One benchmark episode: what to run (:class:`BenchConfig`, :class:`EpisodeTask`), the one episode
+loop (:func:`run_episode`, with an optional recorder hook), and the worker that keeps one env and
+reuses it from episode to episode (:class:`EpisodeWorker`, used by every backend).
+
+Episode ``i`` of every policy resets the environment with seed ``seed + i``, so all policies face
+the same piles and targets.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from dataclasses import asdict, dataclass, field
+from typing import Protocol
+
+from pilepick.core.checks import check_threshold
+from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
+from pilepick.errors import InvalidArgumentError, UnknownNameError
+from pilepick.perception.base import Perception
+from pilepick.perception.registry import PERCEPTIONS, check_perception, make_perception
+from pilepick.policies.base import POLICIES, Policy, check_policy, make_policy
+
+__all__ = ["BenchConfig", "EpisodeFailure", "EpisodeRecorder", "EpisodeRow", "EpisodeTask", "EpisodeWorker",
+           "episode_tasks", "run_episode"]
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """What to run.
+
+    Attributes:
+        episodes: Episodes per policy.
+        policies: Policy names.
+        perception: A name of :data:`~pilepick.perception.registry.PERCEPTIONS`: ``oracle`` (ground
+            truth) or ``relook`` (the learned segmenter, RGB only).
+        weights: weights file of a learned perception (None: the shipped relook weights).
+        target_threshold: a learned perception keeps target-class detections down to this score
+            (None: the perception's default,
+            :data:`~pilepick.perception.learned.TARGET_SCORE_THRESHOLD`).
+        difficulty: ``any`` or ``occluded``.
+        robot: ``arm`` or ``floating``.
+        seed: Seed of episode 0.
+        num_objects: Objects per pile.
+        workers: Worker processes (local) or actors (Ray); None: all cores of the machine or cluster.
+        objects: Object set folder (see :class:`~pilepick.env.pilepick_env.EnvConfig`); None: the
+            committed catalog.
+        allow_duplicates: Whether a class may appear more than once in a pile.
+    """
+
+    episodes: int = 40
+    policies: tuple[str, ...] = ("random", "greedy", "height", "occlusion")
+    perception: str = "oracle"
+    weights: str | None = None
+    target_threshold: float | None = None
+    difficulty: str = "occluded"
+    robot: str = "arm"
+    seed: int = 0
+    num_objects: int = 10
+    workers: int | None = None
+    objects: str | None = None
+    allow_duplicates: bool = False
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1:
+            raise InvalidArgumentError(f"episodes {self.episodes} must be >= 1")
+        if not self.policies:
+            raise UnknownNameError(f"no policies given; expected some of {sorted(POLICIES)}")
+        for spec in self.policies:  # a name, or a name with options ("occlusion:surface=top")
+            check_policy(spec)
+        if self.workers is not None and self.workers < 1:
+            raise InvalidArgumentError(f"workers {self.workers} must be >= 1 (or None: all cores)")
+        if self.target_threshold is not None:
+            check_threshold("target_threshold", self.target_threshold)
+        check_perception(self.perception, **self.perception_options())
+        self.env_config()  # robot and difficulty names, num_objects
+
+    def perception_options(self) -> dict:
+        """Keyword options of :func:`~pilepick.perception.registry.make_perception` (only those set)."""
+        options = {"weights": self.weights, "target_score_threshold": self.target_threshold}
+        return {k: v for k, v in options.items() if v is not None}
+
+    def env_config(self) -> EnvConfig:
+        return EnvConfig(num_objects=self.num_objects, difficulty=self.difficulty, robot=self.robot,
+                         objects=self.objects, allow_duplicates=self.allow_duplicates)
+
+
+@dataclass(frozen=True)
+class EpisodeTask:
+    """One episode of one policy: reset seed ``config.seed + episode``."""
+
+    config: BenchConfig
+    policy: str
+    episode: int
+
+    @property
+    def seed(self) -> int:
+        return self.config.seed + self.episode
+
+
+def episode_tasks(config: BenchConfig) -> list[EpisodeTask]:
+    """Every episode of every policy, in (policy order, episode) order."""
+    return [EpisodeTask(config, p, e) for p in config.policies for e in range(config.episodes)]
+
+
+@dataclass
+class EpisodeRow:
+    """One episode's outcome (scores as computed by the environment; ``wall_time`` in seconds)."""
+
+    policy: str
+    episode: int
+    seed: int
+    target: str
+    initial_occlusion: float
+    scores: dict
+    wall_time: float
+    picks: list[dict] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class EpisodeFailure:
+    """An episode that raised on every attempt: its task, the attempts, the last error (``Type:
+    message``) and its traceback."""
+
+    task: EpisodeTask
+    attempts: int
+    error: str
+    traceback: str = ""
+
+    def describe(self, limit: int = 300) -> str:
+        error = self.error if len(self.error) <= limit else self.error[:limit] + " ..."
+        return (f"policy {self.task.policy!r} episode {self.task.episode} (seed {self.task.seed}, "
+                f"{self.attempts} attempts): {error}")
+
+
+class EpisodeRecorder(Protocol):
+    """A hook of :func:`run_episode`: called after the reset, after each step and at the end."""
+
+    def on_reset(self, env: PilePickEnv) -> None: ...
+
+    def on_step(self, env: PilePickEnv) -> None: ...
+
+    def on_end(self, env: PilePickEnv) -> None: ...
+
+
+def run_episode(env: PilePickEnv, policy: Policy, perception: Perception, seed: int, episode: int = 0,
+                recorder: EpisodeRecorder | None = None) -> EpisodeRow:
+    """Run one episode to its end and return its row (the one episode loop of the benchmark).
+
+    Args:
+        recorder: Optional hook (e.g. a GIF recorder); it only observes, the episode is the same.
+    """
+    t0 = time.perf_counter()
+    obs, info = env.reset(seed=seed)
+    policy.reset(seed)
+    if recorder is not None:
+        recorder.on_reset(env)
+    gt = info["ground_truth"]
+    target_pos = info["target_index"]
+    row = EpisodeRow(policy=policy.name, episode=episode, seed=seed, target=gt.names[target_pos],
+                     initial_occlusion=float(gt.occlusion.occlusion_ratio[target_pos]), scores={}, wall_time=0.0)
+    done = False
+    while not done:
+        action = policy.act(obs, perception.perceive(obs, info))
+        obs, _, terminated, truncated, info = env.step(action)
+        if recorder is not None:
+            recorder.on_step(env)
+        pick = info["pick"]
+        row.picks.append({"picked": pick.picked_name, "destination": pick.destination, "placed_in": pick.placed_in,
+                          "failure": pick.failure, "pixel": list(pick.pixel), "dragged": len(pick.dragged)})
+        done = terminated or truncated
+    if recorder is not None:
+        recorder.on_end(env)
+    row.scores = info["scores"]
+    row.wall_time = time.perf_counter() - t0
+    return row
+
+
+class EpisodeWorker:
+    """Runs episodes on one env (and perception) that it keeps while the config stays the same.
+
+    Each backend's workers (a local process, a Ray actor) hold one of these. A failing episode is
+    retried once on a fresh env; if it fails again it comes back as an :class:`EpisodeFailure`.
+    Learned perceptions get one torch thread: the workers use the cores, and the results do not
+    depend on the number of workers.
+    """
+
+    #: Attempts per episode (the first run and one retry).
+    ATTEMPTS = 2
+
+    def __init__(self) -> None:
+        self._setting_key: tuple | None = None
+        self._env: PilePickEnv | None = None
+        self._perception: Perception | None = None
+
+    @staticmethod
+    def _setting(config: BenchConfig) -> tuple:
+        """What the env and perception depend on (not the policies or the number of episodes)."""
+        return config.env_config(), config.perception, tuple(sorted(config.perception_options().items()))
+
+    def _setup(self, config: BenchConfig) -> None:
+        if self._setting_key == self._setting(config) and self._env is not None:
+            return
+        self.close()
+        options = config.perception_options()
+        if "threads" in PERCEPTIONS[config.perception].options:
+            options["threads"] = 1
+        self._perception = make_perception(config.perception, **options)
+        self._env = PilePickEnv(config.env_config())
+        self._setting_key = self._setting(config)
+
+    def run(self, task: EpisodeTask) -> EpisodeRow | EpisodeFailure:
+        """The task's row, or its failure after :attr:`ATTEMPTS` attempts."""
+        error, trace = "", ""
+        for _ in range(self.ATTEMPTS):
+            try:
+                self._setup(task.config)
+                assert self._env is not None and self._perception is not None
+                return run_episode(self._env, make_policy(task.policy), self._perception, task.seed, task.episode)
+            except Exception as exc:  # noqa: BLE001 (reported with the task's seed, never dropped)
+                error, trace = f"{type(exc).__name__}: {exc}", traceback.format_exc()
+                self.close()  # the retry starts from a fresh env
+        return EpisodeFailure(task=task, attempts=self.ATTEMPTS, error=error, traceback=trace)
+
+    def close(self) -> None:
+        if self._env is not None:
+            self._env.close()
+        self._setting_key, self._env, self._perception = None, None, None

@@ -1,0 +1,38 @@
+"""Build the segmenter a :class:`SegmenterConfig` describes: one place that knows every model class.
+
+``variant`` ``"softmax"``, ``"softmax_x2"`` and ``"relook"`` are
+:class:`~pilepick.segment.model.OcclusionMaskRCNN`; ``"maskrcnn"`` is the stock peer
+:class:`~pilepick.segment.stock.StockMaskRCNN`. Both take ``images`` / ``targets`` and return
+losses or detections in the same format, so the trainer, the weights file, the evaluation and
+``LearnedPerception`` treat them alike.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from pilepick.segment.config import SegmenterConfig
+from pilepick.segment.model import OcclusionMaskRCNN
+from pilepick.segment.stock import STOCK_VARIANT, StockMaskRCNN
+
+__all__ = ["SEGMENTER_TYPES", "build_segmenter", "segmenter_class"]
+
+#: Every model class a weights file may hold.
+SEGMENTER_TYPES: tuple[type[nn.Module], ...] = (OcclusionMaskRCNN, StockMaskRCNN)
+
+
+def segmenter_class(config: SegmenterConfig) -> type[nn.Module]:
+    """The model class of ``config.variant``."""
+    return StockMaskRCNN if config.variant == STOCK_VARIANT else OcclusionMaskRCNN
+
+
+def build_segmenter(config: SegmenterConfig, seed: int | None = None) -> nn.Module:
+    """A randomly initialised model of ``config``; with ``seed`` the weights depend on it alone
+    (the global torch RNG is left as it was)."""
+    cls = segmenter_class(config)
+    if seed is None:
+        return cls(config)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return cls(config)

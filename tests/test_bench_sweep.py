@@ -1,0 +1,60 @@
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from pilepick.bench.sweep import SweepGrid, grid_from_mapping, load_grid, run_sweep
+from pilepick.cli import main
+from pilepick.errors import AssetFileError, InvalidArgumentError, UnknownNameError
+
+def _untimed(summary: dict) -> dict:
+    return {k: v for k, v in summary.items() if k != "wall_time_per_episode"}
+
+
+SMALL = dict(policies=("greedy", "occlusion"), num_objects=(4, 5), robot=("floating",), episodes=1, seed=3)
+
+
+def test_a_grid_with_an_unknown_name_is_rejected_before_anything_runs(tmp_path):
+    with pytest.raises(UnknownNameError, match="magic"):
+        SweepGrid(policies=("greedy", "magic"))
+    with pytest.raises(UnknownNameError, match="xray"):
+        SweepGrid(perception=("oracle", "xray"))
+    with pytest.raises(UnknownNameError, match="wheeled"):
+        SweepGrid(robot=("wheeled",))
+    with pytest.raises(InvalidArgumentError, match="distinct"):
+        SweepGrid(num_objects=(4, 4))
+    with pytest.raises(InvalidArgumentError, match="colour"):
+        grid_from_mapping({"colour": ["red"]})
+    out = tmp_path / "sweep"
+    assert main(["sweep", "--policies", "greedy,magic", "--out", str(out)]) == 2
+    assert not out.exists()  # nothing ran, nothing written
+
+
+def test_grid_files(tmp_path):
+    (tmp_path / "grid.yaml").write_text("policies: [greedy, occlusion]\nnum_objects: 6\nepisodes: 3\n")
+    (tmp_path / "grid.json").write_text(json.dumps({"policies": ["greedy", "occlusion"], "num_objects": [6],
+                                                    "episodes": 3}))
+    assert load_grid(tmp_path / "grid.yaml") == load_grid(tmp_path / "grid.json")
+    assert load_grid(tmp_path / "grid.yaml").num_objects == (6,)
+    with pytest.raises(AssetFileError):
+        load_grid(tmp_path / "missing.yaml")
+
+
+def test_a_sweep_writes_one_table_and_one_plot_and_resumes(tmp_path):
+    grid = SweepGrid(**SMALL)
+    first = run_sweep(grid, tmp_path, workers=1, progress=False)
+    assert len(first.ran) == 4 and not first.skipped
+    assert (tmp_path / "sweep.png").stat().st_size > 1000
+    table = (tmp_path / "sweep.md").read_text()
+    assert table.count("| greedy |") == 2 and table.count("| occlusion |") == 2
+    # Finished cells are skipped; a missing cell is run again, with the same result.
+    (tmp_path / "cells" / "occlusion_n5_occluded_oracle_floating.json").unlink()
+    again = run_sweep(grid, tmp_path, workers=1, progress=False)
+    assert again.ran == ["occlusion_n5_occluded_oracle_floating"] and len(again.skipped) == 3
+    assert [_untimed(s) for s in again.summaries] == [_untimed(s) for s in first.summaries]
+    # A cell run with another config (more episodes) is not taken as finished.
+    more = run_sweep(SweepGrid(**{**SMALL, "policies": ("greedy",), "episodes": 2}), tmp_path, workers=1,
+                     progress=False)
+    assert more.ran == ["greedy_n4_occluded_oracle_floating", "greedy_n5_occluded_oracle_floating"]
+    assert [s["episodes"] for s in more.summaries] == [2, 2]

@@ -1,0 +1,55 @@
+"""The CLI's central handling of bad input: a message and exit code 2, never a traceback."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from pilepick import cli
+from pilepick.cli import main
+
+
+def _error(capsys: pytest.CaptureFixture) -> str:
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    return captured.err
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["bench", "--seed", "-1"], "--seed -1 must be >= 0"),
+    (["bench", "--workers", "0"], "--workers 0 must be >= 1"),
+    (["bench", "--workers", "-2"], "--workers -2 must be >= 1"),
+    (["bench", "--episodes", "0"], "--episodes 0 must be >= 1"),
+    (["eval", "--threads", "-1", "--weights", "w.pt", "--data", "d"], "--threads -1 must be >= 1"),
+    (["pile", "--width", "0", "--out", "x"], "--width 0 must be >= 1"),
+    (["pile", "--height", "0", "--out", "x"], "--height 0 must be >= 1"),
+    (["dataset", "sim", "--num-scenes", "2", "--width", "0", "--out", "x"], "--width 0 must be >= 1"),
+])
+def test_out_of_range_options_exit_2_with_the_value(capsys, argv, message):
+    assert main(argv) == 2
+    assert message in _error(capsys)
+
+
+def test_out_at_an_existing_file_or_under_a_file_exits_2(tmp_path: Path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    assert main(["pile", "--num-objects", "3", "--out", str(afile)]) == 2
+    assert f"pilepick pile: error: File exists: {afile}" in _error(capsys)
+    assert main(["pile", "--num-objects", "3", "--out", str(afile / "sub")]) == 2
+    assert f"Not a directory: {afile / 'sub'}" in _error(capsys)
+
+
+def test_os_errors_of_any_command_exit_2(monkeypatch, capsys):
+    # A read-only folder cannot be made here (tests may run as root): raise what writing into one raises.
+    def read_only(args):
+        raise PermissionError(13, "Permission denied", "/ro/out/results.json")
+
+    monkeypatch.setattr(cli.bench, "run", read_only)
+    assert main(["bench", "--out", "/ro/out"]) == 2
+    assert "pilepick bench: error: Permission denied: /ro/out/results.json" in _error(capsys)
+
+
+def test_check_ranges_accepts_the_defaults():
+    for argv in (["bench"], ["pile", "--out", "x"], ["dataset", "sim", "--num-scenes", "1", "--out", "x"]):
+        assert cli.check_ranges(cli.build_parser().parse_args(argv)) is None

@@ -1,0 +1,77 @@
+"""Tests for pilepick.policies.filters and the planner's options (authors' filters, target gate)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pilepick.errors import InvalidArgumentError, UnknownNameError
+from pilepick.perception.base import perceived_from_masks
+from pilepick.policies import authors_filter, make_policy, parse_policy_spec
+from pilepick.policies.base import OcclusionPolicy
+
+H, W = 30, 40
+
+
+def _rect(r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+    m = np.zeros((H, W), bool)
+    m[r0:r1, c0:c1] = True
+    return m
+
+
+def _perceived(items):  # [(class_id, score, visible, occluded)]
+    ids, scores, vis, occ = zip(*items)
+    return perceived_from_masks(np.array(ids), np.array(scores, float), np.array(vis), np.array(occ))
+
+
+def test_low_visible_ratio_is_dropped_but_never_the_target():
+    sliver = _rect(0, 2, 0, 10)               # 20 visible px of 200: ratio 0.1, dropped (<= 0.1)
+    hidden = _rect(2, 20, 0, 10) & ~sliver
+    perceived = _perceived([(1, 0.9, _rect(20, 30, 0, 10), np.zeros((H, W), bool)),
+                            (2, 0.8, sliver, hidden),
+                            (3, 0.7, sliver.copy(), hidden.copy())])
+    assert authors_filter(perceived, target_class=1) == [0]
+    assert authors_filter(perceived, target_class=3) == [0, 2]   # the target's class is kept
+
+
+def test_of_two_duplicates_the_target_then_the_higher_score_is_kept():
+    a, b = _rect(0, 10, 0, 10), _rect(0, 10, 1, 11)   # IoU 90/110 = 0.82
+    empty = np.zeros((H, W), bool)
+    perceived = _perceived([(2, 0.9, a, empty), (1, 0.6, b, empty), (3, 0.5, _rect(20, 30, 20, 30), empty)])
+    assert authors_filter(perceived, target_class=1) == [1, 2]   # the target's class wins
+    assert authors_filter(perceived, target_class=3) == [0, 2]   # else the higher score
+    far = _rect(0, 10, 5, 15)                                    # IoU 50/150: not a duplicate
+    assert authors_filter(_perceived([(2, 0.9, a, empty), (3, 0.8, far, empty)]), 1) == [0, 1]
+
+
+def test_target_gate_picks_a_slightly_occluded_target_directly():
+    # the target (class 1) is 15 % occluded by an obstacle (class 2) lying over its corner
+    target_amodal = _rect(5, 25, 5, 25)                            # 400 px
+    obstacle = _rect(0, 10, 0, 17)
+    target_visible = target_amodal & ~obstacle                     # 60 px hidden: ratio 0.15
+    perceived = _perceived([(2, 0.9, obstacle, np.zeros((H, W), bool)),
+                            (1, 0.9, target_visible, target_amodal & obstacle)])
+    depth = np.full((H, W), 1.0, np.float32)
+    depth[obstacle] = 0.9
+    obs = {"target": 1, "depth": depth[..., None]}
+    assert OcclusionPolicy().choose(obs, perceived) == 0                   # an occluder: clear it
+    assert OcclusionPolicy(target_gate=0.1).choose(obs, perceived) == 0    # 0.15 >= 0.1: occluded
+    assert OcclusionPolicy(target_gate=0.3).choose(obs, perceived) == 1    # 0.15 < 0.3: the target
+
+
+def test_policy_specs_parse_and_bad_ones_are_named():
+    assert parse_policy_spec("occlusion:surface=top,filters=1,target_gate=0.3") == (
+        "occlusion", {"surface": "top", "filters": True, "target_gate": 0.3})
+    policy = make_policy("occlusion:max_depth=2,filters=0")
+    assert isinstance(policy, OcclusionPolicy) and policy.max_depth == 2 and not policy.filters
+    assert make_policy("greedy:surface=top").surface == "top"
+    with pytest.raises(UnknownNameError, match="nope"):
+        make_policy("nope")
+    with pytest.raises(UnknownNameError, match="colour"):
+        make_policy("occlusion:colour=red")
+    with pytest.raises(InvalidArgumentError, match="max_depth"):
+        make_policy("occlusion:max_depth=two")
+    with pytest.raises(InvalidArgumentError, match="greedy"):
+        make_policy("greedy:target_gate=0.3")
+    with pytest.raises(InvalidArgumentError, match="surface"):
+        make_policy("height:surface=lowest")

@@ -1,0 +1,100 @@
+"""Tests for pilepick.segment.weights: class metadata, the tensor checksum and bad files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from pilepick.core.classes import class_fingerprint, class_mismatches
+from pilepick.errors import CatalogMismatchError, CorruptFileError, InvalidArgumentError
+from pilepick.perception.learned import LearnedPerception
+from pilepick.segment.model import build_model
+from pilepick.segment.weights import FORMAT_VERSION, load_weights, save_weights, state_sha256, weights_classes
+
+from segment_helpers import tiny_config
+
+CLASSES = {1: "red_thing", 2: "green_thing", 3: "blue_thing"}
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory: pytest.TempPathFactory):
+    path = tmp_path_factory.mktemp("w") / "tiny.pt"
+    model = build_model(tiny_config(), seed=0)
+    save_weights(path, model, metadata={"note": "untrained"}, classes=CLASSES)
+    return path, model
+
+
+def test_classes_and_their_fingerprint_are_stored(saved) -> None:
+    path, model = saved
+    loaded, config, metadata = load_weights(path)
+    assert weights_classes(metadata) == CLASSES
+    assert metadata["class_fingerprint"] == class_fingerprint(CLASSES)
+    assert metadata["note"] == "untrained"
+    payload = torch.load(path, weights_only=True)
+    assert payload["version"] == FORMAT_VERSION == 2
+    assert payload["tensor_sha256"] == state_sha256(model.state_dict())
+    for name, tensor in model.state_dict().items():
+        assert torch.equal(loaded.state_dict()[name], tensor)
+
+
+def test_class_ids_outside_the_model_are_refused(tmp_path) -> None:
+    model = build_model(tiny_config(), seed=0)  # 3 classes
+    with pytest.raises(InvalidArgumentError, match=r"\[4\]"):
+        save_weights(tmp_path / "x.pt", model, classes={1: "a", 4: "d"})
+
+
+def test_fingerprint_depends_on_ids_and_names_not_on_order() -> None:
+    assert class_fingerprint({2: "b", 1: "a"}) == class_fingerprint({"1": "a", "2": "b"})
+    assert class_fingerprint({1: "a", 2: "b"}) != class_fingerprint({1: "b", 2: "a"})
+    assert class_mismatches({1: "a", 2: "b"}, {1: "a", 2: "b", 3: "c"}) == []
+    assert class_mismatches({1: "a", 2: "b"}, {1: "a", 2: "x"}) == ["2: 'b' != 'x'"]
+    assert class_mismatches({1: "a", 5: "e"}, {1: "a"}) == ["5: 'e' missing"]
+
+
+def _flip_middle(data: bytes, size: int = 4096) -> bytes:
+    mid = len(data) // 2
+    return data[:mid] + bytes(255 - b for b in data[mid:mid + size]) + data[mid + size:]
+
+
+def test_a_flipped_block_is_caught_by_the_checksum(saved, tmp_path) -> None:
+    path, _ = saved
+    bad = tmp_path / "flipped.pt"
+    bad.write_bytes(_flip_middle(path.read_bytes()))
+    with pytest.raises(CorruptFileError, match="sha256") as err:
+        load_weights(bad)
+    assert "flipped.pt" in str(err.value)
+
+
+@pytest.mark.parametrize("make, expected", [
+    (lambda data: b"", "empty"),
+    (lambda data: data[: len(data) // 3], "truncated"),
+    (lambda data: np.random.default_rng(0).bytes(5000), "truncated or not a torch file"),
+])
+def test_empty_truncated_and_random_files_say_what_is_wrong(saved, tmp_path, make, expected) -> None:
+    path, _ = saved
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(make(path.read_bytes()))
+    with pytest.raises(CorruptFileError) as err:
+        load_weights(bad)
+    message = str(err.value)
+    assert expected in message and "bad.pt" in message and "save_weights" in message
+    assert not message.rstrip().endswith(":")  # never "cannot be read: " with nothing after it
+
+
+def test_learned_perception_refuses_an_env_with_other_classes(saved) -> None:
+    path, _ = saved
+    perception = LearnedPerception(path, score_threshold=0.0)
+    assert perception.classes == CLASSES
+    perception.check_catalog({1: "red_thing", 2: "green_thing", 3: "blue_thing", 4: "more"})  # a superset: fine
+    other = {1: "red_thing", 2: "blue_thing", 3: "green_thing"}
+    with pytest.raises(CatalogMismatchError) as err:
+        perception.check_catalog(other, "catalog X")
+    message = str(err.value)
+    assert "catalog X" in message and class_fingerprint(CLASSES) in message and class_fingerprint(other) in message
+    obs = {"rgb": np.zeros((64, 64, 3), np.uint8), "target": 1}
+    info = {"catalog": {"root": "/somewhere/else", "fingerprint": class_fingerprint(other), "classes": other}}
+    with pytest.raises(CatalogMismatchError, match="/somewhere/else"):
+        perception.perceive(obs, info)
+    same = {"catalog": {"root": "/here", "fingerprint": class_fingerprint(CLASSES), "classes": CLASSES}}
+    perception.perceive(obs, same)  # the weights' own classes: no error
