@@ -1,12 +1,15 @@
-"""Segmenter speed: inference per image and training step, as ratios to rendering one frame.
+"""Segmenter speed: inference per image and the training step, as ratios to measured baselines.
 
     python benchmarks/segment.py                         # shipped weights, fresh sim piles
     python benchmarks/segment.py --weights OUT/best.pt --piles 20 --threads 2
 
 Inference is timed on sim piles of the default benchmark (10 objects, 320x240 top camera):
 ``predict_perceived`` (the model, mask pasting and the occlusion status), median and 90th
-percentile. The training step is the CPU preset's (batch 2, relook) on the same images. The
-reference is the time to render one RGB frame of the same scene.
+percentile, as a ratio to rendering one RGB frame of the same scene. The training step is the CPU
+preset's (batch 2, relook, untrained) on the same images, in float32 and at the default precision
+(bf16 autocast where the CPU supports it), each as a ratio to the forward + backward of the C4
+trunk alone on the same batch. Steps are timed interleaved (fp32, default, trunk, ...) so that a
+busy machine slows all three alike.
 """
 
 from __future__ import annotations
@@ -16,16 +19,13 @@ import time
 
 import numpy as np
 
-# torch.optim / torch._dynamo must be loaded before an EGL context exists (machine facts).
+import pilepick  # noqa: F401  (MUJOCO_GL, and the torch-after-GL guard)
 import torch
-import torch._dynamo  # noqa: F401
-
-import pilepick  # noqa: F401  (MUJOCO_GL)
 from pilepick.data.dataset import image_to_tensor, record_to_target
 from pilepick.data.scenes import truth_to_record
 from pilepick.perception.learned import LearnedPerception, predict_perceived
 from pilepick.segment.model import build_model
-from pilepick.segment.training import make_sgd, train_step
+from pilepick.segment.training import default_precision, make_sgd, train_step
 from pilepick.sim.ground_truth import render_ground_truth
 from pilepick.sim.pile import make_pile
 from pilepick.sim.render import SceneRenderer
@@ -58,24 +58,56 @@ def main() -> None:
         samples.append((image_to_tensor(rgb), record_to_target(record)))
         renderer.close()
     config = model.config
-    trainee = build_model(config, seed=0)
-    optimizer = make_sgd(trainee)
-    steps = []
-    for k in range(args.train_steps):
-        batch = [samples[(2 * k) % len(samples)], samples[(2 * k + 1) % len(samples)]]
-        t0 = time.perf_counter()
-        train_step(trainee, optimizer, [b[0] for b in batch], [b[1] for b in batch], lr=1e-3)
-        steps.append(time.perf_counter() - t0)
+    precision = default_precision()
+    step = {p: _step_timer(config, p, samples) for p in dict.fromkeys(("fp32", precision))}
+    trunk = _trunk_timer(config, samples)
+    times: dict[str, list[float]] = {name: [] for name in [*step, "trunk"]}
+    for k in range(args.train_steps + 2):  # the first two steps warm up
+        for name, timer in [*step.items(), ("trunk", trunk)]:
+            seconds = timer(k)
+            if k >= 2:
+                times[name].append(seconds)
     frame = float(np.median(render))
-    rows = [("render one RGB frame (top, 320x240)", frame, None),
-            ("inference, median", float(np.median(infer)), f"{np.mean(detections):.1f} detections/img"),
-            ("inference, 90th percentile", float(np.percentile(infer, 90)), None),
-            (f"training step ({config.variant}, batch 2, untrained)", float(np.median(steps)), None)]
+    trunk_s = float(np.median(times["trunk"]))
     print(f"{config.variant} {config.backbone} width {config.base_width}, {config.rois_per_image} RoIs/img, "
           f"{args.threads} threads, {args.piles} piles of 10 objects\n")
-    print("| what | time (ms) | x render frame | note |\n|---|---|---|---|")
-    for name, seconds, note in rows:
-        print(f"| {name} | {1000 * seconds:.1f} | {seconds / frame:.0f} | {note or ''} |")
+    print("| what | time (ms) | x baseline | baseline |\n|---|---|---|---|")
+    print(f"| render one RGB frame (top, 320x240) | {1000 * frame:.1f} | 1 | |")
+    print(f"| inference, median ({np.mean(detections):.1f} detections/img) | {1000 * np.median(infer):.1f} | "
+          f"{np.median(infer) / frame:.0f} | render |")
+    print(f"| inference, 90th percentile | {1000 * np.percentile(infer, 90):.1f} | "
+          f"{np.percentile(infer, 90) / frame:.0f} | render |")
+    print(f"| C4 trunk forward + backward (batch 2) | {1000 * trunk_s:.1f} | 1 | |")
+    for name in step:
+        seconds = float(np.median(times[name]))
+        print(f"| training step, {name}{' (default)' if name == precision else ''} | {1000 * seconds:.0f} | "
+              f"{seconds / trunk_s:.1f} | trunk |")
+    if len(step) == 2:
+        print(f"\n{precision} step: {np.median(times['fp32']) / np.median(times[precision]):.2f}x faster than fp32")
+
+
+def _step_timer(config, precision: str, samples):  # -> Callable[[int], float]
+    trainee = build_model(config, seed=0)
+    optimizer = make_sgd(trainee)
+
+    def timed(k: int) -> float:
+        batch = [samples[(2 * k) % len(samples)], samples[(2 * k + 1) % len(samples)]]
+        torch.manual_seed(k)
+        t0 = time.perf_counter()
+        train_step(trainee, optimizer, [b[0] for b in batch], [b[1] for b in batch], lr=1e-3, precision=precision)
+        return time.perf_counter() - t0
+    return timed
+
+
+def _trunk_timer(config, samples):  # -> Callable[[int], float]
+    model = build_model(config, seed=0).train()
+
+    def timed(k: int) -> float:
+        batch, _ = model.transform([samples[(2 * k) % len(samples)][0], samples[(2 * k + 1) % len(samples)][0]])
+        t0 = time.perf_counter()
+        model.backbone(batch.tensors).sum().backward()
+        return time.perf_counter() - t0
+    return timed
 
 
 if __name__ == "__main__":

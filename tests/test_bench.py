@@ -47,6 +47,27 @@ def test_a_small_benchmark_writes_its_report(tmp_path):
     assert (tmp_path / "episode_occlusion.gif").stat().st_size > 1000
     assert summaries[0].episodes == 2 and 0.0 <= summaries[0].success <= 1.0
     assert summarise(rows, "greedy").episodes == 2
+    assert data["summary"][0]["order_correct"] == summaries[0].order_correct
+    _check_rates_and_order(rows)
+
+
+def _check_rates_and_order(rows) -> None:
+    """The summary's rates are the episodes' means, each of its own score; and on these piles
+    (seeds 0 and 1, occluded targets) the planner keeps the order more often than greedy."""
+    for policy in ("greedy", "occlusion"):
+        mine = [r.scores for r in rows if r.policy == policy]
+        summary = summarise(rows, policy)
+        assert summary.success == sum(s["success"] for s in mine) / len(mine)
+        assert summary.order_correct == sum(s["order_correct"] for s in mine) / len(mine)
+        assert all(s["success"] for s in mine if s["order_correct"])  # order_correct includes success
+    greedy = [r.scores for r in rows if r.policy == "greedy"]
+    # Greedy succeeds on a pile where it broke the order, so the two rates above differ.
+    assert [s["success"] for s in greedy] != [s["order_correct"] for s in greedy]
+    assert summarise(rows, "greedy").success != summarise(rows, "greedy").order_correct
+    # Greedy goes for the visible, occluded target at once; the planner never does.
+    assert sum(s["premature_target_picks"] for s in greedy) >= 1
+    assert all(r.scores["premature_target_picks"] == 0 for r in rows if r.policy == "occlusion")
+    assert summarise(rows, "occlusion").order_correct > summarise(rows, "greedy").order_correct
 
 
 PARALLEL_SCRIPT = """

@@ -80,6 +80,22 @@ def test_frames_remove_an_unoccluded_object_from_the_top(dataset):
         assert len(after.instances) <= len(before.instances)
 
 
+def test_the_object_taken_out_is_the_highest_unoccluded_one(dataset):
+    """Between frames, the object removed is, of the objects in view that nobody occludes, the one
+    whose body frame stands highest (world z of its pose). Judged on every split's frames."""
+    out, _ = dataset
+    choices = 0  # removals where another unoccluded object, lower down, could have been taken
+    for split in SPLITS:
+        frames = sorted(read_annotations(out / split / "annotations.json").images, key=lambda im: im.extra["frame"])
+        for before, after in zip(frames, frames[1:]):
+            (gone,) = set(after.extra["removed"]) - set(before.extra["removed"])
+            free = {inst.extra["instance"]: inst.extra["pose"][2] for inst in before.instances if not inst.occluded_by}
+            assert gone in free, f"{split} frame {before.extra['frame']}: removed {gone}, free {sorted(free)}"
+            assert free[gone] == max(free.values())
+            choices += any(z < free[gone] for z in free.values())
+    assert choices >= 1, "no frame had a choice between free objects: the test would not see 'lowest'"
+
+
 def test_annotation_invariants_and_pycocotools(dataset):
     out, _ = dataset
     for split in SPLITS:

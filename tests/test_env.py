@@ -129,19 +129,60 @@ def test_the_pick_budget_truncates():
     assert truncated and not terminated and info["scores"]["num_picks"] == 1
 
 
+def _picked_object(truth, action) -> int:
+    """The one object (position in ``truth``) whose visible mask holds the pick pixel."""
+    on = [k for k in range(len(truth.names)) if truth.visible[k][action[0], action[1]]]
+    assert len(on) == 1, f"pick pixel {tuple(action)} lies on objects {on}"
+    return on[0]
+
+
+def _top(truth, depth, k: int) -> float:
+    """Depth (m) of object k's top: the lowest tenth of its visible depths (stray pixels aside)."""
+    return float(np.quantile(depth[truth.visible[k]], 0.1))
+
+
+def _check_rule(policy: str, truth, target: int, depth, picked: int) -> None:
+    """The policy's rule (README table), judged on the ground truth before the pick."""
+    seen = [k for k in range(len(truth.names)) if truth.visible[k].any()]
+    occluders = truth.occlusion.occluders(target)
+    if policy == "greedy" and truth.visible[target].any():
+        assert picked == target
+    elif policy in ("greedy", "height"):
+        # The highest object: no other object's top stands more than 1 cm above the picked one's.
+        assert _top(truth, depth, picked) <= min(_top(truth, depth, k) for k in seen) + 0.01
+    elif policy == "occlusion" and occluders:
+        ancestors = truth.occlusion.ancestors(target, max_depth=3)
+        free = [k for k in ancestors if not truth.occlusion.occluders(k)]
+        assert picked in (free or ancestors) and picked != target
+    elif policy == "occlusion":
+        assert picked == target
+    else:
+        assert policy == "random" and picked in seen
+
+
 @pytest.mark.parametrize("policy", sorted(POLICIES))
-def test_every_policy_runs_a_headless_episode(policy):
-    env = PilePickEnv(**FAST)
+def test_every_policy_follows_its_rule_pick_by_pick(policy):
+    """Seed 3 (occluded target, 6 objects): every pick, judged on the ground truth before it, obeys
+    the policy's rule; the scores and the return add up to the picks made."""
+    env = PilePickEnv(difficulty="occluded", **FAST)
     perception, agent = OraclePerception(), make_policy(policy)
-    obs, info = env.reset(seed=11)
-    agent.reset(11)
+    obs, info = env.reset(seed=3)
+    agent.reset(3)
+    steps, total = 0, 0.0
     for _ in range(env.config.num_objects):
-        obs, reward, terminated, truncated, info = env.step(agent.act(obs, perception.perceive(obs, info)))
+        truth, target = info["ground_truth"], info["target_index"]
+        action = agent.act(obs, perception.perceive(obs, info))
+        _check_rule(policy, truth, target, obs["depth"][..., 0], _picked_object(truth, action))
+        obs, reward, terminated, truncated, info = env.step(action)
+        steps, total = steps + 1, total + float(reward)
         assert env.observation_space.contains(obs)
         if terminated or truncated:
             break
     assert terminated or truncated
-    assert info["scores"]["num_picks"] >= 1
+    scores = info["scores"]
+    assert scores["num_picks"] == steps and info["is_success"] == scores["success"] == terminated
+    assert total == pytest.approx(env.config.success_reward * scores["success"] - env.config.pick_cost * steps)
+    assert scores["unnecessary_picks"] + scores["premature_target_picks"] + scores["failed_picks"] <= steps
 
 
 def test_arm_episode_with_the_occlusion_policy():
@@ -153,7 +194,38 @@ def test_arm_episode_with_the_occlusion_policy():
         obs, _, terminated, truncated, info = env.step(agent.act(obs, perception.perceive(obs, info)))
         done = terminated or truncated
     assert info["scores"]["success"] and info["scores"]["num_picks"] >= 1
+    assert info["scores"]["order_correct"] and info["scores"]["premature_target_picks"] == 0
     assert info["pick"].ik_iterations > 0
+
+
+def _episode(policy: str, seed: int) -> tuple[dict, bool, bool]:
+    """Scores of an oracle episode on an occluded-target pile, and whether the target was visible
+    and had occluders at the start."""
+    env = PilePickEnv(difficulty="occluded", **FAST)
+    perception, agent = OraclePerception(), make_policy(policy)
+    obs, info = env.reset(seed=seed)
+    agent.reset(seed)
+    truth, target = info["ground_truth"], info["target_index"]
+    start = (bool(truth.visible[target].any()), bool(truth.occlusion.occluders(target)))
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(agent.act(obs, perception.perceive(obs, info)))
+        done = terminated or truncated
+    return info["scores"], *start
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_the_occlusion_policy_keeps_the_order_that_greedy_breaks(seed):
+    """On these piles the target starts visible but occluded: greedy goes for it at once (a
+    premature pick: the order is broken, whether or not it succeeds), the planner removes the
+    obstacles first (seed 3: an occluder that is itself occluded, two levels) and keeps the order."""
+    planner, visible, occluded = _episode("occlusion", seed)
+    assert visible and occluded
+    assert planner["success"] and planner["order_correct"]
+    assert planner["unnecessary_picks"] == planner["premature_target_picks"] == 0
+    assert planner["num_picks"] >= 2  # at least one obstacle, then the target
+    greedy, _, _ = _episode("greedy", seed)
+    assert greedy["premature_target_picks"] >= 1 and not greedy["order_correct"]
 
 
 VECTOR_SCRIPT = """

@@ -30,6 +30,23 @@ def test_learned_perception_uses_only_rgb_and_is_deterministic(tmp_path):
         assert x.class_id == y.class_id and np.array_equal(x.visible, y.visible)
         assert x.visible.shape == (64, 96) and not (x.visible & x.occluded).any()
     assert a.status.occludes.shape == (len(a.instances), len(a.instances))
+    assert len(a.instances) >= 2, "the untrained tiny model should detect a few things"
+    # Everything but the image changed: depth, bin mask, target (with score_threshold 0.0 the
+    # target's own threshold, min(0.0, ...), changes nothing), and junk ground truth in info.
+    other = {"rgb": obs["rgb"].copy(), "depth": rng.uniform(0.3, 1.2, (64, 96)).astype(np.float32),
+             "target": 2, "bin_mask": rng.integers(0, 2, (64, 96), dtype=np.int8)}
+    c = perception.perceive(other, info={"ground_truth": "not used", "target_index": 0})
+    assert _described(c) == _described(a)
+    np.testing.assert_array_equal(c.status.occludes, a.status.occludes)
+    # The image does matter.
+    flipped = perception.perceive({**obs, "rgb": obs["rgb"][::-1].copy()}, info={})
+    assert _described(flipped) != _described(a)
+
+
+def _described(perceived) -> list[tuple[int, float, bytes, bytes]]:
+    """Class, score and mask bytes of each instance, in order."""
+    return [(i.class_id, i.score, np.packbits(i.visible).tobytes(), np.packbits(i.occluded).tobytes())
+            for i in perceived.instances]
 
 
 def test_missing_weights_say_how_to_get_them(tmp_path):

@@ -75,3 +75,11 @@ def test_policy_specs_parse_and_bad_ones_are_named():
         make_policy("greedy:target_gate=0.3")
     with pytest.raises(InvalidArgumentError, match="surface"):
         make_policy("height:surface=lowest")
+
+
+def test_a_policy_list_splits_where_a_policy_name_follows():
+    from pilepick.policies import split_policy_list
+
+    assert split_policy_list("random, greedy,height,occlusion") == ("random", "greedy", "height", "occlusion")
+    assert split_policy_list("greedy,occlusion:surface=top,filters=1,occlusion") == (
+        "greedy", "occlusion:surface=top,filters=1", "occlusion")

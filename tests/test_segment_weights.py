@@ -98,3 +98,13 @@ def test_learned_perception_refuses_an_env_with_other_classes(saved) -> None:
         perception.perceive(obs, info)
     same = {"catalog": {"root": "/here", "fingerprint": class_fingerprint(CLASSES), "classes": CLASSES}}
     perception.perceive(obs, same)  # the weights' own classes: no error
+
+
+def test_bench_refuses_weights_of_other_classes_before_running(saved) -> None:
+    from pilepick.bench.episode import BenchConfig
+    from pilepick.perception.registry import check_perception
+
+    path, _ = saved  # classes red/green/blue_thing as ids 1-3; the default catalog names them otherwise
+    with pytest.raises(CatalogMismatchError, match="red_thing"):
+        BenchConfig(episodes=1, policies=("occlusion",), perception="relook", weights=str(path))
+    check_perception("relook", classes={**CLASSES, 4: "extra"}, weights=str(path))  # same ids: fine

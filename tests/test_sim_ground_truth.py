@@ -180,3 +180,52 @@ def test_a_plate_wedged_between_a_wall_and_a_round_can_rests_on_the_can(tmp_path
     assert support.supporters(1) == [0]
     assert support.on_container[0] and not support.rests_on[0].any()
     mujoco.mj_forward(scene.model, scene.data)  # the graph left the scene's data alone
+
+
+def _stack_scene(tmp_path):
+    """Three boxes stacked top (A) on middle (B) on bottom (C) on the bin floor, and a box D on the
+    floor beside them; settled for 1 s of simulated time. Instances in the order A, B, C, D."""
+    import mujoco
+    import trimesh
+
+    from pilepick.assets import load_external
+    from pilepick.sim.scene import build_scene
+
+    h = 0.04  # every box is 4 cm tall
+    boxes = (("a_top", 0.06, 0.1), ("b_middle", 0.08, 0.2), ("c_bottom", 0.10, 0.3), ("d_aside", 0.06, 0.1))
+    for name, side, mass in boxes:  # side (m), mass (kg)
+        (tmp_path / name).mkdir(parents=True)
+        trimesh.creation.box((side, side, h)).export(str(tmp_path / name / f"{name}.obj"))
+        (tmp_path / name / "metadata.json").write_text(f'{{"mass": {mass}}}')
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        objects = load_external(tmp_path)
+    scene = build_scene([objects.get(name) for name, _, _ in boxes])
+    box = scene.layout.source_bin
+    x, y, floor = box.center[0], box.center[1], box.floor_z
+    for index, z_level in enumerate((2, 1, 0)):  # A, B, C: centres 0.5, 1.5, 2.5 box heights up, 1 mm apart
+        scene.set_object_pose(index, np.array([x - 0.04, y, floor + h * (z_level + 0.5) + 1e-3 * z_level,
+                                               1, 0, 0, 0]))
+    scene.set_object_pose(3, np.array([x + 0.08, y, floor + h / 2 + 1e-3, 1, 0, 0, 0]))
+    scene.wake()
+    for _ in range(int(round(1.0 / scene.model.opt.timestep))):
+        mujoco.mj_step(scene.model, scene.data)
+    return scene
+
+
+def test_support_graph_of_a_known_stack(tmp_path):
+    """A rests on B only, B on C only (not on the floor, not on A), C and D on the bin floor only."""
+    from pilepick.sim.ground_truth import support_graph
+
+    scene = _stack_scene(tmp_path)
+    assert [i.name for i in scene.instances] == ["a_top", "b_middle", "c_bottom", "d_aside"]
+    floor, h = scene.layout.source_bin.floor_z, 0.04
+    heights = [scene.object_pose(i)[2] - floor for i in range(4)]
+    np.testing.assert_allclose(heights, [2.5 * h, 1.5 * h, 0.5 * h, 0.5 * h], atol=3e-3)  # the stack stood
+    support = support_graph(scene)
+    expected = np.zeros((4, 4), bool)
+    expected[0, 1] = expected[1, 2] = True  # rests_on[i, j]: i rests on j
+    np.testing.assert_array_equal(support.rests_on, expected)
+    np.testing.assert_array_equal(support.on_container, [False, False, True, True])
+    assert [support.supporters(i) for i in range(4)] == [[1], [2], [], []]
+    assert support.to_dict() == {"rests_on": [[0, 1], [1, 2]], "on_container": [2, 3]}

@@ -13,6 +13,7 @@ import traceback
 from dataclasses import asdict, dataclass, field
 from typing import Protocol
 
+from pilepick.assets.sources import load_objects
 from pilepick.core.checks import check_threshold
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.errors import InvalidArgumentError, UnknownNameError
@@ -71,7 +72,9 @@ class BenchConfig:
             raise InvalidArgumentError(f"workers {self.workers} must be >= 1 (or None: all cores)")
         if self.target_threshold is not None:
             check_threshold("target_threshold", self.target_threshold)
-        check_perception(self.perception, **self.perception_options())
+        catalog = load_objects(self.objects)  # a learned perception must know these classes
+        check_perception(self.perception, classes=catalog.classes, source=f"the objects {str(catalog.root)!r}",
+                         **self.perception_options())
         self.env_config()  # robot and difficulty names, num_objects
 
     def perception_options(self) -> dict:

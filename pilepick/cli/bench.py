@@ -13,7 +13,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="compare picking policies on the same seeded piles (runs on all cores)")
     p.add_argument("--episodes", type=int, default=40, help="episodes per policy (default 40)")
     p.add_argument("--policies", type=str, default="random,greedy,height,occlusion",
-                   help="comma-separated policies (default random,greedy,height,occlusion)")
+                   help="comma-separated policies (default random,greedy,height,occlusion), each optionally "
+                        "with options: occlusion:surface=top,filters=1,target_gate=0.3,max_depth=3 "
+                        "(surface median|top and filters for every policy)")
     p.add_argument("--perception", type=str, default="oracle",
                    help="a registered perception (pilepick.perception.PERCEPTIONS): oracle: exact masks (default); "
                         "relook: the learned segmenter on RGB")
@@ -49,8 +51,9 @@ def add_backend_options(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pilepick.bench.report import markdown_table, write_report
     from pilepick.bench.runner import BenchConfig, run_benchmark
+    from pilepick.policies import split_policy_list
 
-    config = BenchConfig(episodes=args.episodes, policies=tuple(p.strip() for p in args.policies.split(",")),
+    config = BenchConfig(episodes=args.episodes, policies=split_policy_list(args.policies),
                          perception=args.perception, weights=args.weights, target_threshold=args.target_threshold,
                          difficulty=args.difficulty, robot=args.robot,
                          seed=args.seed, num_objects=args.num_objects, workers=args.workers,

@@ -82,16 +82,7 @@ class LearnedPerception(Perception):
 
         Weights saved without their classes (older files) cannot be checked and pass.
         """
-        own = self.classes
-        if own is None:
-            return
-        wrong = class_mismatches(own, classes)
-        if wrong:
-            raise CatalogMismatchError(
-                f"weights {str(self.weights)!r} were trained on {describe_classes(own, 'their classes')}, "
-                f"which {describe_classes(classes, source)} names differently: {', '.join(wrong[:5])}"
-                f"{' ...' if len(wrong) > 5 else ''}; use weights trained on these objects (pilepick train "
-                "--objects DIR) or the objects the weights were trained on")
+        check_weights_classes(self.weights, self.classes, classes, source)
 
     def perceive(self, observation: dict, info: dict) -> Perceived:
         catalog = info.get("catalog") if isinstance(info, dict) else None
@@ -102,6 +93,20 @@ class LearnedPerception(Perception):
         lower = None if target is None else {int(target): min(self.score_threshold, self.target_score_threshold)}
         return predict_perceived(self.model, observation["rgb"], score_threshold=self.score_threshold,
                                  class_thresholds=lower)
+
+
+def check_weights_classes(weights: Path | str, own: Mapping[int, str] | None, classes: Mapping[int, str],
+                          source: str) -> None:
+    """CatalogMismatchError naming both class sets when ``own`` (the classes of ``weights``; None:
+    unknown, not checked) names an id differently from ``classes``."""
+    wrong = [] if own is None else class_mismatches(own, classes)
+    if wrong:
+        assert own is not None
+        raise CatalogMismatchError(
+            f"weights {str(weights)!r} were trained on {describe_classes(own, 'their classes')}, which "
+            f"{describe_classes(classes, source)} names differently: {', '.join(wrong[:5])}"
+            f"{' ...' if len(wrong) > 5 else ''}; use weights trained on these objects (pilepick train "
+            "--objects DIR) or the objects the weights were trained on")
 
 
 def predict_perceived(model: OcclusionMaskRCNN, rgb: np.ndarray, *, score_threshold: float = 0.0,

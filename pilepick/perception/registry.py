@@ -8,13 +8,13 @@ own default (e.g. :data:`~pilepick.perception.learned.TARGET_SCORE_THRESHOLD`).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 from pilepick.core.checks import check_threshold
 from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
-from pilepick.perception.learned import LearnedPerception, default_weights_path
+from pilepick.perception.learned import LearnedPerception, check_weights_classes, default_weights_path
 from pilepick.perception.oracle import OraclePerception
 
 __all__ = ["PERCEPTIONS", "PerceptionEntry", "check_perception", "make_perception", "register_perception"]
@@ -94,12 +94,27 @@ def _entry(name: str, options: dict) -> PerceptionEntry:
     return entry
 
 
-def check_perception(name: str, **options: object) -> None:
+def check_perception(name: str, *, classes: Mapping[int, str] | None = None, source: str = "the object set",
+                     **options: object) -> None:
     """Raise UnknownNameError / InvalidArgumentError / AssetFileError unless ``make_perception``
-    with these arguments would build a perception; builds nothing (no weights are loaded)."""
+    with these arguments would build a perception; builds nothing.
+
+    With ``classes`` (``{class id: name}`` of the env's objects, named ``source`` in messages), a
+    learned perception's weights are read and CatalogMismatchError is raised when they name these
+    ids differently (see :meth:`~pilepick.perception.learned.LearnedPerception.check_catalog`).
+    """
     entry = _entry(name, options)
     if entry.check is not None:
         entry.check(**options)
+        if classes is not None and "weights" in entry.options:
+            _check_weights_classes(options.get("weights"), classes, source)  # type: ignore[arg-type]
+
+
+def _check_weights_classes(weights: str | None, classes: Mapping[int, str], source: str) -> None:
+    from pilepick.segment.weights import read_weights_metadata, weights_classes
+
+    path = default_weights_path() if weights is None else weights
+    check_weights_classes(path, weights_classes(read_weights_metadata(path)), classes, source)
 
 
 def make_perception(name: str, **options: object) -> Perception:

@@ -5,6 +5,7 @@ are exchangeable.
 
 from __future__ import annotations
 
+import re
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -268,6 +269,14 @@ def make_policy(spec: str) -> Policy:
         return POLICIES[name](**options)
     except TypeError as err:
         raise InvalidArgumentError(f"policy {name!r} does not take the options of {spec!r}: {err}") from None
+
+
+def split_policy_list(text: str) -> tuple[str, ...]:
+    """``"greedy,occlusion:surface=top,filters=1"`` -> ``("greedy", "occlusion:surface=top,filters=1")``:
+    a comma starts a new policy only where a policy name follows (the options have commas too)."""
+    names = "|".join(sorted(POLICIES, key=len, reverse=True))
+    parts = re.split(rf",\s*(?=(?:{names})(?::|,|$))", text.strip())
+    return tuple(p.strip() for p in parts if p.strip())
 
 
 def check_policy(spec: str) -> None:

@@ -35,7 +35,8 @@ from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.factory import SEGMENTER_TYPES, segmenter_class
 from pilepick.segment.model import OcclusionMaskRCNN
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "check_weights_exist", "load_weights", "save_weights", "state_sha256",
+__all__ = ["FORMAT", "FORMAT_VERSION", "check_weights_exist", "load_weights", "read_weights_metadata", "save_weights",
+           "state_sha256",
            "weights_classes"]
 
 FORMAT = "pilepick-segmenter"
@@ -158,6 +159,13 @@ def load_weights(path: PathLike) -> tuple[OcclusionMaskRCNN, SegmenterConfig, di
         ) from None
     model.eval()
     return model, config, metadata
+
+
+def read_weights_metadata(path: PathLike) -> dict[str, Any]:
+    """The metadata of a weights file (checked like :func:`load_weights`), without building the model."""
+    path = check_weights_exist(path)
+    _, metadata, _ = _unpack(path, _read_payload(path))
+    return metadata
 
 
 def _read_payload(path: Path) -> Any:
