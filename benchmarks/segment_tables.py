@@ -130,7 +130,10 @@ def paired_difference(a: list[float], b: list[float]) -> tuple[float, float, flo
 
 
 def verdict(low: float, high: float, expect: str) -> str:
-    """``expect`` "positive": reproduced when the interval is above 0; "on par": when it holds 0."""
+    """``expect`` "positive": reproduced when the interval is above 0; "on par": when it holds 0
+    (one seed has no interval: inconclusive)."""
+    if not (np.isfinite(low) and np.isfinite(high)):
+        return "inconclusive (one seed: no interval)"
     if expect == "on par":
         return "reproduced (on par)" if low <= 0.0 <= high else ("differs: higher" if low > 0 else "differs: lower")
     return "reproduced" if low > 0.0 else ("reversed" if high < 0.0 else "inconclusive")

@@ -30,3 +30,12 @@ def small_set(tmp_path_factory: pytest.TempPathFactory):
 
     wanted = ("soup_can", "foam_ball", "iron_block")
     return write_demo_set(tmp_path_factory.mktemp("small_set"), [o for o in DEMO_OBJECTS if o.name in wanted])
+
+
+@pytest.fixture(scope="module")
+def ray_instance():
+    """A local Ray instance with 2 CPUs for one test module (started and stopped around it)."""
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR")
+    yield
+    ray.shutdown()

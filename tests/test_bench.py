@@ -114,3 +114,14 @@ def test_relook_perception_runs_from_a_weights_file(tmp_path):
                         target_threshold=0.1, robot="floating", num_objects=4, workers=1)
     (row,) = run_benchmark(bench, progress=False)
     assert row.policy == "occlusion" and row.picks and set(row.scores) >= {"success", "order_correct"}
+
+
+def test_a_policy_with_options_is_reported_under_its_spec():
+    spec = "occlusion:surface=top,filters=1"
+    config = BenchConfig(episodes=1, policies=("occlusion", spec), robot="floating", num_objects=5,
+                         difficulty="occluded", workers=1)
+    rows = run_benchmark(config, progress=False)
+    assert [r.policy for r in rows] == ["occlusion", spec]
+    assert summarise(rows, spec).episodes == 1
+    with pytest.raises(InvalidArgumentError, match="no episodes of policy 'greedy'"):
+        summarise(rows, "greedy")

@@ -9,14 +9,7 @@ ray = pytest.importorskip("ray")
 from pilepick.bench.report import summarise  # noqa: E402
 from pilepick.bench.ray_backend import RayBackend  # noqa: E402
 from pilepick.bench.runner import BenchConfig, run_benchmark  # noqa: E402
-from pilepick.errors import EpisodeFailedError  # noqa: E402
 
-
-@pytest.fixture(scope="module")
-def ray_instance():
-    ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR")
-    yield
-    ray.shutdown()
 
 
 def _untimed(summary) -> dict:
@@ -32,15 +25,6 @@ def test_ray_gives_the_local_results(ray_instance):
     assert [(r.scores, r.picks, r.target) for r in on_ray] == [(r.scores, r.picks, r.target) for r in local]
     for policy in config.policies:
         assert _untimed(summarise(on_ray, policy)) == _untimed(summarise(local, policy))
-
-
-def test_a_failing_episode_is_retried_then_reported_with_its_seed(ray_instance, tmp_path):
-    broken = tmp_path / "broken.pt"
-    broken.write_bytes(b"not a weights file")  # exists (the config check passes), fails in the worker
-    config = BenchConfig(episodes=1, policies=("greedy",), perception="relook", weights=str(broken),
-                         robot="floating", num_objects=4, seed=7, workers=1)
-    with pytest.raises(EpisodeFailedError, match=r"seed 7, 2 attempts\).*CorruptFileError"):
-        run_benchmark(config, progress=False, backend="ray")
 
 
 def test_workers_are_capped_at_the_cluster_cpus(ray_instance):

@@ -10,12 +10,6 @@ from pilepick.data.sim_dataset import SimDatasetConfig, build_sim_dataset  # noq
 from pilepick.errors import ClusterUnreachableError, InvalidArgumentError  # noqa: E402
 
 
-@pytest.fixture(scope="module")
-def ray_instance():
-    ray.init(num_cpus=2, include_dashboard=False, logging_level="ERROR")
-    yield
-    ray.shutdown()
-
 
 def _files(root) -> dict[str, bytes]:
     return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}

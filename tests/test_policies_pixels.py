@@ -15,6 +15,7 @@ def test_pick_pixel_is_the_centre_of_a_flat_top():
     depth[5:35, 30:50] = 0.95
     row, col = pick_pixel(visible, depth)
     assert 5 <= row < 35 and 10 <= col < 30  # on the higher part
+    assert pick_pixel(visible, depth, surface="median")[1] < 30  # two equal levels: the higher one
     assert abs(row - 19.5) <= 3 and abs(col - 19.5) <= 4
 
 
@@ -93,9 +94,9 @@ def test_median_surface_ignores_a_spill_onto_a_higher_neighbour():
     depth[5:35, 40:55] = 0.85
     mask = np.zeros((40, 60), bool)
     mask[10:30, 10:48] = True
-    row, col = pick_pixel(mask, depth)  # default: the band around the median depth
+    row, col = pick_pixel(mask, depth, surface="median")  # the band around the median depth
     assert 10 <= row < 30 and 10 <= col < 40 and depth[row, col] == np.float32(0.95)
-    _, col_top = pick_pixel(mask, depth, surface="top")  # the old rule lands on the neighbour
+    _, col_top = pick_pixel(mask, depth)  # the default, below the highest pixel: on the neighbour
     assert 40 <= col_top < 48
 
 

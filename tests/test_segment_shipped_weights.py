@@ -28,7 +28,16 @@ def test_shipped_weights_fit_the_catalog_and_are_small(perception: LearnedPercep
     assert perception.config.num_classes == max(m.class_id for m in catalog)
     meta = perception.metadata
     assert 0.0 < perception.score_threshold < 1.0 and meta["score_threshold"] == perception.score_threshold
-    assert meta["iteration"] >= 1000 and meta["val"]["mpq"] > 0.0
+    # iterations of this run and of the run its --init weights came from
+    assert meta["iteration"] + ((meta.get("init") or {}).get("iteration") or 0) >= 1000
+    assert meta["val"]["mpq"] > 0.0
+
+
+def test_shipped_weights_know_the_catalog_classes(perception: LearnedPerception) -> None:
+    catalog = load_catalog()
+    assert perception.classes == catalog.classes  # ids and names, as the env's info["catalog"] has them
+    assert perception.metadata["class_fingerprint"] == catalog.fingerprint
+    perception.check_catalog(catalog.classes)  # no error
 
 
 def test_shipped_weights_predict_deterministically_and_find_the_pile(perception: LearnedPerception) -> None:

@@ -280,3 +280,15 @@ def test_best_checkpoint_keeps_the_highest_validation_mpq(data: Path, tmp_path: 
     # The models of the other validations differ, so the check above tells them apart.
     assert not any(equal(best, snapshots[i]) for i in (0, 2, 3, 4))
     assert equal(last, snapshots[4])
+
+
+def test_precision_is_checked_and_defaults_to_what_the_device_supports(monkeypatch: pytest.MonkeyPatch) -> None:
+    from pilepick.segment import training
+
+    with pytest.raises(InvalidArgumentError, match="precision"):
+        TrainConfig(precision="fp16")
+    assert TrainConfig().precision is None  # resolved when training starts, then recorded
+    monkeypatch.setattr(training, "bf16_supported", lambda device="cpu": False)
+    assert training.default_precision("cpu") == "fp32"
+    monkeypatch.setattr(training, "bf16_supported", lambda device="cpu": True)
+    assert training.default_precision("cpu") == "bf16"

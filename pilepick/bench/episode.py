@@ -162,7 +162,7 @@ def run_episode(env: PilePickEnv, policy: Policy, perception: Perception, seed: 
         recorder.on_reset(env)
     gt = info["ground_truth"]
     target_pos = info["target_index"]
-    row = EpisodeRow(policy=policy.name, episode=episode, seed=seed, target=gt.names[target_pos],
+    row = EpisodeRow(policy=policy.spec, episode=episode, seed=seed, target=gt.names[target_pos],
                      initial_occlusion=float(gt.occlusion.occlusion_ratio[target_pos]), scores={}, wall_time=0.0)
     done = False
     while not done:

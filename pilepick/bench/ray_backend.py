@@ -25,7 +25,7 @@ import ray
 from ray.exceptions import RayActorError, RayError
 
 from pilepick.bench.episode import EpisodeFailure, EpisodeRow, EpisodeTask, EpisodeWorker
-from pilepick.core.cluster import CONNECT_TIMEOUT_S, check_reachable, connect
+from pilepick.core.cluster import CONNECT_TIMEOUT_S, ActorOwner, check_reachable, connect
 from pilepick.errors import InvalidArgumentError
 
 __all__ = ["CONNECT_TIMEOUT_S", "RayBackend", "check_reachable", "connect"]
@@ -42,7 +42,7 @@ class _Submitted:
     attempts: int
 
 
-class RayBackend:
+class RayBackend(ActorOwner):
     """Episode tasks on Ray actors.
 
     Args:
@@ -102,17 +102,3 @@ class RayBackend:
             if queue:
                 submit(done.slot, queue.pop())
             yield done.task, result
-
-    def close(self) -> None:
-        for actor in self._actors:
-            ray.kill(actor)
-        self._actors = []
-        if self._started:
-            ray.shutdown()
-            self._started = False
-
-    def __enter__(self) -> RayBackend:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pilepick.errors import InvalidArgumentError
 from pilepick.bench.episode import BenchConfig, EpisodeRow, run_episode
 from pilepick.core.io import atomic_write_bytes
 from pilepick.env.pilepick_env import PilePickEnv
@@ -62,6 +63,9 @@ class PolicySummary:
 def summarise(rows: list[EpisodeRow], policy: str) -> PolicySummary:
     mine = [r for r in rows if r.policy == policy]
     n = len(mine)
+    if not n:
+        raise InvalidArgumentError(f"no episodes of policy {policy!r} among the rows (their policies: "
+                                   f"{sorted({r.policy for r in rows})})")
     success = sum(r.scores["success"] for r in mine)
     order = sum(r.scores["order_correct"] for r in mine)
     picks = mean_interval([r.scores["num_picks"] for r in mine])

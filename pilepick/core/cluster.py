@@ -82,7 +82,31 @@ class _Holder:
         return getattr(self._state, self._method)(item)
 
 
-class OrderedActorMap:
+class ActorOwner:
+    """Owns Ray actors (``_actors``) and, when it started Ray itself (``_started``), the Ray
+    instance: :meth:`close` (or leaving a ``with`` block) kills the actors and stops that instance."""
+
+    _actors: list[Any]
+    _started: bool
+
+    def close(self) -> None:
+        import ray
+
+        for actor in self._actors:
+            ray.kill(actor)
+        self._actors = []
+        if self._started:
+            ray.shutdown()
+            self._started = False
+
+    def __enter__(self):  # -> Self
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class OrderedActorMap(ActorOwner):
     """``factory().method(item)`` for many items on Ray actors, the results in the items' order.
 
     Each of ``workers`` actors (one CPU each; None: every CPU of the cluster) builds its state once
@@ -134,19 +158,3 @@ class OrderedActorMap:
                 pending.rotate(1)  # ... and still the next result to return
                 continue
             yield result
-
-    def close(self) -> None:
-        import ray
-
-        for actor in self._actors:
-            ray.kill(actor)
-        self._actors = []
-        if self._started:
-            ray.shutdown()
-            self._started = False
-
-    def __enter__(self) -> OrderedActorMap:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

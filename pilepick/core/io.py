@@ -125,13 +125,13 @@ def _encode_png(path: Path, image: np.ndarray) -> bytes:
     return buffer.tobytes()
 
 
-def _read_image(path: Path) -> np.ndarray:
+def _read_image(path: Path, kind: str = "image") -> np.ndarray:
     if not path.is_file():
-        raise AssetFileError(f"image file {str(path)!r} does not exist (or is not a file)")
+        raise AssetFileError(f"{kind} file {str(path)!r} does not exist (or is not a file)")
     data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
     image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
     if image is None:
-        raise CorruptFileError(f"image file {str(path)!r} cannot be decoded")
+        raise CorruptFileError(f"{kind} file {str(path)!r} cannot be decoded")
     return image
 
 
@@ -164,10 +164,7 @@ def write_mask(path: Path | str, mask: np.ndarray) -> None:
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise InvalidArgumentError(f"mask path {str(path)!r} must end in '.png'")
-    ok, buffer = cv2.imencode(".png", np.where(mask != 0, 255, 0).astype(np.uint8))
-    if not ok:
-        raise InvalidArgumentError(f"could not encode {str(path)!r} as PNG")
-    atomic_write_bytes(path, buffer.tobytes())
+    atomic_write_bytes(path, _encode_png(path, np.where(mask != 0, 255, 0).astype(np.uint8)))
 
 
 def read_mask(path: Path | str) -> np.ndarray:
@@ -178,12 +175,7 @@ def read_mask(path: Path | str) -> np.ndarray:
         CorruptFileError: not a decodable single-channel 8-bit image.
     """
     path = Path(path)
-    if not path.is_file():
-        raise AssetFileError(f"mask file {str(path)!r} does not exist (or is not a file)")
-    data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
-    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
-    if image is None:
-        raise CorruptFileError(f"mask file {str(path)!r} cannot be decoded")
+    image = _read_image(path, "mask")
     if image.ndim != 2 or image.dtype != np.uint8:
         raise CorruptFileError(f"mask file {str(path)!r} is {image.dtype} with shape {image.shape}, "
                                "expected a single-channel 8-bit PNG")

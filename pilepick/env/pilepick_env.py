@@ -391,7 +391,7 @@ class PilePickEnv(gym.Env):
             "pile_seed": ep.pile_seed,
             "pick": ep.last_pick,
             "scores": ep.scores.to_dict(),
-            "catalog": self._catalog_info,
+            "catalog": {**self._catalog_info, "classes": dict(self._catalog_info["classes"])},  # a fresh copy
         }
         if truth is not None:
             info["ground_truth"] = StateTruth.of(truth)

@@ -16,7 +16,7 @@ from pilepick.policies.filters import authors_filter
 from pilepick.policies.pixels import SURFACES, depth_image, highest_mask, pick_pixel, unexplained_regions
 
 #: Default of :func:`~pilepick.policies.pixels.pick_pixel`'s ``surface`` for every policy.
-DEFAULT_SURFACE = "median"
+DEFAULT_SURFACE = "top"
 
 
 class Policy(ABC):
@@ -29,12 +29,13 @@ class Policy(ABC):
 
     Args:
         surface: where on an instance's mask to pick (:data:`~pilepick.policies.pixels.SURFACES`):
-            a depth band around its median depth (default) or around its highest pixel.
+            a depth band below its highest pixel (default) or around its median depth.
         filters: apply the authors' clean-up of the perceived instances first
             (:func:`~pilepick.policies.filters.authors_filter`).
     """
 
     name: str = "policy"
+    spec: str = "policy"  # how it was asked for: the name, or "name:options" (set by make_policy)
     retry_radius: int = 6  # pixels around an earlier pick pixel that are not tried again
     max_failed_picks: int = 2  # failed picks inside an instance before it is set aside
     unchanged_depth: float = 0.005  # metres: a pick pixel whose depth moved less than this failed
@@ -43,6 +44,7 @@ class Policy(ABC):
         if surface not in SURFACES:
             raise InvalidArgumentError(f"surface must be one of {SURFACES}, got {surface!r}")
         self.surface, self.filters = surface, bool(filters)
+        self.spec = self.name
         self.reset(0)
 
     def reset(self, seed: int | None = None) -> None:
@@ -266,9 +268,11 @@ def make_policy(spec: str) -> Policy:
     ``filters`` for every policy, ``max_depth`` and ``target_gate`` for ``occlusion``)."""
     name, options = parse_policy_spec(spec)
     try:
-        return POLICIES[name](**options)
+        policy = POLICIES[name](**options)
     except TypeError as err:
         raise InvalidArgumentError(f"policy {name!r} does not take the options of {spec!r}: {err}") from None
+    policy.spec = str(spec)
+    return policy
 
 
 def split_policy_list(text: str) -> tuple[str, ...]:

@@ -15,18 +15,19 @@ def depth_image(observation: dict) -> np.ndarray:
     return depth[..., 0] if depth.ndim == 3 else depth
 
 
-#: Where :func:`pick_pixel` looks for an object's surface: a depth band around the mask's
-#: median depth (robust to a predicted mask that spills onto a higher neighbour: the spill is a
-#: minority of the pixels) or around its highest pixel.
-SURFACES = ("median", "top")
+#: Where :func:`pick_pixel` looks for an object's surface: a depth band below the mask's highest
+#: pixel (the default), or around its median depth (robust to a predicted mask that spills onto a
+#: higher neighbour, where the spill is a minority of the pixels; on exact masks it picked lower on
+#: tilted objects and failed more picks, so it is an option).
+SURFACES = ("top", "median")
 
 
 def pick_pixel(visible: np.ndarray, depth: np.ndarray, top_band: float = 0.03,
-               flat_tol: float = 0.003, surface: str = "median") -> tuple[int, int]:
+               flat_tol: float = 0.003, surface: str = "top") -> tuple[int, int]:
     """The (row, col) to pick an object at.
 
-    Among the object's visible pixels within ``top_band`` metres of its surface depth (the
-    mask's depth nearest its median, or with ``surface="top"`` its highest pixel), keep those whose
+    Among the object's visible pixels within ``top_band`` metres of its surface depth (its
+    highest pixel, or with ``surface="median"`` the mask's depth nearest its median), keep those whose
     depth changes by less than ``flat_tol`` metres to their neighbours (flat), and return the one
     farthest from the region's border (distance-transform maximum; of a ridge of maxima, the pixel
     nearest the ridge's middle).
@@ -35,7 +36,7 @@ def pick_pixel(visible: np.ndarray, depth: np.ndarray, top_band: float = 0.03,
     Args:
         visible: (H, W) bool visible mask; must have at least one pixel.
         depth: (H, W) float depth, metres.
-        surface: ``"median"`` or ``"top"`` (see :data:`SURFACES`).
+        surface: ``"top"`` or ``"median"`` (see :data:`SURFACES`).
     """
     if surface not in SURFACES:
         raise InvalidArgumentError(f"surface must be one of {SURFACES}, got {surface!r}")
