@@ -51,3 +51,20 @@ def test_the_cli_names_an_unreachable_cluster(tmp_path, capsys):
     assert main(["bench", "--backend", "ray", "--address", "127.0.0.1:1", "--episodes", "1", "--no-gifs",
                  "--out", str(out)]) == 2
     assert "no Ray cluster answers at '127.0.0.1:1'" in capsys.readouterr().err and not out.exists()
+
+
+def test_a_task_failing_on_a_ray_worker_is_retried_then_reported_with_its_seed(ray_instance, tmp_path):
+    from segment_helpers import tiny_config
+
+    from pilepick.errors import EpisodeFailedError
+    from pilepick.segment.model import build_model
+    from pilepick.segment.weights import save_weights
+
+    weights = save_weights(tmp_path / "tiny.pt", build_model(tiny_config(), seed=0))
+    config = BenchConfig(episodes=1, policies=("greedy",), perception="relook", weights=str(weights),
+                         robot="floating", num_objects=4, seed=7, workers=1)  # checked here: the file is fine
+    weights.write_bytes(b"")  # ... then it breaks before the Ray worker loads it
+    with pytest.raises(EpisodeFailedError) as err:
+        run_benchmark(config, progress=False, backend="ray")
+    message = str(err.value)
+    assert "seed 7, 2 attempts" in message and "empty" in message  # retried once on the worker

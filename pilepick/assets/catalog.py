@@ -11,7 +11,6 @@ about it, with the file's axes.
 from __future__ import annotations
 
 import difflib
-import json
 import math
 import os
 from collections.abc import Iterable, Iterator, Sequence
@@ -22,6 +21,7 @@ from typing import Any, overload
 import numpy as np
 
 from pilepick.core.classes import class_fingerprint
+from pilepick.core.io import read_json
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError, UnknownNameError
 
 CATALOG_FILE = "catalog.json"
@@ -274,12 +274,7 @@ def load_catalog(root: Path | str | None = None) -> Catalog:
     CorruptFileError naming the file and the problem when the JSON is broken.
     """
     path = _find_catalog_file(Path(root) if root is not None else default_assets_dir())
-    try:
-        entries = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CorruptFileError(f"catalog file {path} is not valid JSON: {exc}") from None
-    if not isinstance(entries, list):
-        raise CorruptFileError(f"catalog file {path}: expected a JSON list of objects, got {type(entries).__name__}")
+    entries = read_json(path, f"catalog file {path}", list, "a JSON list of objects")
     models = [_parse_entry(entry, i, path) for i, entry in enumerate(entries)]
     try:
         return Catalog(models, path.parent)

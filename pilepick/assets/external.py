@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import json
 import math
 import re
 import warnings
@@ -30,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from pilepick.core.io import read_json
 from pilepick.assets.catalog import Catalog, ObjectModel, Vec3
 from pilepick.core.checks import IMAGE_SUFFIXES
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
@@ -78,12 +78,7 @@ def read_metadata(folder: Path) -> ObjectMetadata:
     path = folder / METADATA_FILE
     if not path.is_file():
         return ObjectMetadata()
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CorruptFileError(f"metadata file {path} is not valid JSON: {exc}") from None
-    if not isinstance(data, dict):
-        raise CorruptFileError(f"metadata file {path}: expected a JSON object, got {type(data).__name__}")
+    data = read_json(path, f"metadata file {path}", dict, "a JSON object")
     unknown = sorted(set(data) - set(_METADATA_KEYS))
     if unknown:
         raise CorruptFileError(f"metadata file {path}: unknown keys {unknown}; expected some of {list(_METADATA_KEYS)}")

@@ -9,9 +9,11 @@ old file or the complete new one. Images are PNG: RGB as 8-bit, depth as 16-bit 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import secrets
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -133,6 +135,21 @@ def _read_image(path: Path, kind: str = "image") -> np.ndarray:
     if image is None:
         raise CorruptFileError(f"{kind} file {str(path)!r} cannot be decoded")
     return image
+
+
+def read_json(path: Path, label: str, expected: type, expected_text: str) -> Any:
+    """The JSON value in ``path``, which must be an ``expected`` (``dict`` or ``list``).
+
+    Raises CorruptFileError starting with ``label`` (e.g. ``"catalog file /x/catalog.json"``) for
+    bytes that are not JSON text, and saying ``expected_text`` for a value of another type.
+    """
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CorruptFileError(f"{label} is not valid JSON: {exc}") from None
+    if not isinstance(data, expected):
+        raise CorruptFileError(f"{label}: expected {expected_text}, got {type(data).__name__}")
+    return data
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

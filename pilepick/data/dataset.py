@@ -28,6 +28,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset, IterableDataset, get_worker_info
 
+from pilepick.core.io import read_json
 from pilepick.core.io import read_rgb
 from pilepick.data.coco import AnnotationSet, Category, ImageRecord, read_annotations
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
@@ -307,10 +308,4 @@ def read_dataset_info(root: Path | str) -> dict[str, Any]:
     path = Path(root) / "dataset.json"
     if not path.is_file():
         return {}
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CorruptFileError(f"dataset file {str(path)!r} is not valid JSON: {exc}") from None
-    if not isinstance(data, dict):
-        raise CorruptFileError(f"dataset file {str(path)!r}: expected a JSON object, got {type(data).__name__}")
-    return data
+    return read_json(path, f"dataset file {str(path)!r}", dict, "a JSON object")
