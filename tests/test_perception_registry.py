@@ -1,9 +1,11 @@
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from pilepick.errors import AssetFileError, InvalidArgumentError, UnknownNameError
 from pilepick.perception import OraclePerception, Perception
+from pilepick.perception.base import perceived_from_masks
 from pilepick.perception.learned import TARGET_SCORE_THRESHOLD
 from pilepick.perception.registry import (PERCEPTIONS, PerceptionEntry, check_perception, make_perception,
                                           register_perception)
@@ -31,14 +33,20 @@ def test_the_learned_default_is_the_perception_s_own():
 
 def test_a_perception_can_be_registered():
     class Blind(Perception):
+        """Sees nothing: an empty perception of the observation's size."""
+
         name = "blind"
 
-        def perceive(self, observation, info):  # pragma: no cover - not run here
-            raise NotImplementedError
+        def perceive(self, observation, info):
+            h, w = observation["rgb"].shape[:2]
+            return perceived_from_masks(np.zeros(0, np.int64), np.zeros(0), np.zeros((0, h, w), bool),
+                                        np.zeros((0, h, w), bool))
 
     register_perception("blind", PerceptionEntry(Blind))
     try:
-        assert isinstance(make_perception("blind"), Blind)
+        blind = make_perception("blind")
+        assert isinstance(blind, Blind)
+        assert blind.perceive({"rgb": np.zeros((4, 6, 3), np.uint8)}, {}).instances == ()
         check_perception("blind")
     finally:
         del PERCEPTIONS["blind"]

@@ -222,18 +222,12 @@ class OcclusionPolicy(Policy):
             return highest(perceived, depth)
         status = perceived.status
         ancestors = status.ancestors(target, max_depth=self.max_depth)
-        if self.target_gate is not None and _occlusion_ratio(perceived, target) < self.target_gate:
+        if self.target_gate is not None and perceived.instances[target].occlusion_ratio < self.target_gate:
             ancestors = []
         if not ancestors:
             return target if perceived.instances[target].visible.any() else highest(perceived, depth)
         free = [k for k in ancestors if not status.occluders(k)]
         return highest(perceived, depth, among=free or ancestors)
-
-
-def _occlusion_ratio(perceived: Perceived, k: int) -> float:
-    inst = perceived.instances[k]
-    amodal = int(np.count_nonzero(inst.visible | inst.occluded))
-    return int(np.count_nonzero(inst.occluded)) / amodal if amodal else 0.0
 
 
 POLICIES: dict[str, type[Policy]] = {p.name: p for p in (RandomPolicy, GreedyPolicy, HeightPolicy, OcclusionPolicy)}

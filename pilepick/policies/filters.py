@@ -28,9 +28,8 @@ def authors_filter(perceived: Perceived, target_class: int, min_visible_ratio: f
     is_target = [inst.class_id == target_class for inst in instances]
     keep = []
     for k, inst in enumerate(instances):
-        amodal = int(np.count_nonzero(inst.visible | inst.occluded))
-        ratio = int(np.count_nonzero(inst.visible)) / amodal if amodal else 0.0
-        if is_target[k] or ratio > min_visible_ratio:
+        visible_ratio = 1.0 - inst.occlusion_ratio if inst.visible.any() else 0.0
+        if is_target[k] or visible_ratio > min_visible_ratio:
             keep.append(k)
     # the better of two duplicates first: the target's class, then the higher score
     order = sorted(keep, key=lambda k: (not is_target[k], -float(instances[k].score or 0.0), k))
