@@ -64,7 +64,8 @@ def run(args: argparse.Namespace) -> int:
         from pilepick.segment.weights import load_weights
 
         model, config, metadata = load_weights(args.weights)
-    dataset = PileDataset(args.data, split=split_if_any(args.data, args.split))
+    with_depth = args.weights is not None and config.input == "rgbd"  # an RGB-D model reads the depth images
+    dataset = PileDataset(args.data, split=split_if_any(args.data, args.split), with_depth=with_depth)
     count = len(dataset) if args.max_images is None else min(args.max_images, len(dataset))
     if args.objects is not None:
         check_data_classes(load_objects_arg(args), dataset.class_names, f"the dataset {dataset.path}")

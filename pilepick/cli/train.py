@@ -9,10 +9,13 @@ from pilepick.cli.objects import add_objects_option, check_data_classes, load_ob
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from pilepick.segment.config import BACKBONES, VARIANTS
+    from pilepick.segment.config import BACKBONES, INPUTS, VARIANTS
 
     p = sub.add_parser("train", help="train the relook (or softmax) segmenter; writes OUT/best.pt")
     p.add_argument("--model", choices=VARIANTS, default="relook", help="model variant (default relook)")
+    p.add_argument("--input", choices=INPUTS, default="rgb",
+                   help="model input: rgb (default, the paper's) or rgbd (RGB + the depth images of a sim dataset, "
+                        "metres; needs --data with depth, not --synthetic; --init may be RGB weights)")
     source = p.add_mutually_exclusive_group(required=True)
     source.add_argument("--data", type=Path, help="dataset folder with a train split (pilepick dataset sim), or "
                                                   "an annotations.json / image folder (pilepick dataset synth)")
@@ -50,7 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "supports bfloat16: about 2x faster per step) or fp32; weights stay fp32")
     p.add_argument("--init", type=Path, default=None,
                    help="start from these weights (same model settings) instead of a seeded initialisation: "
-                        "fine-tune on new data or new classes (see --objects), or train a finished model further")
+                        "fine-tune on new data or new classes (see --objects), or train a finished model further; "
+                        "RGB weights also start an --input rgbd model (conv1's depth weights start at zero)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     p.add_argument("--overwrite", action="store_true", help="start again in an --out that holds a run")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
@@ -71,6 +75,9 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidArgumentError("--items is only used with --synthetic")
     if args.authors_augmentation and not args.synthetic:
         raise InvalidArgumentError("--authors-augmentation is only used with --synthetic")
+    if args.input == "rgbd" and args.synthetic:
+        raise InvalidArgumentError("--input rgbd needs depth images, and --synthetic (2D synthesis) has none; "
+                                   "train on a sim dataset with depth (--data DIR of `pilepick dataset sim`)")
     torch.set_num_threads(args.threads or os.cpu_count() or 1)
     catalog = None if args.objects is None else load_objects_arg(args)
     source, val = _sources(args, catalog)
@@ -78,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
                                    ("rois_per_image", args.rois_per_image)) if v is not None}
     num_classes = max(c.id for c in source.categories) if catalog is None else _num_classes(catalog, source)
     preset = SegmenterConfig.cpu if args.preset == "cpu" else SegmenterConfig.paper
-    model_config = preset(num_classes, variant=args.model, **overrides)
+    model_config = preset(num_classes, variant=args.model, input=args.input, **overrides)
     config = TrainConfig(iters=args.iters, batch_size=args.batch_size, seed=args.seed,
                          sgd=SGDConfig(lr=args.lr, warmup_iters=args.warmup), val_every=args.val_every,
                          val_images=args.val_images, checkpoint_every=args.checkpoint_every,
@@ -102,11 +109,13 @@ def _sources(args: argparse.Namespace, catalog=None):  # -> (TrainSource, PileDa
     from pilepick.data.dataset import PileDataset, split_if_any
     from pilepick.segment.trainer import DatasetSource
 
-    val = None if args.val is None else PileDataset(args.val, split=split_if_any(args.val, "val"))
+    depth = args.input == "rgbd"
+    val = None if args.val is None else PileDataset(args.val, split=split_if_any(args.val, "val"), with_depth=depth)
     if args.data is not None:
-        source = DatasetSource(PileDataset(args.data, split=split_if_any(args.data, "train")), args.seed)
+        source = DatasetSource(PileDataset(args.data, split=split_if_any(args.data, "train"), with_depth=depth),
+                               args.seed)
         if val is None and (args.data / "val" / "annotations.json").is_file():
-            val = PileDataset(args.data, split="val")
+            val = PileDataset(args.data, split="val", with_depth=depth)
         return source, val
     from pilepick.data.dataset import SyntheticPileDataset
     from pilepick.data.items import read_items, render_items

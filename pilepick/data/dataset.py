@@ -2,7 +2,9 @@
 
 Both return samples in one format, ready for detection training:
 
-* ``image``: (3, H, W) float32 tensor in [0, 1], RGB.
+* ``image``: (3, H, W) float32 tensor in [0, 1], RGB; or, from a :class:`PileDataset` with
+  ``with_depth=True`` (RGB-D training), (4, H, W): RGB in [0, 1] and the depth in metres
+  (camera-frame z, as stored; 0 where the depth is missing), see :func:`rgbd_to_tensor`.
 * ``target``: dict with
     - ``boxes``: (N, 4) float32 ``[x0, y0, x1, y1]`` pixel-edge coordinates of the **amodal**
       (whole-object) boxes, as in COCO's ``bbox`` of our files: the paper's model segments the
@@ -45,6 +47,7 @@ __all__ = [
     "read_dataset_info",
     "record_to_target",
     "resolve_annotations",
+    "rgbd_to_tensor",
     "split_if_any",
 ]
 
@@ -124,6 +127,18 @@ def image_to_tensor(rgb: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1))).float().div_(255.0)
 
 
+def rgbd_to_tensor(rgb: np.ndarray, depth: np.ndarray) -> torch.Tensor:
+    """``(H, W, 3) uint8`` RGB and ``(H, W) float`` depth (metres) -> ``(4, H, W) float32``: RGB in
+    [0, 1], then the depth as given (a missing depth, 0 or non-finite, is left for the model to fill)."""
+    image = image_to_tensor(rgb)
+    is_float = isinstance(depth, np.ndarray) and np.issubdtype(depth.dtype, np.floating)
+    if not is_float or depth.shape != rgb.shape[:2]:
+        desc = f"shape {depth.shape} dtype {depth.dtype}" if isinstance(depth, np.ndarray) else type(depth).__name__
+        raise InvalidArgumentError(f"depth must be an {rgb.shape[:2]} float array in metres (the image's "
+                                   f"height and width), got {desc}")
+    return torch.cat([image, torch.from_numpy(depth.astype(np.float32))[None]])
+
+
 class PileDataset(Dataset):
     """Any pilepick dataset on disk (sim splits, synthetic images, single scenes) as a torch Dataset.
 
@@ -132,6 +147,8 @@ class PileDataset(Dataset):
         split: Split subfolder (``train``, ``val``, ``test``) of a dataset folder.
         transforms: Callable ``(image, target) -> (image, target)`` applied to each sample,
             e.g. :class:`RandomHorizontalFlip`.
+        with_depth: samples are ``(4, H, W)`` RGB-D images (:func:`rgbd_to_tensor`); every image
+            must have a depth file (a dataset built with ``--no-depth`` raises AssetFileError).
 
     The annotation file is read (and validated) at construction; images are read per sample.
     Errors name the offending file: AssetFileError for a missing one, CorruptFileError for one
@@ -139,7 +156,7 @@ class PileDataset(Dataset):
     """
 
     def __init__(self, root_or_annotations_json: Path | str, split: str | None = None,
-                 transforms: Transform | None = None) -> None:
+                 transforms: Transform | None = None, with_depth: bool = False) -> None:
         self.path = resolve_annotations(root_or_annotations_json, split)
         self.annotations: AnnotationSet = read_annotations(self.path)
         if self.annotations.info.get("kind") == "sim":  # a split of `pilepick dataset sim`: only when complete
@@ -148,6 +165,10 @@ class PileDataset(Dataset):
             check_complete(self.path)
         self.transforms = transforms
         self.split = split
+        self.with_depth = with_depth
+        if with_depth:
+            for record in self.annotations.images:
+                self._check_has_depth(record)
 
     @property
     def categories(self) -> list[Category]:
@@ -181,8 +202,26 @@ class PileDataset(Dataset):
         """(H, W) float32 depth (metres) of sample ``index``, checked against its record's size; None without."""
         return self.annotations.read_depth(self.record(index))
 
+    def image(self, index: int, with_depth: bool | None = None) -> torch.Tensor:
+        """Sample ``index``'s ``(3, H, W)`` RGB tensor or, ``with_depth`` (default: the dataset's),
+        its ``(4, H, W)`` RGB-D tensor; AssetFileError naming the dataset when it has no depth."""
+        rgb = self.rgb(index)
+        if not (self.with_depth if with_depth is None else with_depth):
+            return image_to_tensor(rgb)
+        self._check_has_depth(self.record(index))
+        depth = self.depth(index)
+        assert depth is not None
+        return rgbd_to_tensor(rgb, depth)
+
+    def _check_has_depth(self, record: ImageRecord) -> None:
+        if record.depth_file is None:
+            raise AssetFileError(
+                f"dataset {str(self.path)!r} has no depth image for {record.file_name!r} (it was built without "
+                "depth, e.g. `pilepick dataset sim --no-depth`, or by 2D synthesis); RGB-D input needs one per "
+                "image: build the dataset with `pilepick dataset sim` without --no-depth")
+
     def __getitem__(self, index: int) -> tuple[torch.Tensor, Target]:
-        image, target = image_to_tensor(self.rgb(index)), record_to_target(self.record(index))
+        image, target = self.image(index), record_to_target(self.record(index))
         if self.transforms is not None:
             image, target = self.transforms(image, target)
         return image, target
@@ -240,7 +279,8 @@ class RandomHorizontalFlip:
 
 
 def hflip(image: torch.Tensor, target: Target) -> tuple[torch.Tensor, Target]:
-    """Mirror a sample left-right: the ``(3, H, W)`` image, its boxes and its masks."""
+    """Mirror a sample left-right: the ``(C, H, W)`` image (every channel: RGB and any depth),
+    its boxes and its masks."""
     width = image.shape[-1]
     target = dict(target)
     boxes = target["boxes"].clone()

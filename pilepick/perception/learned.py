@@ -1,4 +1,5 @@
-"""Learned perception: the relook segmenter's visible and occluded masks, from RGB alone."""
+"""Learned perception: the relook segmenter's visible and occluded masks, from the observation's RGB
+(and its depth, for weights trained with ``pilepick train --input rgbd``)."""
 
 from __future__ import annotations
 
@@ -11,14 +12,14 @@ import numpy as np
 from pilepick.assets.catalog import default_assets_dir
 from pilepick.core.checks import check_threshold
 from pilepick.core.classes import class_mismatches, describe_classes
-from pilepick.errors import CatalogMismatchError
+from pilepick.errors import CatalogMismatchError, InvalidArgumentError
 from pilepick.perception.base import Perceived, Perception, perceived_from_masks
 
 if TYPE_CHECKING:
     from pilepick.segment.model import OcclusionMaskRCNN
 
 __all__ = ["DEFAULT_WEIGHTS_FILE", "TARGET_SCORE_THRESHOLD", "LearnedPerception", "default_weights_path",
-           "predict_perceived"]
+           "observation_depth", "predict_perceived"]
 
 #: The shipped relook weights, relative to the assets folder (see assets/weights/MODEL_CARD.md).
 DEFAULT_WEIGHTS_FILE = "weights/relook.pt"
@@ -35,7 +36,9 @@ def default_weights_path() -> Path:
 
 
 class LearnedPerception(Perception):
-    """Instances predicted by a segmenter from the observation's ``rgb`` (no privileged info).
+    """Instances predicted by a segmenter from the observation's ``rgb`` (no privileged info), and
+    from its ``depth`` (``(H, W, 1)`` or ``(H, W)`` float metres) when the weights are RGB-D
+    (``config.input == "rgbd"``); an RGB model never sees the depth.
 
     Args:
         weights: A weights file written by :func:`pilepick.segment.weights.save_weights`
@@ -91,8 +94,19 @@ class LearnedPerception(Perception):
             self._checked.add(catalog["fingerprint"])
         target = observation.get("target")  # no target (e.g. plain images): one threshold
         lower = None if target is None else {int(target): min(self.score_threshold, self.target_score_threshold)}
-        return predict_perceived(self.model, observation["rgb"], score_threshold=self.score_threshold,
+        depth = observation_depth(observation) if self.config.input == "rgbd" else None
+        return predict_perceived(self.model, observation["rgb"], depth, score_threshold=self.score_threshold,
                                  class_thresholds=lower)
+
+
+def observation_depth(observation: Mapping) -> np.ndarray:
+    """The observation's depth as ``(H, W)`` float metres (the env gives ``(H, W, 1)`` float32)."""
+    depth = observation.get("depth")
+    if depth is None:
+        raise InvalidArgumentError("the weights take RGB-D input (config.input 'rgbd'), but the observation has "
+                                   "no 'depth'; expected an (H, W, 1) or (H, W) float array in metres")
+    depth = np.asarray(depth)
+    return depth[..., 0] if depth.ndim == 3 and depth.shape[2] == 1 else depth
 
 
 def check_weights_classes(weights: Path | str, own: Mapping[int, str] | None, classes: Mapping[int, str],
@@ -109,14 +123,16 @@ def check_weights_classes(weights: Path | str, own: Mapping[int, str] | None, cl
             "--objects DIR) or the objects the weights were trained on")
 
 
-def predict_perceived(model: OcclusionMaskRCNN, rgb: np.ndarray, *, score_threshold: float = 0.0,
-                      class_thresholds: Mapping[int, float] | None = None) -> Perceived:
-    """Run ``model`` on one ``(H, W, 3) uint8`` RGB image and return a :class:`Perceived`.
+def predict_perceived(model: OcclusionMaskRCNN, rgb: np.ndarray, depth: np.ndarray | None = None, *,
+                      score_threshold: float = 0.0, class_thresholds: Mapping[int, float] | None = None
+                      ) -> Perceived:
+    """Run ``model`` on one ``(H, W, 3) uint8`` RGB image (and the ``(H, W)`` float depth in metres,
+    which an RGB-D model needs) and return a :class:`Perceived`.
 
     The detections are those of :func:`pilepick.segment.model.predict_image` (same thresholds);
     their occlusion status comes from :func:`pilepick.perception.base.perceived_from_masks`.
     """
     from pilepick.segment.model import predict_image  # torch is imported only when used
 
-    pred = predict_image(model, rgb, score_threshold=score_threshold, class_thresholds=class_thresholds)
+    pred = predict_image(model, rgb, depth, score_threshold=score_threshold, class_thresholds=class_thresholds)
     return perceived_from_masks(pred.class_ids, pred.scores, pred.visible, pred.occluded)

@@ -3,7 +3,8 @@
 At the standard width (``base_width=64``) the network is ``torchvision.models.resnetXX``
 (``weights=None``) with its norm layers swapped; narrower widths (for tests) are built
 from the same torchvision ``BasicBlock`` / ``Bottleneck`` classes. res5 (``layer4``) runs at
-stride 1, as in the authors' code: 7x7 RoI features in, 7x7 out.
+stride 1, as in the authors' code: 7x7 RoI features in, 7x7 out. conv1 takes 3 input channels
+(RGB) or 4 (RGB-D, :attr:`~pilepick.segment.config.SegmenterConfig.input_channels`).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ class ResNetParts:
     """The pieces of a ResNet used by the C4 Mask R-CNN.
 
     Attributes:
-        trunk: conv1, norm, ReLU, max-pool, res2, res3, res4: ``(B, 3, H, W)`` ->
+        trunk: conv1, norm, ReLU, max-pool, res2, res3, res4: ``(B, in_channels, H, W)`` ->
             ``(B, c4_channels, H/16, W/16)``.
         res5: ``(R, c4_channels, S, S)`` -> ``(R, res5_channels, S, S)`` (stride 1).
         c4_channels, res5_channels: channel counts.
@@ -55,15 +56,22 @@ def norm_layer_factory(norm: str) -> Callable[[int], nn.Module]:
     raise InvalidArgumentError(f"norm must be 'group' or 'batch', got {norm!r}")
 
 
-def build_resnet_parts(backbone: str, base_width: int = 64, norm: str = "group") -> ResNetParts:
-    """Build the C4 trunk and the stride-1 res5 of ``backbone`` (random init)."""
+def build_resnet_parts(backbone: str, base_width: int = 64, norm: str = "group", in_channels: int = 3
+                       ) -> ResNetParts:
+    """Build the C4 trunk (conv1 taking ``in_channels``) and the stride-1 res5 of ``backbone``
+    (random init)."""
     if backbone not in _LAYERS:
         raise InvalidArgumentError(f"backbone must be one of {tuple(_LAYERS)}, got {backbone!r}")
+    if in_channels not in (3, 4):
+        raise InvalidArgumentError(f"in_channels must be 3 (RGB) or 4 (RGB-D), got {in_channels!r}")
     norm_layer = norm_layer_factory(norm)
     if base_width == 64:
         net = getattr(torchvision.models, backbone)(weights=None, norm_layer=norm_layer)
+        if in_channels != 3:
+            net.conv1 = _conv1(in_channels, base_width)
+            nn.init.kaiming_normal_(net.conv1.weight, mode="fan_out", nonlinearity="relu")
     else:
-        net = _narrow_resnet(backbone, base_width, norm_layer)
+        net = _narrow_resnet(backbone, base_width, norm_layer, in_channels)
     _set_first_block_stride_1(net.layer4)
     block, _ = _LAYERS[backbone]
     expansion = block.expansion  # type: ignore[attr-defined]
@@ -80,12 +88,18 @@ class _Net(nn.Module):
     """Holder with torchvision ResNet's attribute names."""
 
 
-def _narrow_resnet(backbone: str, width: int, norm_layer: Callable[[int], nn.Module]) -> nn.Module:
+def _conv1(in_channels: int, width: int) -> nn.Conv2d:
+    """ResNet's stem convolution: 7x7, stride 2, no bias."""
+    return nn.Conv2d(in_channels, width, kernel_size=7, stride=2, padding=3, bias=False)
+
+
+def _narrow_resnet(backbone: str, width: int, norm_layer: Callable[[int], nn.Module], in_channels: int = 3
+                   ) -> nn.Module:
     if width < 1:
         raise InvalidArgumentError(f"base_width must be >= 1, got {width}")
     block, layers = _LAYERS[backbone]
     net = _Net()
-    net.conv1 = nn.Conv2d(3, width, kernel_size=7, stride=2, padding=3, bias=False)
+    net.conv1 = _conv1(in_channels, width)
     net.bn1 = norm_layer(width)
     net.relu = nn.ReLU(inplace=True)
     net.maxpool = nn.MaxPool2d(kernel_size=3, stride=2, padding=1)

@@ -11,6 +11,9 @@ Two presets:
   512 RoIs, 12000/2000 train and 6000/1000 test proposals).
 
 Where the paper and the authors' code state a value, the field's comment says which one.
+
+Input (``input``): ``"rgb"`` (default, the paper's setting) or ``"rgbd"``, RGB plus the
+camera's depth as a fourth channel (see :attr:`SegmenterConfig.input_channels`).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from typing import Any
 from pilepick.core.checks import check_positive_int  # also importable from here
 from pilepick.errors import InvalidArgumentError
 
-__all__ = ["BACKBONES", "NORMS", "VARIANTS", "SegmenterConfig"]
+__all__ = ["BACKBONES", "DEPTH_MEAN_M", "DEPTH_STD_M", "INPUTS", "NORMS", "VARIANTS", "SegmenterConfig"]
 
 #: Model variants: stage-1 softmax masks, the same with the mask loss doubled, relook, and the
 #: peer "maskrcnn": torchvision's stock Mask R-CNN, binary visible masks (pilepick.segment.stock).
@@ -31,9 +34,18 @@ VARIANTS = ("softmax", "softmax_x2", "relook", "maskrcnn")
 BACKBONES = ("resnet18", "resnet34", "resnet50", "resnet101")
 #: Normalisation layers: GroupNorm (default; trains from scratch at batch 1-2) or BatchNorm.
 NORMS = ("group", "batch")
+#: Model inputs: RGB (3 channels), or RGB and depth (4 channels).
+INPUTS = ("rgb", "rgbd")
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
+#: Mean and standard deviation of the default top camera's depth (metres, camera-frame z) over
+#: every pixel of the 1,600 train images of ``pilepick dataset sim --num-scenes 2000`` (seed 0,
+#: 10 objects, 320 x 240, depth PNGs in mm): 0.9449 and 0.0720, no missing pixel, 0.58 .. 1.0 m;
+#: 60 images of another seed give 0.9463 / 0.0707. The camera is 1.0 m above the floor: half of
+#: the pixels see the floor at 1.0 m.
+DEPTH_MEAN_M = 0.945
+DEPTH_STD_M = 0.072
 
 #: The C4 feature map has stride 16 (conv1 .. res4).
 FEATURE_STRIDE = 16
@@ -56,6 +68,13 @@ class SegmenterConfig:
         min_size, max_size: images are resized so the short side is ``min_size`` unless the
             long side would exceed ``max_size`` (paper: 600 / 1000).
         image_mean, image_std: per-channel RGB normalisation of [0, 1] images.
+        input: ``"rgb"`` (default) or ``"rgbd"``: images of ``(4, H, W)``, RGB in [0, 1] and the
+            depth in metres (camera-frame z, as the sim renders it and a depth camera gives it).
+        depth_mean, depth_std: normalisation of the depth channel, metres (default
+            :data:`DEPTH_MEAN_M` = 0.945 and :data:`DEPTH_STD_M` = 0.072, measured on sim piles
+            of the default top camera). A missing depth (0, NaN or inf: what a depth file
+            stores as 0 and a sensor gives where it sees nothing) is set to ``depth_mean``, so it
+            is 0 after normalisation. Unused for ``"rgb"``.
         anchor_sizes: anchor side lengths in input pixels (code: scales (4, 8, 16, 32)
             x stride 16 = 64..512 px; the paper only says four scales). ``aspect_ratios``:
             code (0.5, 1, 2); the paper says three ratios.
@@ -86,6 +105,9 @@ class SegmenterConfig:
     max_size: int = 320
     image_mean: tuple[float, ...] = IMAGENET_MEAN
     image_std: tuple[float, ...] = IMAGENET_STD
+    input: str = "rgb"
+    depth_mean: float = DEPTH_MEAN_M
+    depth_std: float = DEPTH_STD_M
     anchor_sizes: tuple[int, ...] = (16, 32, 64, 128)
     aspect_ratios: tuple[float, ...] = (0.5, 1.0, 2.0)
     rpn_hidden_channels: int = 256
@@ -116,6 +138,12 @@ class SegmenterConfig:
         _check_choice("variant", self.variant, VARIANTS)
         _check_choice("backbone", self.backbone, BACKBONES)
         _check_choice("norm", self.norm, NORMS)
+        _check_choice("input", self.input, INPUTS)
+        for name in ("depth_mean", "depth_std"):
+            value = getattr(self, name)
+            number = not isinstance(value, bool) and isinstance(value, (int, float))
+            if not (number and math.isfinite(value) and value > 0):
+                raise InvalidArgumentError(f"{name} must be a number of metres > 0, got {value!r}")
         for name in ("num_classes", "base_width", "min_size", "max_size", "rpn_hidden_channels",
                      "rpn_pre_nms_train", "rpn_post_nms_train", "rpn_pre_nms_test",
                      "rpn_post_nms_test", "rpn_batch_per_image", "rois_per_image", "roi_size",
@@ -174,6 +202,21 @@ class SegmenterConfig:
     def mask_loss_weight(self) -> float:
         """Weight of the stage-1 mask loss: 2 for ``softmax_x2``, else 1."""
         return 2.0 if self.variant == "softmax_x2" else 1.0
+
+    @property
+    def input_channels(self) -> int:
+        """Channels of the model's input images: 3 for ``"rgb"``, 4 for ``"rgbd"``."""
+        return 4 if self.input == "rgbd" else 3
+
+    @property
+    def channel_mean(self) -> tuple[float, ...]:
+        """Per-channel normalisation mean of the input: ``image_mean`` (+ ``depth_mean``)."""
+        return self.image_mean + ((float(self.depth_mean),) if self.input == "rgbd" else ())
+
+    @property
+    def channel_std(self) -> tuple[float, ...]:
+        """Per-channel normalisation std of the input: ``image_std`` (+ ``depth_std``)."""
+        return self.image_std + ((float(self.depth_std),) if self.input == "rgbd" else ())
 
     @property
     def relook(self) -> bool:

@@ -21,7 +21,7 @@ from typing import Any
 import torch
 from tqdm import tqdm
 
-from pilepick.data.dataset import PileDataset, image_to_tensor
+from pilepick.data.dataset import PileDataset
 from pilepick.errors import InvalidArgumentError
 from pilepick.segment.metrics import (
     Background,
@@ -62,8 +62,10 @@ class ImagePredictions:
 
 def predict_dataset(model: OcclusionMaskRCNN, dataset: PileDataset, indices: Sequence[int] | None = None,
                     progress: bool = False) -> list[ImagePredictions]:
-    """Run ``model`` on ``dataset``'s images (default all); the model's mode is restored."""
+    """Run ``model`` on ``dataset``'s images (default all); the model's mode is restored. An RGB-D
+    model (``config.input == "rgbd"``) gets each image's depth (AssetFileError for a dataset without)."""
     indices = range(len(dataset)) if indices is None else list(indices)
+    with_depth = model.config.input == "rgbd"
     was_training = model.training
     model.eval()
     device = next(model.parameters()).device
@@ -71,7 +73,7 @@ def predict_dataset(model: OcclusionMaskRCNN, dataset: PileDataset, indices: Seq
     try:
         with torch.no_grad():
             for index in tqdm(indices, desc="predict", unit="img", disable=not progress, leave=False):
-                (det,) = model([image_to_tensor(dataset.rgb(index)).to(device)])
+                (det,) = model([dataset.image(index, with_depth).to(device)])
                 det = {k: v.cpu() for k, v in det.items()}
                 pred = [OcclusionInstance(int(c), v.numpy(), o.numpy(), float(s)) for c, v, o, s in zip(
                     det["labels"], det["visible_masks"], det["occluded_masks"], det["scores"])]

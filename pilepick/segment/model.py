@@ -7,10 +7,12 @@ The model follows torchvision's detection API:
   (xyxy input pixels), ``labels (N,) int64`` (1..K), ``scores (N,) float32``,
   ``visible_masks (N, H, W) bool`` and ``occluded_masks (N, H, W) bool``.
 
-``images`` is a list of ``(3, H, W)`` float tensors in [0, 1] (RGB). ``targets`` is a list
-of dicts with ``boxes (N, 4) float`` (amodal boxes, xyxy pixels), ``labels (N,) int64 >= 1``,
-``visible_masks (N, H, W) uint8/bool`` and ``occluded_masks (N, H, W) uint8/bool``
-(disjoint per instance). :func:`target_from_masks` builds one from masks,
+``images`` is a list of ``(3, H, W)`` float tensors in [0, 1] (RGB) or, for ``config.input ==
+"rgbd"``, ``(4, H, W)``: RGB in [0, 1] and the depth in metres (:func:`rgbd_to_tensor`; a
+missing depth, 0 or non-finite, is set to ``config.depth_mean`` before normalisation).
+``targets`` is a list of dicts with ``boxes (N, 4) float`` (amodal boxes, xyxy pixels),
+``labels (N,) int64 >= 1``, ``visible_masks (N, H, W) uint8/bool`` and ``occluded_masks (N, H, W)
+uint8/bool`` (disjoint per instance). :func:`target_from_masks` builds one from masks,
 :func:`pilepick.data.dataset.record_to_target` from an annotation record.
 
 Pieces from torchvision: ``GeneralizedRCNNTransform`` (normalise, resize, batch),
@@ -30,7 +32,7 @@ from torchvision.models.detection.anchor_utils import AnchorGenerator
 from torchvision.models.detection.rpn import RegionProposalNetwork
 from torchvision.models.detection.transform import GeneralizedRCNNTransform, resize_boxes
 
-from pilepick.data.dataset import image_to_tensor
+from pilepick.data.dataset import image_to_tensor, rgbd_to_tensor
 from pilepick.errors import InvalidArgumentError
 from pilepick.segment.backbone import build_resnet_parts
 from pilepick.segment.config import SegmenterConfig
@@ -43,7 +45,10 @@ __all__ = [
     "RPNHiddenHead",
     "build_model",
     "image_to_tensor",
+    "input_tensor",
     "predict_image",
+    "prepare_images",
+    "rgbd_to_tensor",
     "target_from_masks",
 ]
 
@@ -80,9 +85,9 @@ class OcclusionMaskRCNN(nn.Module):
         if not isinstance(config, SegmenterConfig):
             raise InvalidArgumentError(f"config must be a SegmenterConfig, got {type(config).__name__}")
         self.config = config
-        parts = build_resnet_parts(config.backbone, config.base_width, config.norm)
+        parts = build_resnet_parts(config.backbone, config.base_width, config.norm, config.input_channels)
         self.transform = GeneralizedRCNNTransform(
-            config.min_size, config.max_size, list(config.image_mean), list(config.image_std),
+            config.min_size, config.max_size, list(config.channel_mean), list(config.channel_std),
             size_divisible=32,
         )
         self.backbone = parts.trunk
@@ -104,7 +109,7 @@ class OcclusionMaskRCNN(nn.Module):
     def forward(self, images: list[Tensor], targets: list[dict[str, Tensor]] | None = None
                 ) -> dict[str, Tensor] | list[dict[str, Tensor]]:
         """Losses (train mode, ``targets`` required) or detections (eval mode)."""
-        _check_images(images)
+        images = prepare_images(images, self.config)
         if self.training:
             if targets is None:
                 raise InvalidArgumentError("targets are required in train mode; call model.eval() to predict")
@@ -152,16 +157,38 @@ def build_model(config: SegmenterConfig, seed: int | None = None) -> OcclusionMa
 # --- inputs ----------------------------------------------------------------------------------
 
 
-def _check_images(images: list[Tensor]) -> None:
+_CHANNELS = {"rgb": "RGB", "rgbd": "RGB + depth in metres"}
+
+
+def prepare_images(images: list[Tensor], config: SegmenterConfig) -> list[Tensor]:
+    """Check ``images`` against ``config.input`` and, for RGB-D, set every missing depth (0 or
+    non-finite) to ``config.depth_mean``; the list the model's transform normalises."""
+    _check_images(images, config)
+    if config.input != "rgbd":
+        return list(images)
+    return [_fill_missing_depth(img, config.depth_mean) for img in images]
+
+
+def _check_images(images: list[Tensor], config: SegmenterConfig) -> None:
+    c = config.input_channels
     if not isinstance(images, (list, tuple)) or not images:
         raise InvalidArgumentError(
-            f"images must be a non-empty list of (3, H, W) tensors, got {type(images).__name__}")
+            f"images must be a non-empty list of ({c}, H, W) tensors, got {type(images).__name__}")
     for k, img in enumerate(images):
-        if not isinstance(img, Tensor) or img.ndim != 3 or img.shape[0] != 3:
+        if not isinstance(img, Tensor) or img.ndim != 3 or img.shape[0] != c:
             shape = tuple(img.shape) if isinstance(img, Tensor) else type(img).__name__
-            raise InvalidArgumentError(f"images[{k}] must be a (3, H, W) tensor, got {shape}")
+            raise InvalidArgumentError(
+                f"images[{k}] must be a ({c}, H, W) tensor ({_CHANNELS[config.input]}) for the model's input "
+                f"{config.input!r}, got {shape}")
         if not img.is_floating_point():
             raise InvalidArgumentError(f"images[{k}] must be float in [0, 1], got dtype {img.dtype}")
+
+
+def _fill_missing_depth(image: Tensor, mean: float) -> Tensor:
+    """``(4, H, W)`` with depth channel values <= 0 or non-finite replaced by ``mean`` (metres)."""
+    depth = image[3]
+    missing = ~torch.isfinite(depth) | (depth <= 0)
+    return torch.cat([image[:3], torch.where(missing, torch.full_like(depth, mean), depth)[None]])
 
 
 def _internal_target(k: int, target: dict[str, Tensor], image: Tensor, num_classes: int
@@ -240,10 +267,27 @@ class ImagePrediction:
     occluded: np.ndarray
 
 
+def input_tensor(config: SegmenterConfig, rgb: np.ndarray, depth: np.ndarray | None = None) -> Tensor:
+    """The model input of one image: ``(3, H, W)`` from the ``(H, W, 3) uint8`` RGB or, for
+    ``config.input == "rgbd"``, ``(4, H, W)`` with the ``(H, W) float`` depth in metres, which
+    such a model needs (InvalidArgumentError without it). An RGB model ignores ``depth``."""
+    if config.input != "rgbd":
+        return image_to_tensor(rgb)
+    if depth is None:
+        raise InvalidArgumentError(
+            "this model takes RGB-D input (config.input 'rgbd'): pass the depth too, an (H, W) float array "
+            "in metres (camera-frame z)")
+    return rgbd_to_tensor(rgb, depth)
+
+
 @torch.no_grad()
-def predict_image(model: OcclusionMaskRCNN, rgb: np.ndarray, *, score_threshold: float = 0.0,
-                  class_thresholds: Mapping[int, float] | None = None) -> ImagePrediction:
+def predict_image(model: OcclusionMaskRCNN, rgb: np.ndarray, depth: np.ndarray | None = None, *,
+                  score_threshold: float = 0.0, class_thresholds: Mapping[int, float] | None = None
+                  ) -> ImagePrediction:
     """Run ``model`` on one ``(H, W, 3) uint8`` RGB image and return its kept detections.
+
+    ``depth``: ``(H, W) float`` metres (camera-frame z), required by an RGB-D model
+    (``config.input == "rgbd"``) and ignored by an RGB one (see :func:`input_tensor`).
 
     Detections with ``score >= score_threshold`` are kept, or, for a class id in
     ``class_thresholds``, with a score of at least its own threshold (the model already drops
@@ -251,7 +295,7 @@ def predict_image(model: OcclusionMaskRCNN, rgb: np.ndarray, *, score_threshold:
     mode is restored afterwards. :func:`pilepick.perception.learned.predict_perceived` turns the
     result into a ``Perceived`` (instances and their occlusion status).
     """
-    image = image_to_tensor(rgb)
+    image = input_tensor(model.config, rgb, depth)
     was_training = model.training
     model.eval()
     try:

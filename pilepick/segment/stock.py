@@ -29,7 +29,7 @@ from torchvision.ops import MultiScaleRoIAlign
 from pilepick.errors import InvalidArgumentError
 from pilepick.segment.backbone import build_resnet_parts
 from pilepick.segment.config import SegmenterConfig
-from pilepick.segment.model import RPNHiddenHead
+from pilepick.segment.model import RPNHiddenHead, prepare_images
 
 __all__ = ["STOCK_VARIANT", "StockMaskRCNN", "stock_target"]
 
@@ -53,14 +53,14 @@ class StockMaskRCNN(nn.Module):
             raise InvalidArgumentError(f"StockMaskRCNN needs a SegmenterConfig with variant {STOCK_VARIANT!r}, "
                                        f"got {getattr(config, 'variant', type(config).__name__)!r}")
         self.config = config
-        parts = build_resnet_parts(config.backbone, config.base_width, config.norm)
+        parts = build_resnet_parts(config.backbone, config.base_width, config.norm, config.input_channels)
         trunk = parts.trunk
         trunk.out_channels = parts.c4_channels  # what torchvision's heads read
         anchors = AnchorGenerator(sizes=(config.anchor_sizes,), aspect_ratios=(config.aspect_ratios,))
         self.net = MaskRCNN(
             trunk, num_classes=None,  # given by the two predictors below
             min_size=config.min_size, max_size=config.max_size,
-            image_mean=list(config.image_mean), image_std=list(config.image_std),
+            image_mean=list(config.channel_mean), image_std=list(config.channel_std),
             rpn_anchor_generator=anchors,
             rpn_head=RPNHiddenHead(parts.c4_channels, config.rpn_hidden_channels,
                                    anchors.num_anchors_per_location()[0]),
@@ -84,9 +84,7 @@ class StockMaskRCNN(nn.Module):
                 ) -> dict[str, Tensor] | list[dict[str, Tensor]]:
         """Losses (train mode, ``targets`` required) or detections (eval mode), as
         :class:`~pilepick.segment.model.OcclusionMaskRCNN`."""
-        if not isinstance(images, (list, tuple)) or not images:
-            raise InvalidArgumentError(
-                f"images must be a non-empty list of (3, H, W) tensors, got {type(images).__name__}")
+        images = prepare_images(images, self.config)  # checked against config.input; missing depth filled
         if self.training:
             if targets is None:
                 raise InvalidArgumentError("targets are required in train mode; call model.eval() to predict")

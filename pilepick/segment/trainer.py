@@ -46,7 +46,7 @@ from pilepick.segment.model import OcclusionMaskRCNN
 from pilepick.segment.training import SGDConfig, check_precision, default_precision, make_sgd, train_step, warmup_factor
 from pilepick.segment.weights import load_weights, save_weights
 
-__all__ = ["DatasetSource", "TrainConfig", "TrainResult", "TrainSource", "lr_at", "train"]
+__all__ = ["DatasetSource", "TrainConfig", "TrainResult", "TrainSource", "add_zero_depth_column", "lr_at", "train"]
 
 CHECKPOINT_FORMAT = "pilepick-train-checkpoint"
 CHECKPOINT_FILE, BEST_FILE, LAST_FILE = "checkpoint.pt", "best.pt", "last.pt"
@@ -214,18 +214,41 @@ def _load_init(model: OcclusionMaskRCNN, model_config: SegmenterConfig, path: Pa
     sha256, the run they came from and the class-specific tensors left at the seeded initialisation.
 
     The config must be the same except ``num_classes``: fine-tuning to another object set resizes
-    the class-specific layers (see :func:`load_matching_state`)."""
+    the class-specific layers (see :func:`load_matching_state`). RGB weights also start an RGB-D
+    model (``input`` ``"rgb"`` -> ``"rgbd"``): conv1 gets a zero depth column
+    (:func:`add_zero_depth_column`), so the initial model computes the RGB model's function."""
     initial, config, metadata = load_weights(path)
     changed = sorted(k for k, v in model_config.to_dict().items() if config.to_dict().get(k) != v)
-    if set(changed) - {"num_classes"}:
+    allowed = {"num_classes"} | ({"input"} if (config.input, model_config.input) == ("rgb", "rgbd") else set())
+    if set(changed) - allowed:
         raise InvalidArgumentError(
             f"initial weights {str(path)!r} differ from the model to train in {changed}; "
-            "train with the same --model, --preset and overrides as they were (only the classes may differ)")
-    reinitialised = load_matching_state(model, initial.state_dict())
-    return {"weights": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
-            "iteration": metadata.get("iteration"), "data": metadata.get("data"),
-            "train_config": metadata.get("train_config"), "num_classes": config.num_classes,
-            "reinitialised": reinitialised}
+            "train with the same --model, --preset and overrides as they were (only the classes may differ, "
+            "and RGB weights may start an --input rgbd model)")
+    state = initial.state_dict()
+    widened = add_zero_depth_column(model, state) if "input" in changed else None
+    reinitialised = load_matching_state(model, state)
+    described = {"weights": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+                 "iteration": metadata.get("iteration"), "data": metadata.get("data"),
+                 "train_config": metadata.get("train_config"), "num_classes": config.num_classes,
+                 "reinitialised": reinitialised}
+    return described if widened is None else {**described, "zero_depth_column": widened}
+
+
+def add_zero_depth_column(model: torch.nn.Module, state: dict[str, Tensor]) -> str:
+    """Widen RGB weights' conv1 in ``state`` (in place) to ``model``'s RGB-D conv1: its weight
+    ``(C, 3, k, k)`` gets a fourth, all-zero input channel, so the depth adds nothing until trained.
+    Returns the tensor's name. ``model``'s conv1 is its only convolution with 4 input channels."""
+    names = [name for name, m in model.named_modules() if isinstance(m, torch.nn.Conv2d) and m.in_channels == 4]
+    if len(names) != 1:
+        raise InvalidArgumentError(f"expected one RGB-D input convolution in the model, found {names}")
+    key = f"{names[0]}.weight"
+    weight = state.get(key)
+    if weight is None or weight.ndim != 4 or weight.shape[1] != 3:
+        raise InvalidArgumentError(f"initial weights have no RGB conv1 {key!r} of (C, 3, k, k) to widen, got "
+                                   f"{None if weight is None else tuple(weight.shape)}")
+    state[key] = torch.cat([weight, torch.zeros_like(weight[:, :1])], dim=1)
+    return key
 
 
 def load_matching_state(model: torch.nn.Module, state: dict[str, Tensor]) -> list[str]:
@@ -258,13 +281,15 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
         model_config: the model to build; its ``num_classes`` must cover the source's ids.
         config: the schedule and bookkeeping.
         source: training samples (:class:`DatasetSource` or a
-            :class:`~pilepick.data.dataset.SyntheticPileDataset`).
+            :class:`~pilepick.data.dataset.SyntheticPileDataset`), with ``model_config.input_channels``
+            channels (an RGB-D model needs a ``PileDataset(..., with_depth=True)``).
         val: validation images; without them ``best.pt`` is the final model.
         init: weights file (:func:`~pilepick.segment.weights.save_weights` format, same model
             config but for ``num_classes``, whose class-specific layers then start from the seeded
             initialisation) to start from instead of the seeded initialisation: fine-tuning, or more
-            iterations for a finished run (a new schedule, warm-up included). Recorded, with its
-            sha256, in ``train.json`` and the weights' metadata.
+            iterations for a finished run (a new schedule, warm-up included); RGB weights also start
+            an RGB-D model (conv1's depth column starts at zero). Recorded, with its sha256, in
+            ``train.json`` and the weights' metadata.
         resume: continue from ``out/checkpoint.pt`` (which must come from the same run
             settings); without a checkpoint the run starts from scratch.
         overwrite: allow starting from scratch in a folder that already holds a run.
@@ -272,7 +297,8 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
         device: torch device to train on (``"cpu"``, ``"cuda"``); files are written for the CPU.
 
     Raises:
-        InvalidArgumentError: classes outside the model's, a folder holding another run (without
+        InvalidArgumentError: classes outside the model's, images of other channels than the model's
+            input, a folder holding another run (without
             ``resume`` / ``overwrite``), or a checkpoint of different settings.
         CorruptFileError: an unreadable checkpoint or ``init`` file.
         AssetFileError: a missing ``init`` file.
@@ -286,6 +312,7 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
         raise InvalidArgumentError(
             f"the training data has class id {max_id}, but the model has {model_config.num_classes} classes")
     model = build_segmenter(model_config, seed=config.seed)  # OcclusionMaskRCNN, or the stock peer
+    _check_input(source, model_config)
     init_record = None if init is None else _load_init(model, model_config, Path(init))
     record = _run_record(config, model_config, source, val, init_record)
     model = model.to(device)
@@ -300,6 +327,17 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
     out.mkdir(parents=True, exist_ok=True)
     _write_json(out / CONFIG_FILE, record)
     return _loop(out, model, optimizer, config, source, val, state, record, progress, device)
+
+
+def _check_input(source: TrainSource, model_config: SegmenterConfig) -> None:
+    """InvalidArgumentError unless the source's images have the model's input channels."""
+    channels = int(source.sample(0)[0].shape[0])
+    if channels != model_config.input_channels:
+        need = ("RGB-D images (a PileDataset with with_depth=True, of a dataset with depth images)"
+                if model_config.input == "rgbd" else "RGB images")
+        raise InvalidArgumentError(
+            f"the training data gives {channels}-channel images, but the model's input {model_config.input!r} takes "
+            f"{model_config.input_channels}: it needs {need}")
 
 
 def _loop(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer, config: TrainConfig,
@@ -401,6 +439,8 @@ def _load_checkpoint(out: Path, record: dict[str, Any], model: OcclusionMaskRCNN
         saved = json.loads(saved_path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as err:
         raise CorruptFileError(f"run file {str(saved_path)!r} cannot be read: {err}") from None
+    if isinstance(saved, dict):  # a run recorded before a config field existed has that field's default
+        saved["model_config"] = _with_config_defaults(saved.get("model_config"))
     if saved != json.loads(json.dumps(record)):
         changed = sorted(k for k in record if saved.get(k) != json.loads(json.dumps(record[k])))
         raise InvalidArgumentError(
@@ -419,6 +459,14 @@ def _load_checkpoint(out: Path, record: dict[str, Any], model: OcclusionMaskRCNN
     if not 0 <= state["iteration"] <= record["train_config"]["iters"]:
         raise CorruptFileError(f"checkpoint {str(path)!r} is at iteration {state['iteration']}, beyond the run")
     return state
+
+
+def _with_config_defaults(data: Any) -> Any:
+    """A recorded model config with every field (the defaults for those it lacks); as-is when invalid."""
+    try:
+        return SegmenterConfig.from_dict(data).to_dict()
+    except (InvalidArgumentError, TypeError):
+        return data
 
 
 def _write_json(path: Path, data: Any) -> None:

@@ -13,7 +13,8 @@ It loads with ``torch.load(..., weights_only=True)``: no pickled code runs on lo
 * ``metadata["classes"]`` (``{"id": name}``) and ``metadata["class_fingerprint"]``
   (:func:`~pilepick.core.classes.class_fingerprint`), when the model was saved with its classes
   (``pilepick train`` always does): what a learned perception checks against the env's catalog.
-* Version-1 files (no checksum) still load.
+* Version-1 files (no checksum) still load. A config without a field added since (``input``,
+  ``depth_mean``, ``depth_std``) loads with its default: older files are RGB models.
 """
 
 from __future__ import annotations
