@@ -46,6 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backbone", choices=BACKBONES, default=None, help="override the preset's backbone")
     p.add_argument("--base-width", type=int, default=None, help="override the preset's conv1 width")
     p.add_argument("--rois-per-image", type=int, default=None, help="override the preset's RoIs per image")
+    p.add_argument("--mask-class-weights", type=_three_weights, default=None, metavar="BG,VIS,OCC",
+                   help="weights of background, visible and occluded pixels in the 3-class mask loss "
+                        "(default 1,1,1; e.g. 1,1,2 to weigh the rare occluded pixels double)")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores)")
     p.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
     p.add_argument("--precision", choices=("bf16", "fp32"), default=None,
@@ -82,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
     catalog = None if args.objects is None else load_objects_arg(args)
     source, val = _sources(args, catalog)
     overrides = {k: v for k, v in (("backbone", args.backbone), ("base_width", args.base_width),
-                                   ("rois_per_image", args.rois_per_image)) if v is not None}
+                                   ("rois_per_image", args.rois_per_image),
+                                   ("mask_class_weights", args.mask_class_weights)) if v is not None}
     num_classes = max(c.id for c in source.categories) if catalog is None else _num_classes(catalog, source)
     preset = SegmenterConfig.cpu if args.preset == "cpu" else SegmenterConfig.paper
     model_config = preset(num_classes, variant=args.model, input=args.input, **overrides)
@@ -97,6 +101,18 @@ def run(args: argparse.Namespace) -> int:
     print(f"trained {result.iterations} iterations in {result.wall_time / 60:.1f} min; "
           f"best: {result.best_path} at iteration {result.best_iteration}{best}; last: {result.last_path}")
     return 0
+
+
+def _three_weights(text: str) -> tuple[float, float, float]:
+    """``"1,1,2"`` -> ``(1.0, 1.0, 2.0)`` (argparse type; the config checks the values)."""
+    parts = text.split(",")
+    try:
+        weights = tuple(float(p) for p in parts)
+    except ValueError:
+        weights = ()
+    if len(weights) != 3:
+        raise argparse.ArgumentTypeError(f"expected 3 comma-separated numbers BG,VIS,OCC, got {text!r}")
+    return weights  # type: ignore[return-value]
 
 
 def _num_classes(catalog, source) -> int:  # (Catalog, TrainSource) -> int

@@ -25,7 +25,7 @@ from typing import Any
 from pilepick.core.checks import check_positive_int  # also importable from here
 from pilepick.errors import InvalidArgumentError
 
-__all__ = ["BACKBONES", "DEPTH_MEAN_M", "DEPTH_STD_M", "INPUTS", "NORMS", "VARIANTS", "SegmenterConfig"]
+__all__ = ["BACKBONES", "DEPTH_MEAN_M", "DEPTH_STD_M", "INPUTS", "LOSS_SETTINGS", "NORMS", "VARIANTS", "SegmenterConfig"]
 
 #: Model variants: stage-1 softmax masks, the same with the mask loss doubled, relook, and the
 #: peer "maskrcnn": torchvision's stock Mask R-CNN, binary visible masks (pilepick.segment.stock).
@@ -34,6 +34,9 @@ VARIANTS = ("softmax", "softmax_x2", "relook", "maskrcnn")
 BACKBONES = ("resnet18", "resnet34", "resnet50", "resnet101")
 #: Normalisation layers: GroupNorm (default; trains from scratch at batch 1-2) or BatchNorm.
 NORMS = ("group", "batch")
+#: Fields that shape only the training loss, not the model's parameters or outputs (so weights
+#: trained with other values may start a run with ``--init``).
+LOSS_SETTINGS = ("mask_class_weights", "relook_stage1_loss")
 #: Model inputs: RGB (3 channels), or RGB and depth (4 channels).
 INPUTS = ("rgb", "rgbd")
 
@@ -94,6 +97,11 @@ class SegmenterConfig:
         relook_stage1_loss: relook loss = CE(stage 1) + CE(stage 1 + stage 2) when True (the
             authors' deployed code, default); False keeps only the loss on the fused result,
             as the paper's text describes.
+        mask_class_weights: weights of background, visible and occluded pixels in the 3-class
+            mask cross-entropy (a weighted mean; default ``(1, 1, 1)``, the paper's plain
+            softmax loss). Occluded pixels are the rare class; a larger third weight pushes
+            the model to predict more of them. A loss setting only: ``--init`` weights may
+            have been trained with other values. The ``maskrcnn`` peer's binary masks take none.
     """
 
     num_classes: int
@@ -131,9 +139,10 @@ class SegmenterConfig:
     nms_thresh: float = 0.3
     detections_per_img: int = 50
     relook_stage1_loss: bool = True
+    mask_class_weights: tuple[float, ...] = (1.0, 1.0, 1.0)
 
     def __post_init__(self) -> None:
-        for name in ("image_mean", "image_std", "anchor_sizes", "aspect_ratios"):
+        for name in ("image_mean", "image_std", "anchor_sizes", "aspect_ratios", "mask_class_weights"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         _check_choice("variant", self.variant, VARIANTS)
         _check_choice("backbone", self.backbone, BACKBONES)
@@ -152,6 +161,7 @@ class SegmenterConfig:
         if not isinstance(self.relook_stage1_loss, bool):
             raise InvalidArgumentError(
                 f"relook_stage1_loss must be a bool, got {self.relook_stage1_loss!r}")
+        _check_mask_class_weights(self.mask_class_weights, self.variant)
         if self.max_size < self.min_size:
             raise InvalidArgumentError(
                 f"max_size {self.max_size} must be >= min_size {self.min_size}"
@@ -243,6 +253,17 @@ class SegmenterConfig:
     def replace(self, **changes: Any) -> SegmenterConfig:
         """Copy with fields changed (validated again)."""
         return replace(self, **changes)
+
+
+def _check_mask_class_weights(weights: tuple[Any, ...], variant: str) -> None:
+    numbers = all(not isinstance(w, bool) and isinstance(w, (int, float)) and math.isfinite(w) and w > 0
+                  for w in weights)
+    if len(weights) != 3 or not numbers:
+        raise InvalidArgumentError(
+            f"mask_class_weights must be 3 numbers > 0 (background, visible, occluded), got {list(weights)}")
+    if variant == "maskrcnn" and tuple(weights) != (1.0, 1.0, 1.0):
+        raise InvalidArgumentError(
+            f"mask_class_weights {list(weights)} need the 3-class masks; the maskrcnn peer's masks are binary")
 
 
 def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:

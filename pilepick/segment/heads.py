@@ -68,6 +68,8 @@ class OcclusionRoIHeads(RoIHeads):
         self.sampling_ratio = config.roi_sampling_ratio
         self.mask_loss_weight = config.mask_loss_weight
         self.stage1_loss = not config.relook or config.relook_stage1_loss
+        self.mask_class_weights = (None if config.mask_class_weights == (1.0, 1.0, 1.0)
+                                   else tuple(float(w) for w in config.mask_class_weights))
         self.res5 = res5
         self.mask_deconv = nn.ConvTranspose2d(res5_channels, config.mask_channels, 2, stride=2)
         self.mask_logits = nn.Conv2d(config.mask_channels, config.num_classes * NUM_MASK_CLASSES, 1)
@@ -193,13 +195,13 @@ class OcclusionRoIHeads(RoIHeads):
         logits1 = self.stage1_logits(res5_out[flat], pos_labels)
         losses = {"loss_classifier": loss_classifier, "loss_box_reg": loss_box_reg}
         if self.stage1_loss:
-            losses["loss_mask"] = self.mask_loss_weight * _mask_loss(logits1, gt)
+            losses["loss_mask"] = self.mask_loss_weight * _mask_loss(logits1, gt, self.mask_class_weights)
         if self.relook_conv is not None:
             if flat.numel():
                 logits2 = self.stage2_logits(features, pos_boxes, logits1)
-                losses["loss_mask_relook"] = _mask_loss(logits1 + logits2, gt)
+                losses["loss_mask_relook"] = _mask_loss(logits1 + logits2, gt, self.mask_class_weights)
             else:  # no GT in the batch: nothing to relook at
-                losses["loss_mask_relook"] = _mask_loss(logits1, gt)
+                losses["loss_mask_relook"] = _mask_loss(logits1, gt, self.mask_class_weights)
         return losses
 
     def _detect(self, features: Tensor, proposals: list[Tensor],
@@ -229,8 +231,12 @@ class OcclusionRoIHeads(RoIHeads):
         return logits
 
 
-def _mask_loss(logits: Tensor, targets: Tensor) -> Tensor:
-    """Mean softmax cross-entropy over ``(P, 3, M, M)`` logits; 0 (with a graph) for P = 0."""
+def _mask_loss(logits: Tensor, targets: Tensor, class_weights: tuple[float, ...] | None = None) -> Tensor:
+    """Softmax cross-entropy over ``(P, 3, M, M)`` logits and ``(P, M, M)`` labels 0/1/2: the mean,
+    or with ``class_weights`` (background, visible, occluded) the weighted mean; 0 (with a graph)
+    for P = 0."""
     if logits.shape[0] == 0:
         return logits.sum() * 0.0
-    return F.cross_entropy(logits, targets)
+    weight = None if class_weights is None else torch.tensor(class_weights, dtype=torch.float32,
+                                                             device=logits.device)
+    return F.cross_entropy(logits, targets, weight=weight)
