@@ -27,6 +27,7 @@ built first when missing (``pilepick dataset sim`` / ``items``).
 
     python benchmarks/segment_tables.py --work out/segment_tables --peer     # both tables + peer, 3 seeds
     python benchmarks/segment_tables.py --work out/tables_smoke --iters 4 --seeds 0,1 --scenes 30 --classes 3
+    python benchmarks/segment_tables.py --iters 2000 --peer --device cuda --jobs 8   # a GPU machine
 """
 
 from __future__ import annotations
@@ -74,7 +75,8 @@ def ensure_data(work: Path, scenes: int, classes: int) -> tuple[Path, Path]:
     return sim, items
 
 
-def run_one(work: Path, sim: Path, items: Path, variant: str, data: str, seed: int, iters: int) -> dict:
+def run_one(work: Path, sim: Path, items: Path, variant: str, data: str, seed: int, iters: int,
+            device: str = "cpu") -> dict:
     name = f"{variant}-{data}-s{seed}"
     run_dir, scores = work / "runs" / name, work / "runs" / name / "test.json"
     if scores.is_file():
@@ -85,7 +87,7 @@ def run_one(work: Path, sim: Path, items: Path, variant: str, data: str, seed: i
     t0 = time.perf_counter()
     pilepick("train", "--model", variant, *source, "--out", str(run_dir), "--iters", str(iters),
              "--warmup", str(min(50, iters // 5)), "--seed", str(seed), "--val-every", str(max(iters // 2, 1)),
-             "--threads", "1", "--no-progress", "--resume", log=run_dir / "train.log")
+             "--threads", "1", "--device", device, "--no-progress", "--resume", log=run_dir / "train.log")
     minutes = (time.perf_counter() - t0) / 60
     predictions, stored = run_dir / "test_predictions.json", run_dir / "test_stored.json"
     pilepick("eval", "--weights", str(run_dir / "best.pt"), "--data", str(sim), "--split", "test", "--threads", "1",
@@ -168,13 +170,17 @@ def main() -> None:
                         help="use the first N catalog classes (default 10; 40 = the whole catalog)")
     parser.add_argument("--jobs", type=int, default=2, help="runs at a time, one thread each (default 2)")
     parser.add_argument("--peer", action="store_true", help="also train the stock Mask R-CNN peer (maskrcnn)")
+    parser.add_argument("--device", default="cpu",
+                        help="torch device of the training runs (default cpu; cuda: --jobs runs share the GPU); "
+                             "evaluation stays on the CPU")
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     sim, items = ensure_data(args.work, args.scenes, args.classes)
     rows = TABLE1 + TABLE2 + (PEER if args.peer else [])
     wanted = sorted({(v, d, s) for v, d in rows for s in seeds}, key=lambda r: (r[2], r[1], r[0]))
     with ThreadPoolExecutor(args.jobs) as pool:
-        futures = {key: pool.submit(run_one, args.work, sim, items, *key, args.iters) for key in wanted}
+        futures = {key: pool.submit(run_one, args.work, sim, items, *key, args.iters, args.device)
+                   for key in wanted}
         results = {key: f.result() for key, f in futures.items()}
     ann, syn = "annotated", "synthetic"
     parts = []
