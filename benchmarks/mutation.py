@@ -64,10 +64,11 @@ TARGETS: dict[str, Target] = {
                         ("tests/test_data_synthesis.py", "tests/test_data_synthesis_augmentation.py",
                          "tests/test_data_synthesis_rules.py")),
     "ik": Target(("pilepick/robot/ik.py",), ("tests/test_robot_ik.py", "tests/test_robot_ik_counts_and_errors.py")),
-    "checkpointing": Target(("pilepick/segment/trainer.py",), ("tests/test_segment_trainer.py",),
+    "checkpointing": Target(("pilepick/segment/trainer.py",), ("tests/test_segment_checkpointing.py",),
                             ("pilepick.segment.trainer.x__validate__mutmut_*",
                              "pilepick.segment.trainer.x__save_checkpoint__mutmut_*",
-                             "pilepick.segment.trainer.x__load_checkpoint__mutmut_*")),
+                             "pilepick.segment.trainer.x__load_checkpoint__mutmut_*",
+                             "pilepick.segment.trainer.x__with_config_defaults__mutmut_*")),
 }
 
 KILLED = {"killed", "timeout", "segfault", "caught by type check"}
