@@ -7,6 +7,7 @@ they take seconds: ``benchmarks/mutation.py checkpointing`` runs them once per p
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,7 @@ from pilepick.segment.trainer import (
     _with_config_defaults,
 )
 from pilepick.segment.training import make_sgd
-from pilepick.segment.weights import load_weights
+from pilepick.segment.weights import load_weights, weights_classes
 
 torch.set_num_threads(1)
 
@@ -69,6 +70,15 @@ def test_validate_appends_the_scores_and_writes_best_when_first(data: Path, tmp_
     assert metadata["iteration"] == 4 and metadata["val"] == summary
     assert metadata["score_threshold"] == summary["score_threshold"]
     assert metadata["train_config"] == record["train_config"] and metadata["data"] == record["data"]
+    assert "classes" not in summary  # the per-class table stays out of the history
+    assert weights_classes(metadata) == {int(k): v for k, v in record["classes"].items()}
+
+
+def test_validate_chooses_the_threshold_from_the_run_s_grid(data: Path, tmp_path: Path) -> None:
+    model, _, record, val, config = _setup(data, tmp_path, val_images=1, score_thresholds=(0.07,))
+    history: list[dict] = []
+    _validate(tmp_path, model, config, val, 1, history, None, record)
+    assert history[0]["val"]["score_threshold"] == 0.07  # not on the default grid 0.1 ... 0.9
 
 
 def test_validate_scores_every_image_without_a_limit(data: Path, tmp_path: Path) -> None:
@@ -130,7 +140,9 @@ def test_load_refuses_a_run_with_other_settings_and_names_them(data: Path, tmp_p
     model, optimizer, record, _, _ = _setup(data, tmp_path)
     _save_checkpoint(tmp_path, model, optimizer, 2, [], None)
     other = {**record, "train_config": {**record["train_config"], "seed": 9}}
-    with pytest.raises(InvalidArgumentError, match=r"differs in \['train_config'\]"):
+    message = (f"cannot resume {str(tmp_path)!r}: its run differs in ['train_config']; use the same settings, "
+               "or a new --out folder")
+    with pytest.raises(InvalidArgumentError, match=re.escape(message)):
         _load_checkpoint(tmp_path, other, model, optimizer)
 
 
@@ -168,8 +180,11 @@ def test_load_names_a_damaged_file(data: Path, tmp_path: Path, damage: str) -> N
         else:
             payload["iteration"] = 11 if damage == "iteration high" else -1
         torch.save(payload, path)
-    with pytest.raises(CorruptFileError, match=path.name):
+    expected = {"format": "format 'something else', expected 'pilepick-train-checkpoint'",
+                "iteration high": "at iteration 11, beyond the run", "iteration low": "at iteration -1"}
+    with pytest.raises(CorruptFileError, match=path.name) as caught:
         _load_checkpoint(tmp_path, record, model, optimizer)
+    assert expected.get(damage, "") in str(caught.value)
 
 
 def test_a_checkpoint_at_the_last_iteration_loads(data: Path, tmp_path: Path) -> None:
