@@ -83,3 +83,13 @@ def write_dataset(folder, scenes: list[Scene]) -> None:
         records.append(ImageRecord(name, scene.rgb.shape[1], scene.rgb.shape[0], instances))
     categories = [Category(id=i, name=f"colour{i}") for i in (1, 2, 3)]
     write_annotations(folder / "annotations.json", AnnotationSet(images=records, categories=categories))
+
+
+def write_splits(root, seed: int, train: int, val: int, writer=None):
+    """``root/train`` and ``root/val`` of ``train`` and ``val`` seeded ellipse scenes (drawn in that
+    order from one generator), written by ``writer`` (default :func:`write_dataset`); returns ``root``."""
+    writer = write_dataset if writer is None else writer
+    rng = np.random.default_rng(seed)
+    writer(root / "train", [make_scene(rng) for _ in range(train)])
+    writer(root / "val", [make_scene(rng) for _ in range(val)])
+    return root

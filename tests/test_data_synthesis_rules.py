@@ -207,29 +207,27 @@ def test_blending_softens_every_edge_of_alpha_and_colour() -> None:
     assert 0.5 < alpha[5, 3] < 0.99  # just inside the left edge
 
 
+def _affine_moments(mask: np.ndarray, area: float, rotate: float, shear: float) -> list[dict[str, float]]:
+    """Image moments of ``mask``'s cut-out after 30 seeded affine-only augmentations."""
+    s = Synthesizer(_items(mask), SynthConfig(width=W, height=H, object_area=area, augment=AugmentConfig(
+        hsv_prob=0.0, blur_prob=0.0, affine_prob=1.0, scale=(1.0, 1.0), rotate=rotate, shear=shear, translate=0.0)),
+        background=_bin([(5, 5)]))
+    moments = []
+    for seed in range(30):
+        _, _, hard, _ = s.augment(s._cutouts[0][0], np.random.default_rng(seed))
+        moments.append(cv2.moments(hard.astype(np.uint8), binaryImage=True))
+    return moments
+
+
 def test_shear_and_rotation_draw_both_signs() -> None:
     """A square sheared by s has mu11 / mu02 = tan(s): over 30 draws in +-30 deg, both signs
     beyond +-0.2. A bar rotated within +-45 deg: orientations on both sides beyond +-20 deg."""
-    square = np.ones((20, 20), bool)
-    s = Synthesizer(_items(square), SynthConfig(width=W, height=H, object_area=400.0, augment=AugmentConfig(
-        hsv_prob=0.0, blur_prob=0.0, affine_prob=1.0, scale=(1.0, 1.0), rotate=0.0, shear=30.0, translate=0.0)),
-        background=_bin([(5, 5)]))
-    ratios = []
-    for seed in range(30):
-        _, _, hard, _ = s.augment(s._cutouts[0][0], np.random.default_rng(seed))
-        m = cv2.moments(hard.astype(np.uint8), binaryImage=True)
-        ratios.append(m["mu11"] / m["mu02"])
+    ratios = [m["mu11"] / m["mu02"] for m in _affine_moments(np.ones((20, 20), bool), 400.0, 0.0, 30.0)]
     assert max(ratios) > 0.2 and min(ratios) < -0.2 and max(np.abs(ratios)) < 0.65
     bar = np.zeros((6, 30), bool)
     bar[1:5, :] = True
-    s = Synthesizer(_items(bar), SynthConfig(width=W, height=H, object_area=120.0, augment=AugmentConfig(
-        hsv_prob=0.0, blur_prob=0.0, affine_prob=1.0, scale=(1.0, 1.0), rotate=45.0, shear=0.0, translate=0.0)),
-        background=_bin([(5, 5)]))
-    angles = []
-    for seed in range(30):
-        _, _, hard, _ = s.augment(s._cutouts[0][0], np.random.default_rng(seed))
-        m = cv2.moments(hard.astype(np.uint8), binaryImage=True)
-        angles.append(0.5 * np.degrees(np.arctan2(2 * m["mu11"], m["mu20"] - m["mu02"])))
+    angles = [0.5 * np.degrees(np.arctan2(2 * m["mu11"], m["mu20"] - m["mu02"]))
+              for m in _affine_moments(bar, 120.0, 45.0, 0.0)]
     assert max(angles) > 20 and min(angles) < -20 and max(np.abs(angles)) < 47
 
 

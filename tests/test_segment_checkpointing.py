@@ -10,10 +10,9 @@ import json
 import re
 from pathlib import Path
 
-import numpy as np
 import pytest
 import torch
-from segment_helpers import make_scene, tiny_config, write_dataset
+from segment_helpers import tiny_config, write_splits
 
 from pilepick.data.dataset import PileDataset
 from pilepick.errors import CorruptFileError, InvalidArgumentError
@@ -39,11 +38,7 @@ torch.set_num_threads(1)
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp("ellipses")
-    rng = np.random.default_rng(8)
-    write_dataset(root / "train", [make_scene(rng) for _ in range(2)])
-    write_dataset(root / "val", [make_scene(rng) for _ in range(3)])
-    return root
+    return write_splits(tmp_path_factory.mktemp("ellipses"), seed=8, train=2, val=3)
 
 
 def _setup(data: Path, out: Path, **config: object):

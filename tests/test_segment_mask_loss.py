@@ -7,10 +7,9 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
 import pytest
 import torch
-from segment_helpers import make_scene, tiny_config, two_scenes, write_dataset
+from segment_helpers import tiny_config, two_scenes, write_splits
 
 from pilepick.cli import main
 from pilepick.data.dataset import PileDataset
@@ -92,11 +91,7 @@ def test_weights_round_trip_and_old_configs_read_as_unweighted() -> None:
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    root = tmp_path_factory.mktemp("ellipses")
-    rng = np.random.default_rng(4)
-    write_dataset(root / "train", [make_scene(rng) for _ in range(2)])
-    write_dataset(root / "val", [make_scene(rng) for _ in range(1)])
-    return root
+    return write_splits(tmp_path_factory.mktemp("ellipses"), seed=4, train=2, val=1)
 
 
 def test_init_may_change_the_loss_settings_but_not_the_model(data: Path, tmp_path: Path) -> None:

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from segment_helpers import H, W, Scene, make_scene, tiny_config, two_scenes, write_dataset
+from segment_helpers import H, W, Scene, make_scene, tiny_config, two_scenes, write_dataset, write_splits
 
 from pilepick.cli import main
 from pilepick.data.coco import read_annotations, write_annotations, write_depth
@@ -48,11 +48,7 @@ def write_rgbd_dataset(folder: Path, scenes: list[Scene]) -> None:
 @pytest.fixture(scope="module")
 def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Train (4 images) and val (2 images) splits with depth."""
-    root = tmp_path_factory.mktemp("rgbd")
-    rng = np.random.default_rng(3)
-    write_rgbd_dataset(root / "train", [make_scene(rng) for _ in range(4)])
-    write_rgbd_dataset(root / "val", [make_scene(rng) for _ in range(2)])
-    return root
+    return write_splits(tmp_path_factory.mktemp("rgbd"), seed=3, train=4, val=2, writer=write_rgbd_dataset)
 
 
 @pytest.fixture(scope="module")

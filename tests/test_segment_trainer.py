@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from segment_helpers import make_scene, tiny_config, write_dataset
+from segment_helpers import tiny_config, write_splits
 
 from pilepick.cli import main
 from pilepick.data.dataset import PileDataset
@@ -27,11 +27,7 @@ torch.set_num_threads(2)
 @pytest.fixture(scope="module")
 def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A dataset folder with train (4 images) and val (2 images) splits of coloured ellipses."""
-    root = tmp_path_factory.mktemp("ellipses")
-    rng = np.random.default_rng(3)
-    write_dataset(root / "train", [make_scene(rng) for _ in range(4)])
-    write_dataset(root / "val", [make_scene(rng) for _ in range(2)])
-    return root
+    return write_splits(tmp_path_factory.mktemp("ellipses"), seed=3, train=4, val=2)
 
 
 def quick(iters: int = 4, **changes: object) -> TrainConfig:

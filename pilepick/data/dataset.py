@@ -30,8 +30,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset, IterableDataset, get_worker_info
 
-from pilepick.core.io import read_json
-from pilepick.core.io import read_rgb
+from pilepick.core.io import read_json, read_rgb
 from pilepick.data.coco import AnnotationSet, Category, ImageRecord, read_annotations
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 

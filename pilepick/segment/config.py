@@ -149,10 +149,8 @@ class SegmenterConfig:
         _check_choice("norm", self.norm, NORMS)
         _check_choice("input", self.input, INPUTS)
         for name in ("depth_mean", "depth_std"):
-            value = getattr(self, name)
-            number = not isinstance(value, bool) and isinstance(value, (int, float))
-            if not (number and math.isfinite(value) and value > 0):
-                raise InvalidArgumentError(f"{name} must be a number of metres > 0, got {value!r}")
+            if not _is_positive_number(getattr(self, name)):
+                raise InvalidArgumentError(f"{name} must be a number of metres > 0, got {getattr(self, name)!r}")
         for name in ("num_classes", "base_width", "min_size", "max_size", "rpn_hidden_channels",
                      "rpn_pre_nms_train", "rpn_post_nms_train", "rpn_pre_nms_test",
                      "rpn_post_nms_test", "rpn_batch_per_image", "rois_per_image", "roi_size",
@@ -162,6 +160,7 @@ class SegmenterConfig:
             raise InvalidArgumentError(
                 f"relook_stage1_loss must be a bool, got {self.relook_stage1_loss!r}")
         _check_mask_class_weights(self.mask_class_weights, self.variant)
+        object.__setattr__(self, "mask_class_weights", tuple(float(w) for w in self.mask_class_weights))
         if self.max_size < self.min_size:
             raise InvalidArgumentError(
                 f"max_size {self.max_size} must be >= min_size {self.min_size}"
@@ -255,10 +254,13 @@ class SegmenterConfig:
         return replace(self, **changes)
 
 
+def _is_positive_number(value: Any) -> bool:
+    """A finite int or float > 0 (not a bool)."""
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value) and value > 0
+
+
 def _check_mask_class_weights(weights: tuple[Any, ...], variant: str) -> None:
-    numbers = all(not isinstance(w, bool) and isinstance(w, (int, float)) and math.isfinite(w) and w > 0
-                  for w in weights)
-    if len(weights) != 3 or not numbers:
+    if len(weights) != 3 or not all(_is_positive_number(w) for w in weights):
         raise InvalidArgumentError(
             f"mask_class_weights must be 3 numbers > 0 (background, visible, occluded), got {list(weights)}")
     if variant == "maskrcnn" and tuple(weights) != (1.0, 1.0, 1.0):

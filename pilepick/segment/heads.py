@@ -68,8 +68,8 @@ class OcclusionRoIHeads(RoIHeads):
         self.sampling_ratio = config.roi_sampling_ratio
         self.mask_loss_weight = config.mask_loss_weight
         self.stage1_loss = not config.relook or config.relook_stage1_loss
-        self.mask_class_weights = (None if config.mask_class_weights == (1.0, 1.0, 1.0)
-                                   else tuple(float(w) for w in config.mask_class_weights))
+        # None keeps the unweighted mean (bit-identical to runs from before the option existed).
+        self.mask_class_weights = None if config.mask_class_weights == (1.0, 1.0, 1.0) else config.mask_class_weights
         self.res5 = res5
         self.mask_deconv = nn.ConvTranspose2d(res5_channels, config.mask_channels, 2, stride=2)
         self.mask_logits = nn.Conv2d(config.mask_channels, config.num_classes * NUM_MASK_CLASSES, 1)

@@ -37,8 +37,7 @@ from pilepick.segment.factory import SEGMENTER_TYPES, segmenter_class
 from pilepick.segment.model import OcclusionMaskRCNN
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "check_weights_exist", "load_weights", "read_weights_metadata", "save_weights",
-           "state_sha256",
-           "weights_classes"]
+           "state_sha256", "weights_classes"]
 
 FORMAT = "pilepick-segmenter"
 FORMAT_VERSION = 2
