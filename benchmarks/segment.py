@@ -25,7 +25,8 @@ from pilepick.data.dataset import image_to_tensor, record_to_target
 from pilepick.data.scenes import truth_to_record
 from pilepick.perception.learned import LearnedPerception, predict_perceived
 from pilepick.segment.model import build_model
-from pilepick.segment.training import default_precision, make_sgd, train_step
+from pilepick.segment.precision import default_precision
+from pilepick.segment.training import make_sgd, train_step
 from pilepick.sim.ground_truth import render_ground_truth
 from pilepick.sim.pile import make_pile
 from pilepick.sim.render import SceneRenderer

@@ -23,6 +23,7 @@ from pilepick.segment.model import (
     OcclusionMaskRCNN,
     build_model,
     image_to_tensor,
+    predict_image,
     target_from_masks,
 )
 from pilepick.segment.training import train_step
@@ -266,6 +267,24 @@ def test_overfit_two_images_reaches_mpq(trained_either: Trained) -> None:
     result = evaluate([(s.gt(), predictions(o)) for s, o in zip(trained.scenes, outs)]).overall
     assert result.num_classes == 3
     assert result.mpq > 0.5, result.table()
+
+
+def test_bf16_inference_of_the_fp32_model_scores_as_fp32(trained: Trained) -> None:
+    images = [s.image() for s in trained.scenes]
+    with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+        outs = trained.model(images)
+    for out in outs:  # boxes, scores and masks come back in float32 / bool, not bfloat16
+        assert out["boxes"].dtype == out["scores"].dtype == torch.float32
+        assert out["visible_masks"].dtype == torch.bool
+    result = evaluate([(s.gt(), predictions(o)) for s, o in zip(trained.scenes, outs)]).overall
+    assert result.mpq > 0.5, result.table()
+    scene = trained.scenes[0]
+    fp32 = predict_image(trained.model, scene.rgb, score_threshold=0.5)
+    bf16 = predict_image(trained.model, scene.rgb, score_threshold=0.5, precision="bf16")
+    assert bf16.scores.dtype == np.float64 and bf16.visible.dtype == np.bool_
+    assert sorted(bf16.class_ids.tolist()) == sorted(fp32.class_ids.tolist())
+    with pytest.raises(InvalidArgumentError, match="fp16"):
+        predict_image(trained.model, scene.rgb, precision="fp16")
 
 
 def test_predict_perceived(trained: Trained) -> None:

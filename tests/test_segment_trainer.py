@@ -279,12 +279,12 @@ def test_best_checkpoint_keeps_the_highest_validation_mpq(data: Path, tmp_path: 
 
 
 def test_precision_is_checked_and_defaults_to_what_the_device_supports(monkeypatch: pytest.MonkeyPatch) -> None:
-    from pilepick.segment import training
+    from pilepick.segment import precision
 
     with pytest.raises(InvalidArgumentError, match="precision"):
         TrainConfig(precision="fp16")
     assert TrainConfig().precision is None  # resolved when training starts, then recorded
-    monkeypatch.setattr(training, "bf16_supported", lambda device="cpu": False)
-    assert training.default_precision("cpu") == "fp32"
-    monkeypatch.setattr(training, "bf16_supported", lambda device="cpu": True)
-    assert training.default_precision("cpu") == "bf16"
+    monkeypatch.setattr(precision, "bf16_supported", lambda device="cpu": False)
+    assert precision.default_precision("cpu") == "fp32"
+    monkeypatch.setattr(precision, "bf16_supported", lambda device="cpu": True)
+    assert precision.default_precision("cpu") == "bf16"

@@ -35,6 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-images", type=int, default=None, help="evaluate the first N images (default all)")
     add_objects_option(p, duplicates=False, help="the object set the data and weights are for: checks that the "
                                                  "dataset's classes are its classes (default: no check)")
+    p.add_argument("--precision", choices=("fp32", "bf16"), default="fp32",
+                   help="with --weights: the forward pass in float32 (default) or bfloat16 autocast (faster on "
+                        "a CPU with AVX-512 bf16 / AMX)")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores)")
     p.add_argument("--json", action="store_true", help="print the scores as JSON (fractions in [0, 1])")
     p.add_argument("--out", type=Path, default=None, help="also write the JSON scores to this file")
@@ -71,10 +74,10 @@ def run(args: argparse.Namespace) -> int:
         check_data_classes(load_objects_arg(args), dataset.class_names, f"the dataset {dataset.path}")
     if args.weights is not None:
         threshold = stored_score_threshold(metadata) if args.score_threshold is None else args.score_threshold
-        images = predict_dataset(model, dataset, range(count), args.progress)
+        images = predict_dataset(model, dataset, range(count), args.progress, args.precision)
         if args.save_predictions is not None:
             write_predictions(args.save_predictions, images, [int(dataset.record(k).id) for k in range(count)])
-        source, model_name = {"weights": str(args.weights)}, config.variant
+        source, model_name = {"weights": str(args.weights), "precision": args.precision}, config.variant
     else:
         threshold = DEFAULT_SCORE_THRESHOLD if args.score_threshold is None else args.score_threshold
         images = read_predictions(args.predictions, dataset, range(count))

@@ -51,15 +51,20 @@ class LearnedPerception(Perception):
             to this score (default :data:`TARGET_SCORE_THRESHOLD`; None: ``score_threshold``). A
             missed target costs the planner many picks and a false one costs one, so a searcher
             trusts weaker target detections.
+        precision: the model's forward pass, ``"fp32"`` (default: every reported result) or
+            ``"bf16"`` autocast (about 2x faster on a CPU with AVX-512 bf16 / AMX; see the README).
     """
 
     def __init__(self, weights: Path | str | None = None, score_threshold: float | None = None,
-                 threads: int | None = None, target_score_threshold: float | None = TARGET_SCORE_THRESHOLD
-                 ) -> None:
+                 threads: int | None = None, target_score_threshold: float | None = TARGET_SCORE_THRESHOLD,
+                 precision: str = "fp32") -> None:
         import torch  # torch is imported only when a learned perception is used
 
         from pilepick.segment.evaluation import stored_score_threshold
+        from pilepick.segment.precision import check_precision
         from pilepick.segment.weights import load_weights
+
+        self.precision = check_precision(precision)
 
         if threads is not None:
             torch.set_num_threads(threads)
@@ -96,7 +101,7 @@ class LearnedPerception(Perception):
         lower = None if target is None else {int(target): min(self.score_threshold, self.target_score_threshold)}
         depth = observation_depth(observation) if self.config.input == "rgbd" else None
         return predict_perceived(self.model, observation["rgb"], depth, score_threshold=self.score_threshold,
-                                 class_thresholds=lower)
+                                 class_thresholds=lower, precision=self.precision)
 
 
 def observation_depth(observation: Mapping) -> np.ndarray:
@@ -124,15 +129,17 @@ def check_weights_classes(weights: Path | str, own: Mapping[int, str] | None, cl
 
 
 def predict_perceived(model: OcclusionMaskRCNN, rgb: np.ndarray, depth: np.ndarray | None = None, *,
-                      score_threshold: float = 0.0, class_thresholds: Mapping[int, float] | None = None
-                      ) -> Perceived:
+                      score_threshold: float = 0.0, class_thresholds: Mapping[int, float] | None = None,
+                      precision: str = "fp32") -> Perceived:
     """Run ``model`` on one ``(H, W, 3) uint8`` RGB image (and the ``(H, W)`` float depth in metres,
     which an RGB-D model needs) and return a :class:`Perceived`.
 
-    The detections are those of :func:`pilepick.segment.model.predict_image` (same thresholds);
+    The detections are those of :func:`pilepick.segment.model.predict_image` (same thresholds and
+    ``precision``);
     their occlusion status comes from :func:`pilepick.perception.base.perceived_from_masks`.
     """
     from pilepick.segment.model import predict_image  # torch is imported only when used
 
-    pred = predict_image(model, rgb, depth, score_threshold=score_threshold, class_thresholds=class_thresholds)
+    pred = predict_image(model, rgb, depth, score_threshold=score_threshold, class_thresholds=class_thresholds,
+                         precision=precision)
     return perceived_from_masks(pred.class_ids, pred.scores, pred.visible, pred.occluded)

@@ -33,6 +33,7 @@ from pilepick.segment.metrics import (
     instances_from_records,
 )
 from pilepick.segment.model import OcclusionMaskRCNN
+from pilepick.segment.precision import autocast
 from pilepick.core.checks import check_threshold
 
 __all__ = [
@@ -61,9 +62,10 @@ class ImagePredictions:
 
 
 def predict_dataset(model: OcclusionMaskRCNN, dataset: PileDataset, indices: Sequence[int] | None = None,
-                    progress: bool = False) -> list[ImagePredictions]:
-    """Run ``model`` on ``dataset``'s images (default all); the model's mode is restored. An RGB-D
-    model (``config.input == "rgbd"``) gets each image's depth (AssetFileError for a dataset without)."""
+                    progress: bool = False, precision: str = "fp32") -> list[ImagePredictions]:
+    """Run ``model`` on ``dataset``'s images (default all) at ``precision`` (``"fp32"`` or ``"bf16"``
+    autocast); the model's mode is restored. An RGB-D model (``config.input == "rgbd"``) gets each
+    image's depth (AssetFileError for a dataset without)."""
     indices = range(len(dataset)) if indices is None else list(indices)
     with_depth = model.config.input == "rgbd"
     was_training = model.training
@@ -71,7 +73,7 @@ def predict_dataset(model: OcclusionMaskRCNN, dataset: PileDataset, indices: Seq
     device = next(model.parameters()).device
     out: list[ImagePredictions] = []
     try:
-        with torch.no_grad():
+        with torch.no_grad(), autocast(precision, device.type):
             for index in tqdm(indices, desc="predict", unit="img", disable=not progress, leave=False):
                 (det,) = model([dataset.image(index, with_depth).to(device)])
                 det = {k: v.cpu() for k, v in det.items()}
@@ -126,7 +128,7 @@ def stored_score_threshold(metadata: dict[str, Any]) -> float:
 def evaluate_model(model: OcclusionMaskRCNN, dataset: PileDataset, *,
                    score_threshold: float = DEFAULT_SCORE_THRESHOLD, variant: Variant = "paper",
                    indices: Sequence[int] | None = None, progress: bool = False,
-                   background: Background = "union_box") -> EvaluationResult:
+                   background: Background = "union_box", precision: str = "fp32") -> EvaluationResult:
     """Predict ``dataset``'s images with ``model`` and score them (see the module docstring).
 
     Args:
@@ -139,8 +141,9 @@ def evaluate_model(model: OcclusionMaskRCNN, dataset: PileDataset, *,
         progress: show a tqdm bar.
         background: the paper variant's background region, ``"union_box"`` (default) or
             ``"own_boxes"`` (see :mod:`pilepick.segment.metrics`).
+        precision: the forward pass's, ``"fp32"`` (default) or ``"bf16"`` autocast.
     """
     check_threshold("score_threshold", score_threshold)
-    return score_predictions(predict_dataset(model, dataset, indices, progress), score_threshold,
+    return score_predictions(predict_dataset(model, dataset, indices, progress, precision), score_threshold,
                              variant=variant, background=background)
 

@@ -118,8 +118,10 @@ class OcclusionRoIHeads(RoIHeads):
         return F.pixel_shuffle(F.conv2d(x, weight, None if bias is None else bias.repeat_interleave(4)), 2)
 
     def box_outputs(self, res5_out: Tensor) -> tuple[Tensor, Tensor]:
-        """``(R, C5, S, S)`` -> class logits ``(R, K + 1)`` and box deltas ``(R, 4 (K + 1))``."""
-        return self.box_predictor(res5_out.mean(dim=(2, 3)))
+        """``(R, C5, S, S)`` -> class logits ``(R, K + 1)`` and box deltas ``(R, 4 (K + 1))``, float32
+        also under autocast (boxes are decoded from them)."""
+        logits, deltas = self.box_predictor(res5_out.mean(dim=(2, 3)))
+        return logits.float(), deltas.float()
 
     def stage1_logits(self, res5_out: Tensor, labels: Tensor) -> Tensor:
         """``(R, C5, S, S)`` res5 output and ``(R,)`` labels in 1..K -> ``(R, 3, M, M)``
@@ -228,7 +230,7 @@ class OcclusionRoIHeads(RoIHeads):
         logits = self.stage1_logits(self.res5(self.roi_features(features, boxes)), torch.cat(labels))
         if self.relook_conv is not None:
             logits = logits + self.stage2_logits(features, boxes, logits)
-        return logits
+        return logits.float()
 
 
 def _mask_loss(logits: Tensor, targets: Tensor, class_weights: tuple[float, ...] | None = None) -> Tensor:

@@ -14,9 +14,9 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 from torch import Tensor
+from torchvision.ops import roi_align
 
 from pilepick.errors import InvalidArgumentError
-from pilepick.segment.roi_pool import roi_align_separable
 
 __all__ = [
     "BACKGROUND",
@@ -24,6 +24,7 @@ __all__ = [
     "OCCLUDED",
     "VISIBLE",
     "box_cells",
+    "channel_argmax",
     "instance_density_map",
     "label_maps",
     "mask_targets",
@@ -133,13 +134,30 @@ def mask_targets(labels: Tensor, boxes: Tensor, matched: Tensor, size: int) -> T
     used, inverse = torch.unique(matched, return_inverse=True)
     used_labels = labels[used]
     # a comparison per class: cheaper than F.one_hot's scatter and its permuted copy
-    one_hot = torch.stack([used_labels == c for c in range(NUM_MASK_CLASSES)], dim=1).to(boxes.dtype)
-    # RoIAlign (adaptive sampling) of each RoI on its own GT's map, the RoIs grouped by GT
-    order = torch.argsort(inverse, stable=True)
-    groups = [boxes[order[inverse[order] == k]] for k in range(len(used))]
-    resized = torch.empty((boxes.shape[0], NUM_MASK_CLASSES, size, size), dtype=boxes.dtype, device=boxes.device)
-    resized[order] = roi_align_separable(one_hot, groups, size, spatial_scale=1.0, sampling_ratio=0)
-    return resized.argmax(dim=1)
+    one_hot = torch.stack([used_labels == c for c in range(NUM_MASK_CLASSES)], dim=1).float()
+    # RoIAlign (adaptive sampling) of each RoI on its own GT's map. No gradient is needed here, so
+    # torchvision's kernel (one pass over the samples) beats the separable products of roi_pool.
+    rois = torch.cat([inverse[:, None].float(), boxes.float()], dim=1)
+    resized = roi_align(one_hot, rois, size, spatial_scale=1.0, sampling_ratio=0, aligned=False)
+    return channel_argmax(resized, dim=1)
+
+
+def channel_argmax(x: Tensor, dim: int) -> Tensor:
+    """``x.argmax(dim)`` for a short ``dim`` (the 3 mask classes): the first index of the largest
+    value, int64, the other dims kept in order (no NaN expected).
+
+    One elementwise comparison per channel: on the CPU ``argmax`` over a leading dim of 3 of an
+    ``(3, H, W)`` tensor was 19x slower (1.9 ms against 0.1 ms at 90 x 110) and, pasting every
+    detection's mask, a tenth of inference.
+    """
+    channels = x.unbind(dim)
+    best = channels[0]
+    index = torch.zeros(best.shape, dtype=torch.int64, device=x.device)
+    for c, values in enumerate(channels[1:], start=1):
+        larger = values > best
+        index[larger] = c
+        best = torch.where(larger, values, best)
+    return index
 
 
 def paste_mask_labels(logits: Tensor, boxes: Tensor, image_size: tuple[int, int]) -> Tensor:
@@ -160,5 +178,5 @@ def paste_mask_labels(logits: Tensor, boxes: Tensor, image_size: tuple[int, int]
     for k, (x0, y0, x1, y1) in enumerate(cells):
         resized = F.interpolate(logits[k : k + 1], size=(y1 - y0, x1 - x0), mode="bilinear",
                                 align_corners=False)
-        out[k, y0:y1, x0:x1] = resized[0].argmax(dim=0).to(torch.uint8)
+        out[k, y0:y1, x0:x1] = channel_argmax(resized[0], dim=0).to(torch.uint8)
     return out

@@ -16,7 +16,7 @@ uint8/bool`` (disjoint per instance). :func:`target_from_masks` builds one from 
 :func:`pilepick.data.dataset.record_to_target` from an annotation record.
 
 Pieces from torchvision: ``GeneralizedRCNNTransform`` (normalise, resize, batch),
-``AnchorGenerator``, ``RegionProposalNetwork``, ``RoIHeads`` (sampling, box coding, NMS),
+``AnchorGenerator``, ``RegionProposalNetwork`` (with a shorter NMS, :mod:`pilepick.segment.rpn`), ``RoIHeads`` (sampling, box coding, NMS),
 ``roi_align``; the rest is in :mod:`pilepick.segment.heads` and :mod:`pilepick.segment.masks`.
 """
 
@@ -29,7 +29,6 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 from torchvision.models.detection.anchor_utils import AnchorGenerator
-from torchvision.models.detection.rpn import RegionProposalNetwork
 from torchvision.models.detection.transform import GeneralizedRCNNTransform, resize_boxes
 
 from pilepick.data.dataset import image_to_tensor, rgbd_to_tensor
@@ -38,6 +37,8 @@ from pilepick.segment.backbone import build_resnet_parts
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.heads import OcclusionRoIHeads
 from pilepick.segment.masks import OCCLUDED, VISIBLE, label_maps, paste_mask_labels
+from pilepick.segment.precision import autocast
+from pilepick.segment.rpn import ProposalNetwork, RPNHiddenHead
 
 __all__ = [
     "ImagePrediction",
@@ -51,24 +52,6 @@ __all__ = [
     "rgbd_to_tensor",
     "target_from_masks",
 ]
-
-
-class RPNHiddenHead(nn.Module):
-    """RPN head with a configurable hidden width (paper: 512): 3x3 conv + ReLU, then 1x1
-    objectness ``(B, A, h, w)`` and box deltas ``(B, 4A, h, w)`` per feature level."""
-
-    def __init__(self, in_channels: int, hidden_channels: int, num_anchors: int) -> None:
-        super().__init__()
-        self.conv = nn.Conv2d(in_channels, hidden_channels, 3, padding=1)
-        self.cls_logits = nn.Conv2d(hidden_channels, num_anchors, 1)
-        self.bbox_pred = nn.Conv2d(hidden_channels, 4 * num_anchors, 1)
-        for layer in (self.conv, self.cls_logits, self.bbox_pred):
-            nn.init.normal_(layer.weight, std=0.01)
-            nn.init.zeros_(layer.bias)
-
-    def forward(self, features: list[Tensor]) -> tuple[list[Tensor], list[Tensor]]:
-        hidden = [torch.relu(self.conv(f)) for f in features]
-        return [self.cls_logits(h) for h in hidden], [self.bbox_pred(h) for h in hidden]
 
 
 class OcclusionMaskRCNN(nn.Module):
@@ -92,7 +75,7 @@ class OcclusionMaskRCNN(nn.Module):
         )
         self.backbone = parts.trunk
         anchors = AnchorGenerator(sizes=(config.anchor_sizes,), aspect_ratios=(config.aspect_ratios,))
-        self.rpn = RegionProposalNetwork(
+        self.rpn = ProposalNetwork(
             anchors,
             RPNHiddenHead(parts.c4_channels, config.rpn_hidden_channels,
                           anchors.num_anchors_per_location()[0]),
@@ -282,8 +265,8 @@ def input_tensor(config: SegmenterConfig, rgb: np.ndarray, depth: np.ndarray | N
 
 @torch.no_grad()
 def predict_image(model: OcclusionMaskRCNN, rgb: np.ndarray, depth: np.ndarray | None = None, *,
-                  score_threshold: float = 0.0, class_thresholds: Mapping[int, float] | None = None
-                  ) -> ImagePrediction:
+                  score_threshold: float = 0.0, class_thresholds: Mapping[int, float] | None = None,
+                  precision: str = "fp32") -> ImagePrediction:
     """Run ``model`` on one ``(H, W, 3) uint8`` RGB image and return its kept detections.
 
     ``depth``: ``(H, W) float`` metres (camera-frame z), required by an RGB-D model
@@ -291,7 +274,8 @@ def predict_image(model: OcclusionMaskRCNN, rgb: np.ndarray, depth: np.ndarray |
 
     Detections with ``score >= score_threshold`` are kept, or, for a class id in
     ``class_thresholds``, with a score of at least its own threshold (the model already drops
-    those <= ``config.score_thresh``). The model's label is the class id. The model's train/eval
+    those <= ``config.score_thresh``). The model's label is the class id. ``precision``: ``"fp32"``
+    (default) or ``"bf16"`` autocast (:mod:`pilepick.segment.precision`). The model's train/eval
     mode is restored afterwards. :func:`pilepick.perception.learned.predict_perceived` turns the
     result into a ``Perceived`` (instances and their occlusion status).
     """
@@ -299,7 +283,8 @@ def predict_image(model: OcclusionMaskRCNN, rgb: np.ndarray, depth: np.ndarray |
     was_training = model.training
     model.eval()
     try:
-        (det,) = model([image])
+        with autocast(precision, image.device.type):
+            (det,) = model([image])
     finally:
         model.train(was_training)
     thresholds = torch.full_like(det["scores"], score_threshold)

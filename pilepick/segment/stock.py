@@ -29,7 +29,8 @@ from torchvision.ops import MultiScaleRoIAlign
 from pilepick.errors import InvalidArgumentError
 from pilepick.segment.backbone import build_resnet_parts
 from pilepick.segment.config import SegmenterConfig
-from pilepick.segment.model import RPNHiddenHead, prepare_images
+from pilepick.segment.model import prepare_images
+from pilepick.segment.rpn import RPNHiddenHead
 
 __all__ = ["STOCK_VARIANT", "StockMaskRCNN", "stock_target"]
 

@@ -43,7 +43,8 @@ from pilepick.segment.config import LOSS_SETTINGS, SegmenterConfig
 from pilepick.segment.evaluation import THRESHOLD_GRID, choose_score_threshold, predict_dataset, score_predictions
 from pilepick.segment.factory import build_segmenter
 from pilepick.segment.model import OcclusionMaskRCNN
-from pilepick.segment.training import SGDConfig, check_precision, default_precision, make_sgd, train_step, warmup_factor
+from pilepick.segment.precision import check_precision, default_precision
+from pilepick.segment.training import SGDConfig, make_sgd, train_step, warmup_factor
 from pilepick.segment.weights import load_weights, save_weights
 
 __all__ = ["DatasetSource", "TrainConfig", "TrainResult", "TrainSource", "add_zero_depth_column", "lr_at", "train"]
@@ -102,7 +103,7 @@ class TrainConfig:
         checkpoint_every: write ``checkpoint.pt`` every this many iterations (and at the end).
         log_every: record mean losses in the history every this many iterations.
         precision: ``"fp32"`` or ``"bf16"`` (autocast of the forward pass); None picks
-            :func:`~pilepick.segment.training.default_precision` of the device when training
+            :func:`~pilepick.segment.precision.default_precision` of the device when training
             starts (bf16 where the hardware supports it), and the run records the choice.
     """
 

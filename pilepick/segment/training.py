@@ -8,7 +8,6 @@ Training from scratch on the CPU (trial runs on the 2-core development machine),
 
 from __future__ import annotations
 
-import contextlib
 import math
 from dataclasses import dataclass
 
@@ -17,13 +16,10 @@ from torch import Tensor
 
 from pilepick.errors import InvalidArgumentError
 from pilepick.segment.model import OcclusionMaskRCNN
+from pilepick.segment.precision import autocast
 
-__all__ = ["PRECISIONS", "SGDConfig", "bf16_supported", "check_precision", "default_precision",
-           "make_sgd", "train_step", "warmup_factor"]
+__all__ = ["SGDConfig", "make_sgd", "train_step", "warmup_factor"]
 
-#: Arithmetic of the forward pass in training: float32, or bfloat16 autocast (weights, gradients
-#: and the optimizer stay float32; RoIAlign and the losses run in float32).
-PRECISIONS = ("fp32", "bf16")
 
 
 @dataclass(frozen=True)
@@ -58,33 +54,6 @@ def make_sgd(model: OcclusionMaskRCNN, config: SGDConfig = SGDConfig()) -> torch
                            weight_decay=config.weight_decay)
 
 
-def bf16_supported(device: str = "cpu") -> bool:
-    """Whether ``device`` computes bfloat16 natively (CPU: AVX-512 bf16 or AMX, as oneDNN
-    reports it; CUDA: compute capability 8.0 or newer)."""
-    if torch.device(device).type == "cuda":
-        return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
-    return bool(torch.backends.mkldnn.is_available() and torch.ops.mkldnn._is_mkldnn_bf16_supported())
-
-
-def default_precision(device: str = "cpu") -> str:
-    """``"bf16"`` where the device supports it (measured 2x faster per step on the 2-core
-    development CPU, at the same validation mPQ), else ``"fp32"``."""
-    return "bf16" if bf16_supported(device) else "fp32"
-
-
-def check_precision(precision: str) -> str:
-    """``precision`` if it is one of :data:`PRECISIONS`, else InvalidArgumentError naming it."""
-    if precision not in PRECISIONS:
-        raise InvalidArgumentError(f"precision must be one of {PRECISIONS}, got {precision!r}")
-    return precision
-
-
-def _autocast(precision: str, device_type: str) -> contextlib.AbstractContextManager[object]:
-    if precision == "bf16":
-        return torch.autocast(device_type, dtype=torch.bfloat16)
-    return contextlib.nullcontext()
-
-
 def warmup_factor(iteration: int, warmup_iters: int) -> float:
     """Linear warm-up factor in (0, 1] at 0-based ``iteration``."""
     if warmup_iters <= 0 or iteration >= warmup_iters:
@@ -102,7 +71,7 @@ def train_step(model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer,
         lr: when given, set as every parameter group's learning rate first.
         clip_norm: global gradient-norm clip; None for none.
         precision: ``"fp32"`` or ``"bf16"`` (autocast around the forward pass only; see
-            :data:`PRECISIONS`).
+            :data:`~pilepick.segment.precision.PRECISIONS`).
 
     Returns:
         The loss terms and their sum (``"loss"``) as floats.
@@ -111,8 +80,7 @@ def train_step(model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer,
     if lr is not None:
         for group in optimizer.param_groups:
             group["lr"] = lr
-    check_precision(precision)
-    with _autocast(precision, images[0].device.type):
+    with autocast(precision, images[0].device.type):
         losses = model(images, targets)
     assert isinstance(losses, dict)
     total = torch.stack([v.float() for v in losses.values()]).sum()
