@@ -5,7 +5,8 @@
 
 Inference is timed on sim piles of the default benchmark (10 objects, 320x240 top camera):
 ``predict_perceived`` (the model, mask pasting and the occlusion status), median and 90th
-percentile, as a ratio to rendering one RGB frame of the same scene. The training step is the CPU
+percentile, as a ratio to rendering one RGB frame of the same scene; in float32 (the default) and,
+where the CPU supports it, in bf16 autocast (``LearnedPerception(precision="bf16")``). The training step is the CPU
 preset's (batch 2, relook, untrained) on the same images, in float32 and at the default precision
 (bf16 autocast where the CPU supports it), each as a ratio to the forward + backward of the C4
 trunk alone on the same batch. Steps are timed interleaved (fp32, default, trunk, ...) so that a
@@ -42,7 +43,8 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     perception = LearnedPerception(args.weights)
     model = perception.model
-    infer, render, detections, samples = [], [], [], []
+    precision = default_precision()
+    infer, infer_low, render, detections, samples = [], [], [], [], []
     for seed in range(args.piles):
         pile = make_pile(seed=1000 + seed, num_objects=10)
         renderer = SceneRenderer(pile.scene)
@@ -54,12 +56,15 @@ def main() -> None:
         t0 = time.perf_counter()
         perceived = predict_perceived(model, rgb, score_threshold=perception.score_threshold)
         infer.append(time.perf_counter() - t0)
+        if precision != "fp32":
+            t0 = time.perf_counter()
+            predict_perceived(model, rgb, score_threshold=perception.score_threshold, precision=precision)
+            infer_low.append(time.perf_counter() - t0)
         detections.append(len(perceived.instances))
         record = truth_to_record(render_ground_truth(renderer), "x.png")
         samples.append((image_to_tensor(rgb), record_to_target(record)))
         renderer.close()
     config = model.config
-    precision = default_precision()
     step = {p: _step_timer(config, p, samples) for p in dict.fromkeys(("fp32", precision))}
     trunk = _trunk_timer(config, samples)
     times: dict[str, list[float]] = {name: [] for name in [*step, "trunk"]}
@@ -78,6 +83,11 @@ def main() -> None:
           f"{np.median(infer) / frame:.0f} | render |")
     print(f"| inference, 90th percentile | {1000 * np.percentile(infer, 90):.1f} | "
           f"{np.percentile(infer, 90) / frame:.0f} | render |")
+    if infer_low:
+        print(f"| inference in {precision} (option), median | {1000 * np.median(infer_low):.1f} | "
+              f"{np.median(infer_low) / frame:.0f} | render |")
+        print(f"| inference in {precision} (option), 90th percentile | {1000 * np.percentile(infer_low, 90):.1f} | "
+              f"{np.percentile(infer_low, 90) / frame:.0f} | render |")
     print(f"| C4 trunk forward + backward (batch 2) | {1000 * trunk_s:.1f} | 1 | |")
     for name in step:
         seconds = float(np.median(times[name]))

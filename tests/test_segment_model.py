@@ -208,6 +208,23 @@ def test_upsample_is_the_mask_deconvolution() -> None:
         torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-10)
 
 
+def test_stage1_logits_are_the_labels_channels_of_the_class_specific_convolution() -> None:
+    heads = build_model(tiny_config("relook"), seed=0).roi_heads.double()
+    torch.nn.init.normal_(heads.mask_logits.weight)
+    torch.nn.init.normal_(heads.mask_logits.bias)
+    x = torch.randn(6, heads.mask_deconv.in_channels, 7, 7, dtype=torch.float64)
+    labels = torch.tensor([3, 1, 2, 3, 3, 1])
+    full = heads.mask_logits(torch.relu(heads.mask_deconv(x)))            # (6, 3 K, 14, 14)
+    expected = full.view(6, heads.num_classes, 3, 14, 14)[torch.arange(6), labels - 1]
+    got = heads.stage1_logits(x, labels)
+    torch.testing.assert_close(got, expected, rtol=0, atol=1e-12)
+    grad = torch.randn_like(expected)
+    params = [heads.mask_logits.weight, heads.mask_logits.bias, heads.mask_deconv.weight]
+    for a, b in zip(torch.autograd.grad((expected * grad).sum(), params),
+                    torch.autograd.grad((got * grad).sum(), params)):
+        torch.testing.assert_close(a, b, rtol=1e-10, atol=1e-10)
+
+
 def test_narrow_resnet_matches_torchvision_layout() -> None:
     norm = norm_layer_factory("group")
     ours = _narrow_resnet("resnet18", 64, norm).state_dict()

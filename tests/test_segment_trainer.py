@@ -144,6 +144,22 @@ def test_init_with_other_model_settings_or_a_missing_file_names_it(data: Path, t
     assert not (tmp_path / "other").exists() and not (tmp_path / "missing").exists()
 
 
+def test_init_at_another_input_scale_keeps_every_tensor_but_not_another_anchor_count(
+        data: Path, tmp_path: Path) -> None:
+    first = run(data, tmp_path / "first", quick(1, val_every=0))
+    source = DatasetSource(PileDataset(data, split="train"), 0)
+    base = tiny_config()
+    larger = dataclasses.replace(base, min_size=2 * base.min_size, max_size=2 * base.max_size,
+                                 anchor_sizes=tuple(2 * s for s in base.anchor_sizes))
+    train(tmp_path / "larger", larger, quick(1, val_every=0), source, init=first.last_path, progress=False)
+    record = json.loads((tmp_path / "larger" / "train.json").read_text())
+    assert record["init"]["reinitialised"] == []  # the scale shapes no tensor
+    assert load_weights(tmp_path / "larger" / "last.pt")[1].min_size == 2 * base.min_size
+    fewer = dataclasses.replace(base, anchor_sizes=base.anchor_sizes[:-1])
+    with pytest.raises(InvalidArgumentError, match="anchor_sizes"):
+        train(tmp_path / "fewer", fewer, quick(1, val_every=0), source, init=first.last_path, progress=False)
+
+
 def test_corrupt_checkpoint_names_the_file(data: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
     run(data, out, quick(1, val_every=0))

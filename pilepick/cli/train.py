@@ -46,6 +46,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backbone", choices=BACKBONES, default=None, help="override the preset's backbone")
     p.add_argument("--base-width", type=int, default=None, help="override the preset's conv1 width")
     p.add_argument("--rois-per-image", type=int, default=None, help="override the preset's RoIs per image")
+    p.add_argument("--min-size", type=int, default=None,
+                   help="override the preset's input scale: images are resized so the short side is this (CPU 240)")
+    p.add_argument("--max-size", type=int, default=None, help="override the preset's longest input side (CPU 320)")
+    p.add_argument("--anchor-sizes", type=_sizes, default=None, metavar="S,S,...",
+                   help="override the preset's anchor side lengths in input pixels (CPU 16,32,64,128); scale them "
+                        "with --min-size. Weights of another scale with as many sizes may start the run (--init)")
     p.add_argument("--mask-class-weights", type=_three_weights, default=None, metavar="BG,VIS,OCC",
                    help="weights of background, visible and occluded pixels in the 3-class mask loss "
                         "(default 1,1,1; e.g. 1,1,2 to weigh the rare occluded pixels double)")
@@ -85,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
     catalog = None if args.objects is None else load_objects_arg(args)
     source, val = _sources(args, catalog)
     overrides = {k: v for k, v in (("backbone", args.backbone), ("base_width", args.base_width),
-                                   ("rois_per_image", args.rois_per_image),
+                                   ("rois_per_image", args.rois_per_image), ("min_size", args.min_size),
+                                   ("max_size", args.max_size), ("anchor_sizes", args.anchor_sizes),
                                    ("mask_class_weights", args.mask_class_weights)) if v is not None}
     num_classes = max(c.id for c in source.categories) if catalog is None else _num_classes(catalog, source)
     preset = SegmenterConfig.cpu if args.preset == "cpu" else SegmenterConfig.paper
@@ -113,6 +120,15 @@ def _three_weights(text: str) -> tuple[float, float, float]:
     if len(weights) != 3:
         raise argparse.ArgumentTypeError(f"expected 3 comma-separated numbers BG,VIS,OCC, got {text!r}")
     return weights  # type: ignore[return-value]
+
+
+def _sizes(text: str) -> tuple[int, ...]:
+    """``"32,64,128,256"`` -> ``(32, 64, 128, 256)`` (argparse type; the config checks the values)."""
+    try:
+        sizes = tuple(int(p) for p in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated whole pixel sizes, got {text!r}") from None
+    return sizes
 
 
 def _num_classes(catalog, source) -> int:  # (Catalog, TrainSource) -> int
