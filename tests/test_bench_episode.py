@@ -48,3 +48,8 @@ def test_config_options_reach_the_perception():
         BenchConfig(perception="relook", target_threshold=1.5)
     assert BenchConfig(perception="relook", target_threshold=0.2).perception_options() == {
         "target_score_threshold": 0.2}
+    assert BenchConfig(perception="relook", precision="bf16").perception_options() == {"precision": "bf16"}
+    with pytest.raises(ValueError, match="'fp16'"):
+        BenchConfig(perception="relook", precision="fp16")
+    with pytest.raises(ValueError, match="precision"):
+        BenchConfig(perception="oracle", precision="bf16")  # the oracle runs no model

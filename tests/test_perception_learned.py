@@ -74,3 +74,16 @@ def test_target_detections_are_kept_down_to_their_own_threshold(tmp_path):
     assert lenient.status.occludes.shape == (len(lenient.instances),) * 2
     with pytest.raises(InvalidArgumentError, match="target_score_threshold"):
         LearnedPerception(path, target_score_threshold=1.5)
+
+
+def test_precision_option_runs_bf16_and_names_a_bad_value(tmp_path):
+    path = _tiny(tmp_path)
+    rng = np.random.default_rng(1)
+    obs = {"rgb": rng.integers(0, 255, (64, 96, 3), dtype=np.uint8), "target": 1}
+    assert LearnedPerception(path).precision == "fp32"
+    low = LearnedPerception(path, score_threshold=0.0, precision="bf16")
+    perceived = low.perceive(obs, {})
+    assert len(perceived.instances) >= 2
+    assert all(isinstance(i.score, float) and i.visible.dtype == np.bool_ for i in perceived.instances)
+    with pytest.raises(InvalidArgumentError, match="'fp16'"):
+        LearnedPerception(path, precision="fp16")

@@ -225,6 +225,11 @@ def test_train_and_eval_commands(data: Path, tmp_path: Path, capsys: pytest.Capt
     for key in ("mpq", "msq", "mdq", "map", "msq_visible", "msq_occluded"):
         assert 0.0 <= scores[key] <= 1.0
     assert all("name" in c for c in scores["classes"])
+    assert scores["precision"] == "fp32"
+    assert main(["eval", "--weights", str(out / "best.pt"), "--data", str(data), "--split", "val", "--json",
+                 "--no-progress", "--precision", "bf16"]) == 0
+    low = json.loads(capsys.readouterr().out)
+    assert low["precision"] == "bf16" and low["num_images"] == 2 and 0.0 <= low["mpq"] <= 1.0
     assert main(["eval", "--weights", str(tmp_path / "missing.pt"), "--data", str(data)]) == 2
     assert "pilepick train" in capsys.readouterr().err
 

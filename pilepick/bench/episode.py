@@ -38,6 +38,7 @@ class BenchConfig:
         target_threshold: a learned perception keeps target-class detections down to this score
             (None: the perception's default,
             :data:`~pilepick.perception.learned.TARGET_SCORE_THRESHOLD`).
+        precision: a learned perception's forward pass, ``fp32`` or ``bf16`` (None: its default, fp32).
         difficulty: ``any`` or ``occluded``.
         robot: ``arm`` or ``floating``.
         seed: Seed of episode 0.
@@ -53,6 +54,7 @@ class BenchConfig:
     perception: str = "oracle"
     weights: str | None = None
     target_threshold: float | None = None
+    precision: str | None = None
     difficulty: str = "occluded"
     robot: str = "arm"
     seed: int = 0
@@ -79,7 +81,8 @@ class BenchConfig:
 
     def perception_options(self) -> dict:
         """Keyword options of :func:`~pilepick.perception.registry.make_perception` (only those set)."""
-        options = {"weights": self.weights, "target_score_threshold": self.target_threshold}
+        options = {"weights": self.weights, "target_score_threshold": self.target_threshold,
+                   "precision": self.precision}
         return {k: v for k, v in options.items() if v is not None}
 
     def env_config(self) -> EnvConfig:

@@ -36,9 +36,12 @@ class PerceptionEntry:
 
 
 def _check_learned(weights: str | None = None, score_threshold: float | None = None, threads: int | None = None,
-                   target_score_threshold: float | None = None) -> None:
+                   target_score_threshold: float | None = None, precision: str | None = None) -> None:
+    from pilepick.segment.precision import check_precision
     from pilepick.segment.weights import check_weights_exist
 
+    if precision is not None:
+        check_precision(precision)
     check_weights_exist(default_weights_path() if weights is None else weights)
     for name, value in (("score_threshold", score_threshold), ("target_score_threshold", target_score_threshold)):
         if value is not None:
@@ -64,6 +67,9 @@ def _make_maskrcnn(weights: str | None = None, **options: object) -> LearnedPerc
     return perception
 
 
+#: Options of the learned perceptions (:class:`~pilepick.perception.learned.LearnedPerception`'s).
+_LEARNED_OPTIONS = ("weights", "score_threshold", "threads", "target_score_threshold", "precision")
+
 #: Perception name -> entry. ``oracle``: the ground truth; ``relook``: the learned segmenter
 #: (``weights`` file, default the shipped one); ``maskrcnn``: the stock torchvision Mask R-CNN
 #: peer (``weights`` of ``pilepick train --model maskrcnn``, required; visible masks only, so
@@ -71,9 +77,9 @@ def _make_maskrcnn(weights: str | None = None, **options: object) -> LearnedPerc
 PERCEPTIONS: dict[str, PerceptionEntry] = {
     "oracle": PerceptionEntry(OraclePerception),
     "relook": PerceptionEntry(LearnedPerception,
-                              ("weights", "score_threshold", "threads", "target_score_threshold"), _check_learned),
+                              _LEARNED_OPTIONS, _check_learned),
     "maskrcnn": PerceptionEntry(_make_maskrcnn,
-                                ("weights", "score_threshold", "threads", "target_score_threshold"), _check_maskrcnn),
+                                _LEARNED_OPTIONS, _check_maskrcnn),
 }
 
 
