@@ -147,8 +147,8 @@ def channel_argmax(x: Tensor, dim: int) -> Tensor:
     value, int64, the other dims kept in order (no NaN expected).
 
     One elementwise comparison per channel: on the CPU ``argmax`` over a leading dim of 3 of an
-    ``(3, H, W)`` tensor was 19x slower (1.9 ms against 0.1 ms at 90 x 110) and, pasting every
-    detection's mask, a tenth of inference.
+    ``(3, H, W)`` tensor was 19x slower (1.9 ms against 0.1 ms at 90 x 110); pasting every
+    detection's mask, about 3 % of inference.
     """
     channels = x.unbind(dim)
     best = channels[0]

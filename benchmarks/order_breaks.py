@@ -1,0 +1,135 @@
+"""Why picks break the picking order: every order-breaking pick of a policy, by cause, on the ground truth.
+
+    python benchmarks/order_breaks.py --perception relook --episodes 40 --seed 1000
+    python benchmarks/order_breaks.py --perception relook --weights OUT/best.pt --robot floating
+
+Runs the benchmark's episodes (occluded targets, 10 objects) with one policy and perception and
+judges each pick as the env scores it (:func:`pilepick.env.scoring.judge_pick`, on the ground
+truth just before the pick). A pick that breaks the order is put in the first cause that holds:
+
+* **failed pick**: nothing was lifted;
+* **target tried while occluded, occluders unseen**: the pick went for the target although it had
+  occluders, and the perceived target has no occluder in the perceived occlusion graph;
+* **target tried while occluded, other**: the same, with perceived occluders (a gate, a wrong edge);
+* **target hidden entirely** / **target partly visible, not perceived**: an object that was not an
+  obstacle was lifted while no perceived instance of the target's class overlaps the true target's
+  visible mask (none at all, or one elsewhere), split by whether the target had any visible pixel
+  (a wholly hidden target cannot be seen from the image; the oracle still knows where it is);
+* **nothing perceived at the pixel**: the pick pixel lies in no perceived mask (the policy dug
+  where perception saw nothing);
+* **right object, wrong pixel**: the perceived mask under the pixel is mostly (> 50 %) a true
+  obstacle's, yet another object was lifted (a mask spilled onto a neighbour);
+* **wrong obstacle**: the planner's chosen object is not an obstacle of the target (a false or
+  missing edge in the perceived graph).
+
+The table counts picks per cause, and the episodes' success and order-correct rates.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+
+import numpy as np
+
+import pilepick  # noqa: F401  (MUJOCO_GL)
+from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
+from pilepick.env.scoring import judge_pick
+from pilepick.perception.registry import make_perception
+from pilepick.policies import make_policy
+
+CAUSES = ("failed pick", "target tried while occluded, occluders unseen", "target tried while occluded, other",
+          "target hidden entirely", "target partly visible, not perceived", "nothing perceived at the pixel",
+          "right object, wrong pixel", "wrong obstacle")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--perception", default="relook", help="a registered perception (default relook)")
+    parser.add_argument("--weights", default=None, help="weights of a learned perception (default: the shipped ones)")
+    parser.add_argument("--precision", default=None, help="a learned perception's precision (fp32, bf16)")
+    parser.add_argument("--score-threshold", type=float, default=None,
+                        help="a learned perception's score threshold (default: the one stored with the weights)")
+    parser.add_argument("--policy", default="occlusion", help="policy spec (default occlusion)")
+    parser.add_argument("--episodes", type=int, default=40, help="episodes (default 40)")
+    parser.add_argument("--seed", type=int, default=1000, help="seed of episode 0 (default 1000: the tuning range)")
+    parser.add_argument("--robot", choices=("arm", "floating"), default="arm", help="arm (default) or floating cup")
+    args = parser.parse_args()
+    options = {k: v for k, v in (("weights", args.weights), ("precision", args.precision),
+                                 ("score_threshold", args.score_threshold)) if v is not None}
+    perception = make_perception(args.perception, **options)
+    policy = make_policy(args.policy)
+    env = PilePickEnv(EnvConfig(num_objects=10, difficulty="occluded", robot=args.robot))
+    causes: collections.Counter[str] = collections.Counter()
+    picks = successes = in_order = 0
+    try:
+        for episode in range(args.episodes):
+            seed = args.seed + episode
+            obs, info = env.reset(seed=seed)
+            policy.reset(seed)
+            done = False
+            while not done:
+                perceived = perception.perceive(obs, info)
+                action = policy.act(obs, perceived)
+                before = info  # the ground truth the pick is judged on
+                obs, _, terminated, truncated, info = env.step(action)
+                done = terminated or truncated
+                cause = _judge(before, int(obs["target"]), perceived, action, info["pick"])
+                picks += 1
+                if cause is not None:
+                    causes[cause] += 1
+            scores = info["scores"]
+            successes += bool(scores["success"])
+            in_order += bool(scores["order_correct"])
+    finally:
+        env.close()
+    breaking = sum(causes.values())
+    print(f"{args.policy} with {args.perception} perception, {args.robot}, episodes {args.seed}-"
+          f"{args.seed + args.episodes - 1}: success {100 * successes / args.episodes:.0f} %, order-correct "
+          f"{100 * in_order / args.episodes:.0f} %, {picks} picks, {breaking} breaking the order\n")
+    print("| cause | picks | share |\n|---|---|---|")
+    for cause in CAUSES:
+        share = f"{100 * causes[cause] / breaking:.0f} %" if breaking else "-"
+        print(f"| {cause} | {causes[cause]} | {share} |")
+
+
+def _judge(info: dict, target_class: int, perceived, action: np.ndarray, pick) -> str | None:
+    """The cause of an order-breaking pick (module docstring), None for a pick that keeps the order."""
+    truth = info["ground_truth"]  # StateTruth: the objects in the bin, by position
+    target = info["target_index"]
+    positions = {int(index): p for p, index in enumerate(truth.indices)}
+    row, col = int(action[0]), int(action[1])
+    lifted = positions.get(pick.picked) if pick.picked is not None else None
+    seen = np.flatnonzero(truth.visible[:, row, col])
+    judgement = judge_pick(truth.occlusion, target, lifted, int(seen[0]) if len(seen) else None)
+    if not judgement.breaks_order:
+        return None
+    if judgement.attempted_target:
+        mine = _perceived_target(target_class, perceived, truth.visible[target])
+        seen = mine is not None and bool(perceived.status.ancestors(mine))
+        return CAUSES[2] if seen else CAUSES[1]
+    if judgement.failed:
+        return CAUSES[0]
+    if _perceived_target(target_class, perceived, truth.visible[target]) is None:
+        return CAUSES[3] if not truth.visible[target].any() else CAUSES[4]
+    under = [k for k, inst in enumerate(perceived.instances) if inst.visible[row, col]]
+    if not under:
+        return CAUSES[5]
+    mask = perceived.instances[under[0]].visible
+    obstacles = truth.occlusion.ancestors(target)
+    if any(np.count_nonzero(mask & truth.visible[a]) > 0.5 * np.count_nonzero(mask) for a in obstacles):
+        return CAUSES[6]
+    return CAUSES[7]
+
+
+def _perceived_target(target_class: int, perceived, true_visible: np.ndarray) -> int | None:
+    """The most confident perceived instance of the target's class overlapping the true target's
+    visible mask, or None."""
+    for k in perceived.of_class(target_class):
+        if np.count_nonzero(perceived.instances[k].visible & true_visible):
+            return k
+    return None
+
+
+if __name__ == "__main__":
+    main()
