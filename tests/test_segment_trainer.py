@@ -226,6 +226,7 @@ def test_train_and_eval_commands(data: Path, tmp_path: Path, capsys: pytest.Capt
         assert 0.0 <= scores[key] <= 1.0
     assert all("name" in c for c in scores["classes"])
     assert scores["precision"] == "fp32"
+    capsys.readouterr()  # the second training run's summary
     assert main(["eval", "--weights", str(out / "best.pt"), "--data", str(data), "--split", "val", "--json",
                  "--no-progress", "--precision", "bf16"]) == 0
     low = json.loads(capsys.readouterr().out)
