@@ -7,10 +7,11 @@ Runs the benchmark's episodes (occluded targets, 10 objects) with one policy and
 judges each pick as the env scores it (:func:`pilepick.env.scoring.judge_pick`, on the ground
 truth just before the pick). A pick that breaks the order is put in the first cause that holds:
 
-* **failed pick**: nothing was lifted;
 * **target tried while occluded, occluders unseen**: the pick went for the target although it had
-  occluders, and the perceived target has no occluder in the perceived occlusion graph;
+  occluders (lifting it, or aimed at it and lifting nothing), and the perceived target has no
+  occluder in the perceived occlusion graph;
 * **target tried while occluded, other**: the same, with perceived occluders (a gate, a wrong edge);
+* **failed pick**: nothing was lifted (aimed elsewhere than the target);
 * **target hidden entirely** / **target partly visible, not perceived**: an object that was not an
   obstacle was lifted while no perceived instance of the target's class overlaps the true target's
   visible mask (none at all, or one elsewhere), split by whether the target had any visible pixel
@@ -100,17 +101,17 @@ def _judge(info: dict, target_class: int, perceived, action: np.ndarray, pick) -
     positions = {int(index): p for p, index in enumerate(truth.indices)}
     row, col = int(action[0]), int(action[1])
     lifted = positions.get(pick.picked) if pick.picked is not None else None
-    seen = np.flatnonzero(truth.visible[:, row, col])
-    judgement = judge_pick(truth.occlusion, target, lifted, int(seen[0]) if len(seen) else None)
+    at_pixel = np.flatnonzero(truth.visible[:, row, col])
+    judgement = judge_pick(truth.occlusion, target, lifted, int(at_pixel[0]) if len(at_pixel) else None)
     if not judgement.breaks_order:
         return None
+    mine = _perceived_target(target_class, perceived, truth.visible[target])
     if judgement.attempted_target:
-        mine = _perceived_target(target_class, perceived, truth.visible[target])
-        seen = mine is not None and bool(perceived.status.ancestors(mine))
-        return CAUSES[2] if seen else CAUSES[1]
+        occluders_seen = mine is not None and bool(perceived.status.ancestors(mine))
+        return CAUSES[2] if occluders_seen else CAUSES[1]
     if judgement.failed:
         return CAUSES[0]
-    if _perceived_target(target_class, perceived, truth.visible[target]) is None:
+    if mine is None:
         return CAUSES[3] if not truth.visible[target].any() else CAUSES[4]
     under = [k for k, inst in enumerate(perceived.instances) if inst.visible[row, col]]
     if not under:

@@ -63,6 +63,7 @@ def main() -> None:
 
 
 def _default_precision() -> str:
+    # pilepick is imported inside functions: a worker must import the checkout on its PYTHONPATH
     from pilepick.segment.precision import default_precision
 
     return default_precision()

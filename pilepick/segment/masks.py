@@ -5,6 +5,7 @@ Mask channel / label convention everywhere: 0 background, 1 visible, 2 occluded.
 * :func:`instance_density_map`: the relook model's inter-instance connection.
 * :func:`mask_targets`: GT label maps cropped to RoIs, resized to M x M.
 * :func:`paste_mask_labels`: per-detection M x M logits -> full-image label maps.
+* :func:`channel_argmax`: the 3-class argmax of both, faster than ``torch.argmax`` on the CPU.
 
 Boxes are ``(x1, y1, x2, y2)`` float pixels of the image the boxes live in.
 """
