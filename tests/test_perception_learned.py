@@ -87,3 +87,18 @@ def test_precision_option_runs_bf16_and_names_a_bad_value(tmp_path):
     assert all(isinstance(i.score, float) and i.visible.dtype == np.bool_ for i in perceived.instances)
     with pytest.raises(InvalidArgumentError, match="'fp16'"):
         LearnedPerception(path, precision="fp16")
+
+
+def test_find_target_reports_the_best_guess_of_the_target(tmp_path):
+    path = _tiny(tmp_path)
+    rng = np.random.default_rng(2)
+    obs = {"rgb": rng.integers(0, 255, (64, 96, 3), dtype=np.uint8), "target": 3}
+    assert LearnedPerception(path).find_target is False
+    plain = LearnedPerception(path, score_threshold=1.0, target_score_threshold=None).perceive(obs, {})
+    assert plain.instances == ()
+    finder = LearnedPerception(path, score_threshold=1.0, target_score_threshold=None, find_target=True)
+    found = finder.perceive(obs, {})
+    assert [i.class_id for i in found.instances] == [3] and found.instances[0].score < 1.0
+    assert finder.perceive({"rgb": obs["rgb"]}, {}).instances == ()  # no target: nothing to find
+    with pytest.raises(InvalidArgumentError, match="find_target"):
+        LearnedPerception(path, find_target="yes")

@@ -299,7 +299,9 @@ def test_bf16_inference_of_the_fp32_model_scores_as_fp32(trained: Trained) -> No
     fp32 = predict_image(trained.model, scene.rgb, score_threshold=0.5)
     bf16 = predict_image(trained.model, scene.rgb, score_threshold=0.5, precision="bf16")
     assert bf16.scores.dtype == np.float64 and bf16.visible.dtype == np.bool_
-    assert sorted(bf16.class_ids.tolist()) == sorted(fp32.class_ids.tolist())
+    # The same objects; a weak duplicate near the threshold may differ (emulated bf16 on a CPU
+    # without AVX-512 bf16 rounds differently from AMX).
+    assert set(bf16.class_ids.tolist()) == set(fp32.class_ids.tolist())
     with pytest.raises(InvalidArgumentError, match="fp16"):
         predict_image(trained.model, scene.rgb, precision="fp16")
 
@@ -417,3 +419,54 @@ def test_config_presets_and_round_trip() -> None:
         SegmenterConfig.from_dict({"num_classes": 3, "depth": 50})
     with pytest.raises(InvalidArgumentError, match="nms_thresh"):
         SegmenterConfig(3, nms_thresh=1.5)
+
+
+# --- finding a class -------------------------------------------------------------------------
+
+
+def test_add_found_appends_the_best_roi_of_each_missing_class() -> None:
+    heads = build_model(tiny_config(), seed=0).roi_heads
+    proposals = [torch.tensor([[0.0, 0.0, 10.0, 10.0], [5.0, 5.0, 20.0, 20.0], [30.0, 30.0, 40.0, 50.0]]),
+                 torch.zeros((0, 4))]
+    class_logits = torch.tensor([[2.0, 1.0, 0.0, 0.0],    # background, classes 1, 2, 3
+                                 [1.0, 0.0, 3.0, 0.0],    # the best RoI for class 2
+                                 [1.0, 0.0, 1.0, 0.5]])   # the best for class 3
+    deltas = torch.zeros((3, 16))  # zero deltas decode to the proposal itself
+    detections = ([torch.tensor([[1.0, 1.0, 9.0, 9.0]]), torch.zeros((0, 4))],
+                  [torch.tensor([0.9])], [torch.tensor([1])])
+    detections[1].append(torch.zeros(0))
+    detections[2].append(torch.zeros(0, dtype=torch.int64))
+    boxes, scores, labels = heads.add_found(class_logits, deltas, proposals, [(64, 64), (64, 64)],
+                                            [[1, 2, 2, 3], [2]], detections)
+    assert labels[0].tolist() == [1, 2, 3]  # class 1 was detected: kept, nothing added; 2 once
+    probs = torch.softmax(class_logits, -1)
+    torch.testing.assert_close(scores[0], torch.stack([torch.tensor(0.9), probs[1, 2], probs[2, 3]]))
+    torch.testing.assert_close(boxes[0], torch.tensor([[1.0, 1.0, 9.0, 9.0], [5.0, 5.0, 20.0, 20.0],
+                                                       [30.0, 30.0, 40.0, 50.0]]))
+    assert len(boxes[1]) == len(scores[1]) == len(labels[1]) == 0  # no proposals: nothing to find
+
+
+def test_find_gives_a_weak_class_its_best_detection(trained: Trained) -> None:
+    blank = np.full((H, W, 3), 90, np.uint8)  # the background colour: nothing to detect
+    assert len(predict_image(trained.model, blank, score_threshold=0.5).class_ids) == 0
+    found = predict_image(trained.model, blank, score_threshold=0.5, find=(2,))
+    assert found.class_ids.tolist() == [2] and 0.0 < found.scores[0] < 0.5
+    assert found.visible.shape == (1, H, W)
+    scene = trained.scenes[0]
+    plain = predict_image(trained.model, scene.rgb, score_threshold=0.5)
+    detected = sorted(set(plain.class_ids.tolist()))
+    again = predict_image(trained.model, scene.rgb, score_threshold=0.5, find=detected)
+    assert again.class_ids.tolist() == plain.class_ids.tolist()  # found already: nothing changes
+    np.testing.assert_array_equal(again.visible, plain.visible)
+    weak = sorted({1, 2, 3} - set(detected))
+    if weak:  # a class under the threshold: its one most confident detection joins
+        every = predict_image(trained.model, scene.rgb, score_threshold=0.0)
+        more = predict_image(trained.model, scene.rgb, score_threshold=0.5, find=weak)
+        assert sorted(more.class_ids.tolist()) == sorted(plain.class_ids.tolist() + weak)
+        if (every.class_ids == weak[0]).any():
+            best = max(every.scores[every.class_ids == weak[0]])
+            assert more.scores[more.class_ids == weak[0]].tolist() == [best]
+    with pytest.raises(InvalidArgumentError, match=r"\[7\]"):
+        predict_image(trained.model, scene.rgb, find=(7,))
+    with pytest.raises(InvalidArgumentError, match="one sequence of class ids per image"):
+        trained.model([scene.image()], find=[[1], [2]])

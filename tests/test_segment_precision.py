@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import warnings
+
 import pytest
 import torch
 
 from pilepick.errors import InvalidArgumentError
 from pilepick.segment.model import build_model
-from pilepick.segment.precision import PRECISIONS, autocast, check_precision
+from pilepick.segment import precision
+from pilepick.segment.precision import PRECISIONS, SlowPrecisionWarning, autocast, check_precision
 
 from segment_helpers import two_scenes, tiny_config
 
@@ -27,6 +30,18 @@ def test_autocast_lowers_matrix_products_only_for_bf16() -> None:
         assert (a @ a).dtype == torch.bfloat16
     with autocast("fp32", "cpu"):
         assert (a @ a).dtype == torch.float32
+
+
+def test_bf16_without_native_support_warns_that_it_is_slow(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(precision, "bf16_supported", lambda device="cpu": False)
+    with pytest.warns(SlowPrecisionWarning, match="emulated.*fp32"):
+        with autocast("bf16", "cpu"):
+            pass
+    monkeypatch.setattr(precision, "bf16_supported", lambda device="cpu": True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with autocast("bf16", "cpu"), autocast("fp32", "cpu"):
+            pass
 
 
 def test_proposals_and_box_outputs_stay_float32_under_bf16() -> None:

@@ -39,6 +39,8 @@ class BenchConfig:
             (None: the perception's default,
             :data:`~pilepick.perception.learned.TARGET_SCORE_THRESHOLD`).
         precision: a learned perception's forward pass, ``fp32`` or ``bf16`` (None: its default, fp32).
+        find_target: a relook perception reports its best guess of the target however weak (None:
+            its default, :data:`~pilepick.perception.learned.FIND_TARGET`).
         difficulty: ``any`` or ``occluded``.
         robot: ``arm`` or ``floating``.
         seed: Seed of episode 0.
@@ -55,6 +57,7 @@ class BenchConfig:
     weights: str | None = None
     target_threshold: float | None = None
     precision: str | None = None
+    find_target: bool | None = None
     difficulty: str = "occluded"
     robot: str = "arm"
     seed: int = 0
@@ -82,7 +85,7 @@ class BenchConfig:
     def perception_options(self) -> dict:
         """Keyword options of :func:`~pilepick.perception.registry.make_perception` (only those set)."""
         options = {"weights": self.weights, "target_score_threshold": self.target_threshold,
-                   "precision": self.precision}
+                   "precision": self.precision, "find_target": self.find_target}
         return {k: v for k, v in options.items() if v is not None}
 
     def env_config(self) -> EnvConfig:

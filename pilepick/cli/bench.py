@@ -27,6 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--precision", choices=("fp32", "bf16"), default=None,
                    help="with --perception relook: the segmenter's forward pass in float32 (default) or bfloat16 "
                         "autocast (about twice as fast on a CPU with AVX-512 bf16 / AMX)")
+    p.add_argument("--find-target", action=argparse.BooleanOptionalAction, default=None,
+                   help="with --perception relook: report the segmenter's best guess of the target however low its "
+                        "score (default: off)")
     p.add_argument("--difficulty", choices=("any", "occluded"), default="occluded",
                    help="occluded: the target starts >= 30 %% occluded (default)")
     p.add_argument("--robot", choices=("arm", "floating"), default="arm", help="arm (default) or floating cup")
@@ -58,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
 
     config = BenchConfig(episodes=args.episodes, policies=split_policy_list(args.policies),
                          perception=args.perception, weights=args.weights, target_threshold=args.target_threshold,
-                         precision=args.precision,
+                         precision=args.precision, find_target=args.find_target,
                          difficulty=args.difficulty, robot=args.robot,
                          seed=args.seed, num_objects=args.num_objects, workers=args.workers,
                          objects=None if args.objects is None else str(args.objects.resolve()),

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -18,7 +18,7 @@ from pilepick.perception.base import Perceived, Perception, perceived_from_masks
 if TYPE_CHECKING:
     from pilepick.segment.model import OcclusionMaskRCNN
 
-__all__ = ["DEFAULT_WEIGHTS_FILE", "TARGET_SCORE_THRESHOLD", "LearnedPerception", "default_weights_path",
+__all__ = ["DEFAULT_WEIGHTS_FILE", "FIND_TARGET", "TARGET_SCORE_THRESHOLD", "LearnedPerception", "default_weights_path",
            "observation_depth", "predict_perceived"]
 
 #: The shipped relook weights, relative to the assets folder (see assets/weights/MODEL_CARD.md).
@@ -28,6 +28,9 @@ DEFAULT_WEIGHTS_FILE = "weights/relook.pt"
 #: (``pilepick bench --perception relook --policies occlusion --seed 1000``, shipped weights):
 #: success 82 % at the PQ threshold 0.3, 85 % at 0.2, 88 % at 0.1 (oracle 92 %).
 TARGET_SCORE_THRESHOLD = 0.1
+
+#: Default of ``LearnedPerception(find_target=...)``.
+FIND_TARGET = False
 
 
 def default_weights_path() -> Path:
@@ -53,11 +56,15 @@ class LearnedPerception(Perception):
             trusts weaker target detections.
         precision: the model's forward pass, ``"fp32"`` (default: every reported result) or
             ``"bf16"`` autocast (about 2x faster on a CPU with AVX-512 bf16 / AMX; see the README).
+        find_target: always report the target class's most confident detection, and when the
+            model detects none, the RoI scoring highest for it however low its score
+            (:func:`~pilepick.segment.model.predict_image`'s ``find``): a searcher that is
+            told the target is in the bin looks for its best guess. Relook models only.
     """
 
     def __init__(self, weights: Path | str | None = None, score_threshold: float | None = None,
                  threads: int | None = None, target_score_threshold: float | None = TARGET_SCORE_THRESHOLD,
-                 precision: str = "fp32") -> None:
+                 precision: str = "fp32", find_target: bool = FIND_TARGET) -> None:
         import torch  # torch is imported only when a learned perception is used
 
         from pilepick.segment.evaluation import stored_score_threshold
@@ -75,6 +82,12 @@ class LearnedPerception(Perception):
         self.target_score_threshold = (self.score_threshold if target_score_threshold is None
                                        else check_threshold("target_score_threshold", target_score_threshold))
         self.name = self.config.variant
+        if not isinstance(find_target, bool):
+            raise InvalidArgumentError(f"find_target must be True or False, got {find_target!r}")
+        if find_target and self.config.variant != "relook":
+            raise InvalidArgumentError(f"find_target needs relook weights; {str(self.weights)!r} holds a "
+                                       f"{self.config.variant!r} model")
+        self.find_target = find_target
         self._checked: set[str] = set()
 
     @property
@@ -100,8 +113,9 @@ class LearnedPerception(Perception):
         target = observation.get("target")  # no target (e.g. plain images): one threshold
         lower = None if target is None else {int(target): min(self.score_threshold, self.target_score_threshold)}
         depth = observation_depth(observation) if self.config.input == "rgbd" else None
+        find = (int(target),) if self.find_target and target is not None else ()
         return predict_perceived(self.model, observation["rgb"], depth, score_threshold=self.score_threshold,
-                                 class_thresholds=lower, precision=self.precision)
+                                 class_thresholds=lower, precision=self.precision, find=find)
 
 
 def observation_depth(observation: Mapping) -> np.ndarray:
@@ -130,16 +144,16 @@ def check_weights_classes(weights: Path | str, own: Mapping[int, str] | None, cl
 
 def predict_perceived(model: OcclusionMaskRCNN, rgb: np.ndarray, depth: np.ndarray | None = None, *,
                       score_threshold: float = 0.0, class_thresholds: Mapping[int, float] | None = None,
-                      precision: str = "fp32") -> Perceived:
+                      precision: str = "fp32", find: Sequence[int] = ()) -> Perceived:
     """Run ``model`` on one ``(H, W, 3) uint8`` RGB image (and the ``(H, W)`` float depth in metres,
     which an RGB-D model needs) and return a :class:`Perceived`.
 
-    The detections are those of :func:`pilepick.segment.model.predict_image` (same thresholds and
-    ``precision``);
+    The detections are those of :func:`pilepick.segment.model.predict_image` (same thresholds,
+    ``precision`` and ``find``);
     their occlusion status comes from :func:`pilepick.perception.base.perceived_from_masks`.
     """
     from pilepick.segment.model import predict_image  # torch is imported only when used
 
     pred = predict_image(model, rgb, depth, score_threshold=score_threshold, class_thresholds=class_thresholds,
-                         precision=precision)
+                         precision=precision, find=find)
     return perceived_from_masks(pred.class_ids, pred.scores, pred.visible, pred.occluded)

@@ -36,7 +36,8 @@ class PerceptionEntry:
 
 
 def _check_learned(weights: str | None = None, score_threshold: float | None = None, threads: int | None = None,
-                   target_score_threshold: float | None = None, precision: str | None = None) -> None:
+                   target_score_threshold: float | None = None, precision: str | None = None,
+                   find_target: bool | None = None) -> None:
     from pilepick.segment.precision import check_precision
     from pilepick.segment.weights import check_weights_exist
 
@@ -46,6 +47,8 @@ def _check_learned(weights: str | None = None, score_threshold: float | None = N
     for name, value in (("score_threshold", score_threshold), ("target_score_threshold", target_score_threshold)):
         if value is not None:
             check_threshold(name, value)
+    if find_target is not None and not isinstance(find_target, bool):
+        raise InvalidArgumentError(f"find_target {find_target!r} must be True or False")
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
         raise InvalidArgumentError(f"threads {threads!r} must be an int >= 1")
 
@@ -68,7 +71,8 @@ def _make_maskrcnn(weights: str | None = None, **options: object) -> LearnedPerc
 
 
 #: Options of the learned perceptions (:class:`~pilepick.perception.learned.LearnedPerception`'s).
-_LEARNED_OPTIONS = ("weights", "score_threshold", "threads", "target_score_threshold", "precision")
+_LEARNED_OPTIONS = ("weights", "score_threshold", "threads", "target_score_threshold", "precision",
+                    "find_target")
 
 #: Perception name -> entry. ``oracle``: the ground truth; ``relook``: the learned segmenter
 #: (``weights`` file, default the shipped one); ``maskrcnn``: the stock torchvision Mask R-CNN

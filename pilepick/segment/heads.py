@@ -21,6 +21,9 @@ what the paper adds:
   detections after NMS, as the paper describes.
 * Inference: per-class NMS 0.3, score > 0.05, at most 100 detections (authors' code), then
   the mask branch is run again on the detected boxes (the paper's "more accurate boxes").
+* Finding a class (``find``, this project's addition for target search): for each class asked
+  for that has no detection after that filter, the RoI scoring highest for it is added as a
+  detection, with its score and its class-specific box, however low the score.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torchvision.models.detection.faster_rcnn import FastRCNNPredictor
 from torchvision.models.detection.roi_heads import RoIHeads, fastrcnn_loss
+from torchvision.ops import boxes as box_ops
 
 from pilepick.segment.config import FEATURE_STRIDE, SegmenterConfig
 from pilepick.segment.masks import NUM_MASK_CLASSES, instance_density_map, mask_targets
@@ -154,6 +158,7 @@ class OcclusionRoIHeads(RoIHeads):
         proposals: list[Tensor],
         image_shapes: list[tuple[int, int]],
         targets: list[dict[str, Tensor]] | None = None,
+        find: list[list[int]] | None = None,
     ) -> tuple[list[dict[str, Tensor]], dict[str, Tensor]]:
         """Train: losses from sampled proposals. Eval: detections with fused mask logits.
 
@@ -163,6 +168,8 @@ class OcclusionRoIHeads(RoIHeads):
             image_shapes: per image ``(H_i, W_i)`` before padding.
             targets: training only: per image ``boxes (N, 4)``, ``labels (N,)`` and
                 ``masks (N, H, W) uint8`` label maps (0 / 1 / 2).
+            find: eval only: per image, class ids in 1..K that get a detection however low
+                their best score (see the module docstring); None: none.
 
         Returns:
             ``(detections, losses)``. In eval, each detection dict holds ``boxes (D, 4)``,
@@ -175,7 +182,7 @@ class OcclusionRoIHeads(RoIHeads):
             if targets is None:
                 raise ValueError("targets are needed in training mode")
             return [], self._losses(features, proposals, targets)
-        return self._detect(features, proposals, image_shapes), {}
+        return self._detect(features, proposals, image_shapes, find), {}
 
     def _losses(self, features: Tensor, proposals: list[Tensor],
                 targets: list[dict[str, Tensor]]) -> dict[str, Tensor]:
@@ -206,18 +213,51 @@ class OcclusionRoIHeads(RoIHeads):
                 losses["loss_mask_relook"] = _mask_loss(logits1, gt, self.mask_class_weights)
         return losses
 
-    def _detect(self, features: Tensor, proposals: list[Tensor],
-                image_shapes: list[tuple[int, int]]) -> list[dict[str, Tensor]]:
+    def _detect(self, features: Tensor, proposals: list[Tensor], image_shapes: list[tuple[int, int]],
+                find: list[list[int]] | None = None) -> list[dict[str, Tensor]]:
         res5_out = self.res5(self.roi_features(features, proposals))
         class_logits, box_regression = self.box_outputs(res5_out)
         boxes, scores, labels = self.postprocess_detections(class_logits, box_regression,
                                                             proposals, image_shapes)
+        if find is not None:
+            boxes, scores, labels = self.add_found(class_logits, box_regression, proposals, image_shapes,
+                                                   find, (boxes, scores, labels))
         logits = self.fused_mask_logits(features, boxes, labels)
         counts = [len(b) for b in boxes]
         return [
             {"boxes": b, "scores": s, "labels": lab, "mask_logits": m}
             for b, s, lab, m in zip(boxes, scores, labels, logits.split(counts))
         ]
+
+    def add_found(self, class_logits: Tensor, box_regression: Tensor, proposals: list[Tensor],
+                  image_shapes: list[tuple[int, int]], find: list[list[int]],
+                  detections: tuple[list[Tensor], list[Tensor], list[Tensor]],
+                  ) -> tuple[list[Tensor], list[Tensor], list[Tensor]]:
+        """Per image, the detections ``(boxes (D, 4), scores (D,), labels (D,))`` plus, for
+        each class of ``find[i]`` without a detection, the RoI with that class's highest
+        softmax score: its box decoded for that class and clipped, its score, its label.
+
+        ``class_logits (sum P_i, K + 1)`` and ``box_regression (sum P_i, 4 (K + 1))`` are the
+        box head's outputs for the per-image ``(P_i, 4)`` ``proposals``.
+        """
+        if len(find) != len(proposals):
+            raise ValueError(f"find has {len(find)} entries for {len(proposals)} images")
+        counts = [len(p) for p in proposals]
+        all_scores = F.softmax(class_logits, -1).split(counts)
+        all_boxes = self.box_coder.decode(box_regression, proposals).split(counts)
+        out: tuple[list[Tensor], list[Tensor], list[Tensor]] = ([], [], [])
+        for i, (boxes, scores, labels) in enumerate(zip(*detections)):
+            missing = [c for c in dict.fromkeys(find[i]) if not bool((labels == c).any())]
+            if missing and counts[i]:
+                wanted = torch.tensor(missing, dtype=torch.int64, device=labels.device)
+                best = all_scores[i][:, wanted].argmax(dim=0)                     # (F,) RoI indices
+                found = box_ops.clip_boxes_to_image(all_boxes[i][best, wanted], image_shapes[i])
+                boxes = torch.cat([boxes, found.to(boxes.dtype)])
+                scores = torch.cat([scores, all_scores[i][best, wanted].to(scores.dtype)])
+                labels = torch.cat([labels, wanted])
+            for kept, part in zip(out, (boxes, scores, labels)):
+                kept.append(part)
+        return out
 
     def fused_mask_logits(self, features: Tensor, boxes: list[Tensor], labels: list[Tensor]
                           ) -> Tensor:

@@ -22,7 +22,7 @@ Pieces from torchvision: ``GeneralizedRCNNTransform`` (normalise, resize, batch)
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,10 +89,16 @@ class OcclusionMaskRCNN(nn.Module):
         )
         self.roi_heads = OcclusionRoIHeads(config, parts.c4_channels, parts.res5, parts.res5_channels)
 
-    def forward(self, images: list[Tensor], targets: list[dict[str, Tensor]] | None = None
-                ) -> dict[str, Tensor] | list[dict[str, Tensor]]:
-        """Losses (train mode, ``targets`` required) or detections (eval mode)."""
+    def forward(self, images: list[Tensor], targets: list[dict[str, Tensor]] | None = None, *,
+                find: Sequence[Sequence[int]] | None = None) -> dict[str, Tensor] | list[dict[str, Tensor]]:
+        """Losses (train mode, ``targets`` required) or detections (eval mode).
+
+        ``find`` (eval mode): per image, class ids in 1..K that get a detection however low
+        their best score: the RoI scoring highest for the class when no detection of it passed
+        ``config.score_thresh`` and NMS (a target search; see :mod:`pilepick.segment.heads`).
+        """
         images = prepare_images(images, self.config)
+        found = None if find is None else _check_find(find, len(images), self.config.num_classes)
         if self.training:
             if targets is None:
                 raise InvalidArgumentError("targets are required in train mode; call model.eval() to predict")
@@ -106,7 +112,8 @@ class OcclusionMaskRCNN(nn.Module):
         batch, internal = self.transform(images, internal)
         features = self.backbone(batch.tensors)
         proposals, rpn_losses = self.rpn(batch, {"0": features}, internal)
-        detections, head_losses = self.roi_heads(features, proposals, batch.image_sizes, internal)
+        detections, head_losses = self.roi_heads(features, proposals, batch.image_sizes, internal,
+                                                 None if self.training else found)
         if self.training:
             return {**rpn_losses, **head_losses}
         return [_finish(d, size, original)
@@ -172,6 +179,20 @@ def _fill_missing_depth(image: Tensor, mean: float) -> Tensor:
     depth = image[3]
     missing = ~torch.isfinite(depth) | (depth <= 0)
     return torch.cat([image[:3], torch.where(missing, torch.full_like(depth, mean), depth)[None]])
+
+
+def _check_find(find: Sequence[Sequence[int]], num_images: int, num_classes: int) -> list[list[int]]:
+    """``find`` as lists of ints, after checking there is one per image and each is a class id."""
+    if isinstance(find, (str, bytes)) or len(find) != num_images:
+        raise InvalidArgumentError(f"find must hold one sequence of class ids per image ({num_images}), got {find!r}")
+    out = []
+    for ids in find:
+        ids = [int(c) for c in ids]
+        bad = [c for c in ids if not 1 <= c <= num_classes]
+        if bad:
+            raise InvalidArgumentError(f"find asks for class ids {bad}; the model's are 1..{num_classes}")
+        out.append(ids)
+    return out
 
 
 def _internal_target(k: int, target: dict[str, Tensor], image: Tensor, num_classes: int
@@ -266,7 +287,7 @@ def input_tensor(config: SegmenterConfig, rgb: np.ndarray, depth: np.ndarray | N
 @torch.no_grad()
 def predict_image(model: OcclusionMaskRCNN, rgb: np.ndarray, depth: np.ndarray | None = None, *,
                   score_threshold: float = 0.0, class_thresholds: Mapping[int, float] | None = None,
-                  precision: str = "fp32") -> ImagePrediction:
+                  precision: str = "fp32", find: Sequence[int] = ()) -> ImagePrediction:
     """Run ``model`` on one ``(H, W, 3) uint8`` RGB image and return its kept detections.
 
     ``depth``: ``(H, W) float`` metres (camera-frame z), required by an RGB-D model
@@ -274,23 +295,32 @@ def predict_image(model: OcclusionMaskRCNN, rgb: np.ndarray, depth: np.ndarray |
 
     Detections with ``score >= score_threshold`` are kept, or, for a class id in
     ``class_thresholds``, with a score of at least its own threshold (the model already drops
-    those <= ``config.score_thresh``). The model's label is the class id. ``precision``: ``"fp32"``
+    those <= ``config.score_thresh``). For each class id in ``find``, its most confident
+    detection is kept whatever its score, and the model adds the best RoI of a class it would
+    otherwise not detect (``OcclusionMaskRCNN.forward``'s ``find``). The model's label is the
+    class id. ``precision``: ``"fp32"``
     (default) or ``"bf16"`` autocast (:mod:`pilepick.segment.precision`). The model's train/eval
     mode is restored afterwards. :func:`pilepick.perception.learned.predict_perceived` turns the
     result into a ``Perceived`` (instances and their occlusion status).
     """
+    if find and not isinstance(model, OcclusionMaskRCNN):
+        raise InvalidArgumentError(f"find needs a relook / OcclusionMaskRCNN model, got {type(model).__name__}")
     image = input_tensor(model.config, rgb, depth)
     was_training = model.training
     model.eval()
     try:
         with autocast(precision, image.device.type):
-            (det,) = model([image])
+            (det,) = model([image], find=[list(find)]) if find else model([image])
     finally:
         model.train(was_training)
     thresholds = torch.full_like(det["scores"], score_threshold)
     for class_id, threshold in (class_thresholds or {}).items():
         thresholds[det["labels"] == class_id] = threshold
     keep = det["scores"] >= thresholds
+    for class_id in find:
+        mine = torch.where(det["labels"] == int(class_id))[0]
+        if len(mine):
+            keep[mine[det["scores"][mine].argmax()]] = True
     return ImagePrediction(
         class_ids=det["labels"][keep].numpy(),
         scores=det["scores"][keep].numpy().astype(np.float64),

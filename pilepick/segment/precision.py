@@ -7,22 +7,32 @@ the losses stay float32 (:mod:`pilepick.segment.heads`, :mod:`pilepick.segment.r
 Training defaults to bf16 where the device computes it natively (:func:`default_precision`);
 inference defaults to float32, the precision every reported result was measured at, and takes
 ``bf16`` as an option (``pilepick eval --precision``, ``LearnedPerception(precision=...)``).
+bf16 asked for on a device without native bfloat16 runs, emulated and several times slower than
+float32, with a :class:`SlowPrecisionWarning`.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
+import warnings
 
 import torch
 
 from pilepick.errors import InvalidArgumentError
 
-__all__ = ["PRECISIONS", "autocast", "bf16_supported", "check_precision", "default_precision"]
+__all__ = ["PRECISIONS", "SlowPrecisionWarning", "autocast", "bf16_supported", "check_precision",
+           "default_precision"]
 
 #: The precisions a forward pass can run at.
 PRECISIONS = ("fp32", "bf16")
 
 
+class SlowPrecisionWarning(UserWarning):
+    """bf16 autocast was asked for on a device that does not compute bfloat16 natively."""
+
+
+@functools.lru_cache(maxsize=None)
 def bf16_supported(device: str = "cpu") -> bool:
     """Whether ``device`` computes bfloat16 natively (CPU: AVX-512 bf16 or AMX, as oneDNN
     reports it; CUDA: compute capability 8.0 or newer)."""
@@ -48,5 +58,9 @@ def autocast(precision: str, device_type: str) -> contextlib.AbstractContextMana
     """The context to run a forward pass in: bf16 autocast on ``device_type`` (``"cpu"``,
     ``"cuda"``) for ``"bf16"``, nothing for ``"fp32"``."""
     if check_precision(precision) == "bf16":
+        if not bf16_supported(device_type):
+            warnings.warn(f"bf16 autocast on a {device_type} without native bfloat16 (on a CPU: AVX-512 bf16 or "
+                          "AMX) is emulated and several times slower than fp32; use precision 'fp32' here",
+                          SlowPrecisionWarning, stacklevel=2)
         return torch.autocast(device_type, dtype=torch.bfloat16)
     return contextlib.nullcontext()
