@@ -51,6 +51,8 @@ def main() -> None:
     parser.add_argument("--precision", default=None, help="a learned perception's precision (fp32, bf16)")
     parser.add_argument("--score-threshold", type=float, default=None,
                         help="a learned perception's score threshold (default: the one stored with the weights)")
+    parser.add_argument("--find-target", action="store_true",
+                        help="a relook perception reports its best guess of the target however weak")
     parser.add_argument("--policy", default="occlusion", help="policy spec (default occlusion)")
     parser.add_argument("--episodes", type=int, default=40, help="episodes (default 40)")
     parser.add_argument("--seed", type=int, default=1000, help="seed of episode 0 (default 1000: the tuning range)")
@@ -58,6 +60,8 @@ def main() -> None:
     args = parser.parse_args()
     options = {k: v for k, v in (("weights", args.weights), ("precision", args.precision),
                                  ("score_threshold", args.score_threshold)) if v is not None}
+    if args.find_target:
+        options["find_target"] = True
     perception = make_perception(args.perception, **options)
     policy = make_policy(args.policy)
     env = PilePickEnv(EnvConfig(num_objects=10, difficulty="occluded", robot=args.robot))

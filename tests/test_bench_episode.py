@@ -53,3 +53,8 @@ def test_config_options_reach_the_perception():
         BenchConfig(perception="relook", precision="fp16")
     with pytest.raises(ValueError, match="precision"):
         BenchConfig(perception="oracle", precision="bf16")  # the oracle runs no model
+    assert BenchConfig(perception="relook", find_target=True).perception_options() == {"find_target": True}
+    with pytest.raises(ValueError, match="find_target"):
+        BenchConfig(perception="relook", find_target="yes")
+    with pytest.raises(ValueError, match="find_target"):
+        BenchConfig(perception="oracle", find_target=True)

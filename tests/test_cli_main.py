@@ -53,3 +53,12 @@ def test_os_errors_of_any_command_exit_2(monkeypatch, capsys):
 def test_check_ranges_accepts_the_defaults():
     for argv in (["bench"], ["pile", "--out", "x"], ["dataset", "sim", "--num-scenes", "1", "--out", "x"]):
         assert cli.check_ranges(cli.build_parser().parse_args(argv)) is None
+
+
+def test_bench_find_target_flag_defaults_to_the_perceptions_choice():
+    from pilepick.cli import build_parser
+
+    parse = build_parser().parse_args
+    assert parse(["bench"]).find_target is None
+    assert parse(["bench", "--find-target"]).find_target is True
+    assert parse(["bench", "--no-find-target"]).find_target is False
