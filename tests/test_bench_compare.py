@@ -76,3 +76,18 @@ def test_read_results_names_a_missing_or_corrupt_file(tmp_path):
     bad.write_text(json.dumps({"episodes": [{"policy": "greedy"}]}))
     with pytest.raises(CorruptFileError, match="policy, seed and scores"):
         read_results(bad)
+
+
+def test_the_script_prints_both_tables(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps(_run("occlusion", [(True, False, 3)] * 5)))
+    b.write_text(json.dumps(_run("occlusion", [(True, True, 2)] * 5)))
+    script = Path(__file__).resolve().parent.parent / "benchmarks" / "compare_bench.py"
+    proc = subprocess.run([sys.executable, str(script), str(a), str(b)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "5 paired episodes" in proc.stdout and "| order_correct | 0% | 100% | 0 | 5 | 0.06 |" in proc.stdout
+    assert "| num_picks | 3.00 | 2.00 | -1.00 [-1.00, -1.00] |" in proc.stdout
