@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pilepick.core.checks import IMAGE_SUFFIXES, as_binary_mask, check_positive_int, check_threshold
+from pilepick.core.checks import IMAGE_SUFFIXES, as_binary_mask, check_bool, check_positive_int, check_threshold
 from pilepick.errors import InvalidArgumentError
 
 
@@ -49,3 +49,10 @@ def test_threshold_and_positive_int() -> None:
 def test_one_image_suffix_list() -> None:
     assert all(s.startswith(".") and s == s.lower() for s in IMAGE_SUFFIXES)
     assert {".png", ".jpg", ".jpeg"} <= set(IMAGE_SUFFIXES)
+
+
+def test_check_bool_takes_only_true_and_false():
+    assert check_bool("flag", True) is True and check_bool("flag", False) is False
+    for bad in (1, 0, "yes", None):
+        with pytest.raises(InvalidArgumentError, match=f"flag must be True or False, got {bad!r}"):
+            check_bool("flag", bad)

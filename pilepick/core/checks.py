@@ -12,7 +12,7 @@ import numpy as np
 
 from pilepick.core.errors import InvalidArgumentError
 
-__all__ = ["IMAGE_SUFFIXES", "as_binary_mask", "check_positive_int", "check_threshold", "describe"]
+__all__ = ["IMAGE_SUFFIXES", "as_binary_mask", "check_bool", "check_positive_int", "check_threshold", "describe"]
 
 #: File suffixes (lower case) of the image files pilepick reads with OpenCV: photos, textures.
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
@@ -41,6 +41,13 @@ def check_positive_int(name: str, value: Any) -> None:
     """Raise InvalidArgumentError naming ``name`` unless ``value`` is an int >= 1 (not a bool)."""
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise InvalidArgumentError(f"{name} must be an int >= 1, got {value!r}")
+
+
+def check_bool(name: str, value: Any) -> bool:
+    """``value`` if it is True or False, else InvalidArgumentError naming ``name`` (1, "yes" are refused)."""
+    if not isinstance(value, bool):
+        raise InvalidArgumentError(f"{name} must be True or False, got {value!r}")
+    return value
 
 
 def as_binary_mask(name: str, mask: Any, *, ndim: int = 2, allow_float: bool = False) -> np.ndarray:

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from pilepick.assets.catalog import default_assets_dir
-from pilepick.core.checks import check_threshold
+from pilepick.core.checks import check_bool, check_threshold
 from pilepick.core.classes import class_mismatches, describe_classes
 from pilepick.errors import CatalogMismatchError, InvalidArgumentError
 from pilepick.perception.base import Perceived, Perception, perceived_from_masks
@@ -82,9 +82,7 @@ class LearnedPerception(Perception):
         self.target_score_threshold = (self.score_threshold if target_score_threshold is None
                                        else check_threshold("target_score_threshold", target_score_threshold))
         self.name = self.config.variant
-        if not isinstance(find_target, bool):
-            raise InvalidArgumentError(f"find_target must be True or False, got {find_target!r}")
-        if find_target and self.config.variant != "relook":
+        if check_bool("find_target", find_target) and self.config.variant != "relook":
             raise InvalidArgumentError(f"find_target needs relook weights; {str(self.weights)!r} holds a "
                                        f"{self.config.variant!r} model")
         self.find_target = find_target

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from pilepick.core.checks import check_threshold
+from pilepick.core.checks import check_bool, check_threshold
 from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
 from pilepick.perception.learned import LearnedPerception, check_weights_classes, default_weights_path
@@ -47,8 +47,8 @@ def _check_learned(weights: str | None = None, score_threshold: float | None = N
     for name, value in (("score_threshold", score_threshold), ("target_score_threshold", target_score_threshold)):
         if value is not None:
             check_threshold(name, value)
-    if find_target is not None and not isinstance(find_target, bool):
-        raise InvalidArgumentError(f"find_target {find_target!r} must be True or False")
+    if find_target is not None:
+        check_bool("find_target", find_target)
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
         raise InvalidArgumentError(f"threads {threads!r} must be an int >= 1")
 
