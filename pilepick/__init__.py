@@ -1,6 +1,7 @@
 """pilepick: a physics-simulated benchmark for finding and picking a target from a pile.
 
-Importing pilepick sets ``MUJOCO_GL=egl`` when the user has not chosen a backend,
+Importing pilepick sets ``MUJOCO_GL=egl`` when the user has not chosen a backend (unset or
+empty: an empty value would make MuJoCo try GLFW, which needs a display),
 so that rendering works without a display, loads triton's LLVM before any OpenGL context
 exists (see :func:`_load_llvm_before_gl`), and registers the Gymnasium environments
 (:data:`VARIANTS`, see :func:`_register_envs`).
@@ -10,7 +11,8 @@ from __future__ import annotations
 
 import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+if not os.environ.get("MUJOCO_GL"):
+    os.environ["MUJOCO_GL"] = "egl"
 
 
 def _load_llvm_before_gl() -> None:

@@ -26,6 +26,26 @@ def _run_fresh(code: str, timeout: float = 180) -> subprocess.CompletedProcess:
                           timeout=timeout)
 
 
+def test_an_unset_or_empty_mujoco_gl_becomes_egl_and_a_chosen_one_is_kept():
+    import os
+
+    code = """
+        import os, pilepick
+        print(os.environ["MUJOCO_GL"])
+        if os.environ["MUJOCO_GL"] == "egl":
+            from pilepick.sim.pile import make_pile
+            from pilepick.sim.render import SceneRenderer
+            print(SceneRenderer(make_pile(seed=0, num_objects=2).scene).rgb("top").shape)
+    """
+    for value, expected in (("", "egl\n(240, 320, 3)"), (None, "egl\n(240, 320, 3)"), ("osmesa", "osmesa")):
+        env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+        if value is not None:
+            env["MUJOCO_GL"] = value
+        proc = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True,
+                              timeout=180, env=env)
+        assert proc.returncode == 0 and proc.stdout.strip() == expected, (value, proc.stderr[-2000:])
+
+
 def test_torch_optimizer_after_a_render_does_not_crash():
     # Without the guard in pilepick/__init__ this segfaults (rc -11) inside torch._dynamo / triton.
     proc = _run_fresh("""
