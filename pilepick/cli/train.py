@@ -55,6 +55,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mask-class-weights", type=_three_weights, default=None, metavar="BG,VIS,OCC",
                    help="weights of background, visible and occluded pixels in the 3-class mask loss "
                         "(default 1,1,1; e.g. 1,1,2 to weigh the rare occluded pixels double)")
+    p.add_argument("--roi-occlusion-power", type=float, default=None, metavar="P",
+                   help="give occluded objects more of the positive RoIs: each object's share is proportional to "
+                        "its visible fraction to the power -P (0: every object alike; default: torchvision's "
+                        "uniform draw over the matching proposals)")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores)")
     p.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
     p.add_argument("--precision", choices=("bf16", "fp32"), default=None,
@@ -93,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
     overrides = {k: v for k, v in (("backbone", args.backbone), ("base_width", args.base_width),
                                    ("rois_per_image", args.rois_per_image), ("min_size", args.min_size),
                                    ("max_size", args.max_size), ("anchor_sizes", args.anchor_sizes),
-                                   ("mask_class_weights", args.mask_class_weights)) if v is not None}
+                                   ("mask_class_weights", args.mask_class_weights),
+                                   ("roi_occlusion_power", args.roi_occlusion_power)) if v is not None}
     num_classes = max(c.id for c in source.categories) if catalog is None else _num_classes(catalog, source)
     preset = SegmenterConfig.cpu if args.preset == "cpu" else SegmenterConfig.paper
     model_config = preset(num_classes, variant=args.model, input=args.input, **overrides)

@@ -37,7 +37,7 @@ BACKBONES = ("resnet18", "resnet34", "resnet50", "resnet101")
 NORMS = ("group", "batch")
 #: Fields that shape only the training loss, not the model's parameters or outputs (so weights
 #: trained with other values may start a run with ``--init``).
-LOSS_SETTINGS = ("mask_class_weights", "relook_stage1_loss")
+LOSS_SETTINGS = ("mask_class_weights", "relook_stage1_loss", "roi_occlusion_power")
 #: Fields that set the input scale and the anchors' side lengths but no parameter's shape: weights
 #: trained at one scale may start a run at another with ``--init`` (with as many anchor sizes).
 SCALE_SETTINGS = ("min_size", "max_size", "anchor_sizes")
@@ -106,6 +106,12 @@ class SegmenterConfig:
             softmax loss). Occluded pixels are the rare class; a larger third weight pushes
             the model to predict more of them. A loss setting only: ``--init`` weights may
             have been trained with other values. The ``maskrcnn`` peer's binary masks take none.
+        roi_occlusion_power: None (default): torchvision's RoI sampling, positives drawn
+            uniformly from the matching proposals. A number p >= 0: each ground-truth instance's
+            share of the sampled positives is proportional to its visible fraction to the power
+            -p (:mod:`pilepick.segment.sampling`; 0 every instance alike, 1 inversely with the
+            visible fraction), so heavily occluded objects are trained on more often. A loss
+            setting, like ``mask_class_weights``; not for the ``maskrcnn`` peer.
     """
 
     num_classes: int
@@ -144,6 +150,7 @@ class SegmenterConfig:
     detections_per_img: int = 50
     relook_stage1_loss: bool = True
     mask_class_weights: tuple[float, ...] = (1.0, 1.0, 1.0)
+    roi_occlusion_power: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("image_mean", "image_std", "anchor_sizes", "aspect_ratios", "mask_class_weights"):
@@ -165,6 +172,9 @@ class SegmenterConfig:
                 f"relook_stage1_loss must be a bool, got {self.relook_stage1_loss!r}")
         _check_mask_class_weights(self.mask_class_weights, self.variant)
         object.__setattr__(self, "mask_class_weights", tuple(float(w) for w in self.mask_class_weights))
+        _check_roi_occlusion_power(self.roi_occlusion_power, self.variant)
+        if self.roi_occlusion_power is not None:
+            object.__setattr__(self, "roi_occlusion_power", float(self.roi_occlusion_power))
         if self.max_size < self.min_size:
             raise InvalidArgumentError(
                 f"max_size {self.max_size} must be >= min_size {self.min_size}"
@@ -270,6 +280,16 @@ def _check_mask_class_weights(weights: tuple[Any, ...], variant: str) -> None:
     if variant == "maskrcnn" and tuple(weights) != (1.0, 1.0, 1.0):
         raise InvalidArgumentError(
             f"mask_class_weights {list(weights)} need the 3-class masks; the maskrcnn peer's masks are binary")
+
+
+def _check_roi_occlusion_power(power: Any, variant: str) -> None:
+    if power is None:
+        return
+    if isinstance(power, bool) or not isinstance(power, (int, float)) or not (math.isfinite(power) and power >= 0):
+        raise InvalidArgumentError(f"roi_occlusion_power must be None or a number >= 0, got {power!r}")
+    if variant == "maskrcnn":
+        raise InvalidArgumentError(
+            f"roi_occlusion_power {power!r} needs this project's RoI heads; the maskrcnn peer uses torchvision's")
 
 
 def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:

@@ -38,6 +38,7 @@ from torchvision.ops import boxes as box_ops
 from pilepick.segment.config import FEATURE_STRIDE, SegmenterConfig
 from pilepick.segment.masks import NUM_MASK_CLASSES, instance_density_map, mask_targets
 from pilepick.segment.roi_pool import roi_align_separable
+from pilepick.segment.sampling import instance_weights, sample_rois
 
 __all__ = ["OcclusionRoIHeads"]
 
@@ -74,6 +75,7 @@ class OcclusionRoIHeads(RoIHeads):
         self.stage1_loss = not config.relook or config.relook_stage1_loss
         # None keeps the unweighted mean (bit-identical to runs from before the option existed).
         self.mask_class_weights = None if config.mask_class_weights == (1.0, 1.0, 1.0) else config.mask_class_weights
+        self.roi_occlusion_power = config.roi_occlusion_power
         self.res5 = res5
         self.mask_deconv = nn.ConvTranspose2d(res5_channels, config.mask_channels, 2, stride=2)
         self.mask_logits = nn.Conv2d(config.mask_channels, config.num_classes * NUM_MASK_CLASSES, 1)
@@ -212,6 +214,26 @@ class OcclusionRoIHeads(RoIHeads):
             else:  # no GT in the batch: nothing to relook at
                 losses["loss_mask_relook"] = _mask_loss(logits1, gt, self.mask_class_weights)
         return losses
+
+    def select_training_samples(  # type: ignore[override]
+        self, proposals: list[Tensor], targets: list[dict[str, Tensor]]
+    ) -> tuple[list[Tensor], list[Tensor], list[Tensor], list[Tensor]]:
+        """torchvision's sampling, or with ``roi_occlusion_power`` set the occlusion-weighted one
+        of :mod:`pilepick.segment.sampling`; per image the sampled ``(S_i, 4)`` proposals, their
+        matched instance indices and labels ``(S_i,)``, and the box regression targets."""
+        if self.roi_occlusion_power is None:
+            return super().select_training_samples(proposals, targets)
+        gt_boxes = [t["boxes"].to(proposals[0].dtype) for t in targets]
+        proposals = self.add_gt_proposals(proposals, gt_boxes)
+        matched, labels = self.assign_targets_to_proposals(proposals, gt_boxes, [t["labels"] for t in targets])
+        matched_boxes = []
+        for i, (target, boxes) in enumerate(zip(targets, gt_boxes)):
+            weights = instance_weights(target["masks"], self.roi_occlusion_power)
+            keep = sample_rois(labels[i], matched[i], weights, self.fg_bg_sampler.batch_size_per_image,
+                               self.fg_bg_sampler.positive_fraction)
+            proposals[i], labels[i], matched[i] = proposals[i][keep], labels[i][keep], matched[i][keep]
+            matched_boxes.append((boxes if len(boxes) else boxes.new_zeros((1, 4)))[matched[i]])
+        return proposals, matched, labels, self.box_coder.encode(matched_boxes, proposals)
 
     def _detect(self, features: Tensor, proposals: list[Tensor], image_shapes: list[tuple[int, int]],
                 find: list[list[int]] | None = None) -> list[dict[str, Tensor]]:
