@@ -58,3 +58,8 @@ def test_config_options_reach_the_perception():
         BenchConfig(perception="relook", find_target="yes")
     with pytest.raises(ValueError, match="find_target"):
         BenchConfig(perception="oracle", find_target=True)
+    assert BenchConfig(perception="relook", proposals=200).perception_options() == {"proposals": 200}
+    with pytest.raises(ValueError, match="proposals"):
+        BenchConfig(perception="relook", proposals=0)
+    with pytest.raises(ValueError, match="proposals"):
+        BenchConfig(perception="oracle", proposals=200)

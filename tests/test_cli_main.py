@@ -62,3 +62,12 @@ def test_bench_find_target_flag_defaults_to_the_perceptions_choice():
     assert parse(["bench"]).find_target is None
     assert parse(["bench", "--find-target"]).find_target is True
     assert parse(["bench", "--no-find-target"]).find_target is False
+
+
+def test_bench_and_eval_take_a_number_of_proposals():
+    from pilepick.cli import build_parser
+
+    parse = build_parser().parse_args
+    assert parse(["bench"]).proposals is None
+    assert parse(["bench", "--proposals", "200"]).proposals == 200
+    assert parse(["eval", "--weights", "w.pt", "--data", "d", "--proposals", "50"]).proposals == 50

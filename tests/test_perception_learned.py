@@ -102,3 +102,22 @@ def test_find_target_reports_the_best_guess_of_the_target(tmp_path):
     assert finder.perceive({"rgb": obs["rgb"]}, {}).instances == ()  # no target: nothing to find
     with pytest.raises(InvalidArgumentError, match="find_target"):
         LearnedPerception(path, find_target="yes")
+
+
+def test_proposals_set_how_many_rois_the_box_head_scores(tmp_path):
+    path = _tiny(tmp_path)  # its config keeps 30 proposals at test time
+    rng = np.random.default_rng(3)
+    obs = {"rgb": rng.integers(0, 255, (64, 96, 3), dtype=np.uint8), "target": 1}
+    counts = {}
+    for proposals in (None, 5, 60):
+        perception = LearnedPerception(path, score_threshold=0.0, proposals=proposals)
+        seen = []
+        perception.model.rpn.register_forward_hook(lambda m, i, out: seen.append(len(out[0][0])))
+        perceived = perception.perceive(obs, {})
+        counts[proposals] = (seen[0], perception.config.rpn_post_nms_test, len(perceived.instances))
+    assert counts[None][:2] == (30, 30) and counts[5][:2] == (5, 5) and counts[60][1] == 60
+    assert 30 < counts[60][0] <= 60  # as many as NMS leaves, up to the new count
+    assert counts[5][2] <= 3 * 5 and counts[5][2] < counts[None][2]  # at most one per proposal and class
+    for bad in (0, 2.5, True):
+        with pytest.raises(InvalidArgumentError, match="proposals"):
+            LearnedPerception(path, proposals=bad)

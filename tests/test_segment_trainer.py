@@ -225,8 +225,11 @@ def test_train_and_eval_commands(data: Path, tmp_path: Path, capsys: pytest.Capt
     for key in ("mpq", "msq", "mdq", "map", "msq_visible", "msq_occluded"):
         assert 0.0 <= scores[key] <= 1.0
     assert all("name" in c for c in scores["classes"])
-    assert scores["precision"] == "fp32"
+    assert scores["precision"] == "fp32" and scores["proposals"] == 100  # the CPU preset's
     capsys.readouterr()  # the second training run's summary
+    assert main(["eval", "--weights", str(out / "best.pt"), "--data", str(data), "--split", "val", "--json",
+                 "--no-progress", "--proposals", "7"]) == 0
+    assert json.loads(capsys.readouterr().out)["proposals"] == 7
     assert main(["eval", "--weights", str(out / "best.pt"), "--data", str(data), "--split", "val", "--json",
                  "--no-progress", "--precision", "bf16"]) == 0
     low = json.loads(capsys.readouterr().out)

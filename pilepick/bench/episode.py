@@ -41,6 +41,8 @@ class BenchConfig:
         precision: a learned perception's forward pass, ``fp32`` or ``bf16`` (None: its default, fp32).
         find_target: a relook perception reports its best guess of the target however weak (None:
             its default, :data:`~pilepick.perception.learned.FIND_TARGET`).
+        proposals: RPN proposals an image a learned perception's box head scores (None: the
+            weights', 100 for the shipped ones).
         difficulty: ``any`` or ``occluded``.
         robot: ``arm`` or ``floating``.
         seed: Seed of episode 0.
@@ -58,6 +60,7 @@ class BenchConfig:
     target_threshold: float | None = None
     precision: str | None = None
     find_target: bool | None = None
+    proposals: int | None = None
     difficulty: str = "occluded"
     robot: str = "arm"
     seed: int = 0
@@ -85,7 +88,7 @@ class BenchConfig:
     def perception_options(self) -> dict:
         """Keyword options of :func:`~pilepick.perception.registry.make_perception` (only those set)."""
         options = {"weights": self.weights, "target_score_threshold": self.target_threshold,
-                   "precision": self.precision, "find_target": self.find_target}
+                   "precision": self.precision, "find_target": self.find_target, "proposals": self.proposals}
         return {k: v for k, v in options.items() if v is not None}
 
     def env_config(self) -> EnvConfig:

@@ -30,6 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--find-target", action=argparse.BooleanOptionalAction, default=None,
                    help="with --perception relook: report the segmenter's best guess of the target however low its "
                         "score (default: off)")
+    p.add_argument("--proposals", type=int, default=None,
+                   help="with --perception relook: RPN proposals an image the box head scores (default: the "
+                        "weights', 100 for the shipped ones; more find more occluded objects and cost time)")
     p.add_argument("--difficulty", choices=("any", "occluded"), default="occluded",
                    help="occluded: the target starts >= 30 %% occluded (default)")
     p.add_argument("--robot", choices=("arm", "floating"), default="arm", help="arm (default) or floating cup")
@@ -61,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
 
     config = BenchConfig(episodes=args.episodes, policies=split_policy_list(args.policies),
                          perception=args.perception, weights=args.weights, target_threshold=args.target_threshold,
-                         precision=args.precision, find_target=args.find_target,
+                         precision=args.precision, find_target=args.find_target, proposals=args.proposals,
                          difficulty=args.difficulty, robot=args.robot,
                          seed=args.seed, num_objects=args.num_objects, workers=args.workers,
                          objects=None if args.objects is None else str(args.objects.resolve()),

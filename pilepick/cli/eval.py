@@ -38,6 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--precision", choices=("fp32", "bf16"), default="fp32",
                    help="with --weights: the forward pass in float32 (default) or bfloat16 autocast (faster on "
                         "a CPU with AVX-512 bf16 / AMX)")
+    p.add_argument("--proposals", type=int, default=None,
+                   help="with --weights: RPN proposals an image the box head scores (default: the weights', 100 "
+                        "for the shipped ones)")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores)")
     p.add_argument("--json", action="store_true", help="print the scores as JSON (fractions in [0, 1])")
     p.add_argument("--out", type=Path, default=None, help="also write the JSON scores to this file")
@@ -62,11 +65,18 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(f"--max-images {args.max_images} must be >= 1")
     if args.save_predictions is not None and args.weights is None:
         raise InvalidArgumentError("--save-predictions needs --weights (a predictions file is already saved)")
+    if args.proposals is not None and args.weights is None:
+        raise InvalidArgumentError("--proposals needs --weights (a predictions file's detections are already made)")
     if args.weights is not None:  # the weights first: a missing file says how to get one
         from pilepick.segment.evaluation import predict_dataset
         from pilepick.segment.weights import load_weights
 
         model, config, metadata = load_weights(args.weights)
+        if args.proposals is not None:
+            from pilepick.segment.factory import set_test_proposals
+
+            set_test_proposals(model, args.proposals)
+            config = model.config
     with_depth = args.weights is not None and config.input == "rgbd"  # an RGB-D model reads the depth images
     dataset = PileDataset(args.data, split=split_if_any(args.data, args.split), with_depth=with_depth)
     count = len(dataset) if args.max_images is None else min(args.max_images, len(dataset))
@@ -77,7 +87,8 @@ def run(args: argparse.Namespace) -> int:
         images = predict_dataset(model, dataset, range(count), args.progress, args.precision)
         if args.save_predictions is not None:
             write_predictions(args.save_predictions, images, [int(dataset.record(k).id) for k in range(count)])
-        source, model_name = {"weights": str(args.weights), "precision": args.precision}, config.variant
+        source = {"weights": str(args.weights), "precision": args.precision, "proposals": config.rpn_post_nms_test}
+        model_name = config.variant
     else:
         threshold = DEFAULT_SCORE_THRESHOLD if args.score_threshold is None else args.score_threshold
         images = read_predictions(args.predictions, dataset, range(count))

@@ -60,14 +60,19 @@ class LearnedPerception(Perception):
             model detects none, the RoI scoring highest for it however low its score
             (:func:`~pilepick.segment.model.predict_image`'s ``find``): a searcher that is
             told the target is in the bin looks for its best guess. Relook models only.
+        proposals: RPN proposals an image the box head scores (default: the weights',
+            ``config.rpn_post_nms_test``, 100 for the shipped ones): more find more occluded
+            objects and cost time (:func:`~pilepick.segment.factory.set_test_proposals`; the
+            README measures 200).
     """
 
     def __init__(self, weights: Path | str | None = None, score_threshold: float | None = None,
                  threads: int | None = None, target_score_threshold: float | None = TARGET_SCORE_THRESHOLD,
-                 precision: str = "fp32", find_target: bool = FIND_TARGET) -> None:
+                 precision: str = "fp32", find_target: bool = FIND_TARGET, proposals: int | None = None) -> None:
         import torch  # torch is imported only when a learned perception is used
 
         from pilepick.segment.evaluation import stored_score_threshold
+        from pilepick.segment.factory import set_test_proposals
         from pilepick.segment.precision import check_precision
         from pilepick.segment.weights import load_weights
 
@@ -77,6 +82,9 @@ class LearnedPerception(Perception):
             torch.set_num_threads(threads)
         self.weights = default_weights_path() if weights is None else Path(weights)
         self.model, self.config, self.metadata = load_weights(self.weights)
+        if proposals is not None:
+            set_test_proposals(self.model, proposals)
+            self.config = self.model.config
         self.score_threshold = stored_score_threshold(self.metadata) if score_threshold is None else score_threshold
         check_threshold("score_threshold", self.score_threshold)
         self.target_score_threshold = (self.score_threshold if target_score_threshold is None

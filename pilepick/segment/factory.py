@@ -12,11 +12,12 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from pilepick.core.checks import check_positive_int
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.model import OcclusionMaskRCNN
 from pilepick.segment.stock import STOCK_VARIANT, StockMaskRCNN
 
-__all__ = ["SEGMENTER_TYPES", "build_segmenter", "segmenter_class"]
+__all__ = ["SEGMENTER_TYPES", "build_segmenter", "segmenter_class", "set_test_proposals"]
 
 #: Every model class a weights file may hold.
 SEGMENTER_TYPES: tuple[type[nn.Module], ...] = (OcclusionMaskRCNN, StockMaskRCNN)
@@ -36,3 +37,14 @@ def build_segmenter(config: SegmenterConfig, seed: int | None = None) -> nn.Modu
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         return cls(config)
+
+
+def set_test_proposals(model: nn.Module, proposals: int) -> None:
+    """Keep ``proposals`` RPN boxes an image after NMS at test time (the RoIs the box head scores;
+    ``config.rpn_post_nms_test``), in place; ``model.config`` records the new value. A test-time
+    setting: more proposals find more occluded objects and cost a res5 pass each."""
+    check_positive_int("proposals", proposals)
+    rpn = model.net.rpn if isinstance(model, StockMaskRCNN) else model.rpn
+    # torchvision's RPN reads its counts from this dict and has no setter for them.
+    rpn._post_nms_top_n["testing"] = proposals
+    model.config = model.config.replace(rpn_post_nms_test=proposals)

@@ -1,4 +1,5 @@
-"""benchmarks/recall_stages.py: the stages of recall on hand-made boxes, and the script end to end."""
+"""benchmarks/recall_stages.py (the stages of recall, on hand-made boxes and end to end) and
+benchmarks/proposals.py (a row per proposal count), on a tiny model of ellipse scenes."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 from segment_helpers import write_splits
 
@@ -42,15 +44,35 @@ def test_each_stage_needs_the_one_before_it_and_the_right_class() -> None:
         (3, (False, False, False)), (1, (False, False, False))]
 
 
-def test_the_script_prints_the_four_bins(tmp_path: Path) -> None:
-    data = write_splits(tmp_path / "ellipses", seed=3, train=2, val=2)
-    run = tmp_path / "run"
-    assert main(["train", "--data", str(data), "--out", str(run), "--iters", "1", "--val-every", "1",
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """(data folder, weights) of a model trained one iteration on ellipse scenes."""
+    root = tmp_path_factory.mktemp("tiny")
+    data = write_splits(root / "ellipses", seed=3, train=2, val=2)
+    assert main(["train", "--data", str(data), "--out", str(root / "run"), "--iters", "1", "--val-every", "1",
                  "--base-width", "8", "--rois-per-image", "16", "--threads", "1", "--no-progress"]) == 0
-    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "recall_stages.py"), "--weights",
-                           str(run / "best.pt"), "--data", str(data), "--max-images", "2", "--threads", "1"],
+    return data, root / "run" / "best.pt"
+
+
+def _script(name: str, *args: str) -> subprocess.CompletedProcess:
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), *args, "--threads", "1"],
                           capture_output=True, text=True, timeout=300, cwd=ROOT / "benchmarks")
     assert proc.returncode == 0, proc.stdout + proc.stderr
+    return proc
+
+
+def test_recall_stages_prints_the_four_bins(tiny_run: tuple[Path, Path]) -> None:
+    data, weights = tiny_run
+    proc = _script("recall_stages.py", "--weights", str(weights), "--data", str(data), "--max-images", "2")
     rows = [line for line in proc.stdout.splitlines() if line.startswith("| ") and "%" in line[:12]]
     assert [row.split(" | ")[0] for row in rows] == ["| <20%", "| 20-50%", "| 50-80%", "| >=80%"], proc.stdout
     assert "2 images of" in proc.stdout
+
+
+def test_proposals_prints_a_row_per_count(tiny_run: tuple[Path, Path]) -> None:
+    data, weights = tiny_run
+    proc = _script("proposals.py", "--weights", str(weights), "--data", str(data), "--max-images", "2",
+                   "--counts", "3,100")
+    rows = [line.split(" | ") for line in proc.stdout.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    assert [row[0] for row in rows] == ["| 3", "| 100 (stored)"], proc.stdout  # the CPU preset keeps 100
+    assert all(0.0 <= float(row[2]) <= 1.0 and len(row) == 8 for row in rows), proc.stdout

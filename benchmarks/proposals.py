@@ -1,0 +1,67 @@
+"""Test-time RPN proposals against speed and accuracy: one table row per proposal count.
+
+    python benchmarks/proposals.py                                  # shipped weights, 100 validation images
+    python benchmarks/proposals.py --counts 100,200 --max-images 200 --split test
+
+For each count (``set_test_proposals``; ``LearnedPerception(proposals=N)``, ``pilepick eval
+--proposals N``) the same images are predicted and scored: the model's median time an image
+(forward, mask pasting; no occlusion status; the counts are timed interleaved, image by image),
+paper-variant mPQ and mAP at the weights' stored score threshold, and ``pilepick eval``'s recall by
+visible fraction.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import pilepick  # noqa: F401  (MUJOCO_GL, and the torch-after-GL guard)
+import torch
+from pilepick.data.dataset import PileDataset
+from pilepick.perception.learned import LearnedPerception
+from pilepick.segment.breakdown import VISIBLE_BINS, detection_breakdown
+from pilepick.segment.evaluation import predict_dataset, score_predictions
+from pilepick.segment.factory import set_test_proposals
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--weights", default=None, help="weights file (default: the shipped relook weights)")
+    parser.add_argument("--data", default="out/weights_data/sim", help="dataset folder (default out/weights_data/sim)")
+    parser.add_argument("--split", default="val", help="split (default val)")
+    parser.add_argument("--max-images", type=int, default=100, help="first N images (default 100)")
+    parser.add_argument("--counts", default="30,50,100,200,300", help="proposal counts (default 30,50,100,200,300)")
+    parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    counts = [int(c) for c in args.counts.split(",")]
+    perception = LearnedPerception(args.weights)
+    model, threshold = perception.model, perception.score_threshold
+    stored = model.config.rpn_post_nms_test
+    dataset = PileDataset(args.data, split=args.split)
+    indices = range(min(args.max_images, len(dataset)))
+    images: dict[int, list] = {count: [] for count in counts}
+    seconds: dict[int, list[float]] = {count: [] for count in counts}
+    predict_dataset(model, dataset, indices[:1])  # warm caches
+    for index in indices:  # the counts interleaved, so that a busy machine slows all alike
+        for count in counts:
+            set_test_proposals(model, count)
+            t0 = time.perf_counter()
+            images[count] += predict_dataset(model, dataset, [index])
+            seconds[count].append(time.perf_counter() - t0)
+    print(f"{len(indices)} images of {dataset.path}, {args.threads} threads, score threshold {threshold:g}, "
+          f"stored proposals {stored}\n")
+    bins = " | ".join(f"recall {label}" for label, _, _ in VISIBLE_BINS)
+    print(f"| proposals | ms / image (median) | mPQ | mAP | {bins} |\n|---|---|---|---|{'---|' * len(VISIBLE_BINS)}")
+    for count in counts:
+        scores = score_predictions(images[count], threshold).overall
+        kept = [(im.gt, [p for p in im.pred if p.score >= threshold]) for im in images[count]]
+        recall = " | ".join("-" if b.recall is None else f"{100 * b.recall:.1f} %"
+                            for b in detection_breakdown(kept).recall_by_visible)
+        print(f"| {count}{' (stored)' if count == stored else ''} | {1000 * float(np.median(seconds[count])):.0f} | "
+              f"{scores.mpq:.3f} | {scores.map:.3f} | {recall} |")
+
+if __name__ == "__main__":
+    main()
