@@ -106,9 +106,14 @@ class OcclusionRoIHeads(RoIHeads):
     def roi_features(self, features: Tensor, boxes: list[Tensor]) -> Tensor:
         """RoIAlign ``(B, C, h, w)`` stride-16 features on per-image ``(R_i, 4)`` input-pixel
         boxes -> ``(sum R_i, C, S, S)``, in float32 also under autocast (as torchvision's
-        ``roi_align``); :mod:`pilepick.segment.roi_pool` says why it is two matrix products."""
-        return roi_align_separable(features.float(), boxes, self.roi_size, 1.0 / FEATURE_STRIDE,
-                                   self.sampling_ratio)
+        ``roi_align``); :mod:`pilepick.segment.roi_pool` says why it is two matrix products.
+
+        The result is in channels-last memory, so res5 and the mask head run their convolutions
+        on the RoIs in NHWC: oneDNN's NCHW kernels are slow on batches of 7x7 maps (on a 2-core
+        AVX2 CPU inference went from 433 to 344 ms an image, scores within 2e-6; see the README)."""
+        pooled = roi_align_separable(features.float(), boxes, self.roi_size, 1.0 / FEATURE_STRIDE,
+                                     self.sampling_ratio)
+        return pooled.contiguous(memory_format=torch.channels_last)
 
     def upsample(self, x: Tensor) -> Tensor:
         """``mask_deconv`` (2x2, stride 2): ``(R, C5, S, S) -> (R, C_m, 2S, 2S)``.
