@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import time
 
 import mujoco
@@ -26,3 +27,12 @@ def raw_step_time(model: mujoco.MjModel, qpos: np.ndarray, steps: int = 1000) ->
         return (time.perf_counter() - t0) / steps
     finally:
         model.opt.enableflags = flags
+
+
+def add_segmenter_data_options(parser: argparse.ArgumentParser, max_images: int) -> None:
+    """``--weights``, ``--data``, ``--split`` and ``--max-images`` of the scripts that run a segmenter
+    on the first images of a dataset split."""
+    parser.add_argument("--weights", default=None, help="weights file (default: the shipped relook weights)")
+    parser.add_argument("--data", default="out/weights_data/sim", help="dataset folder (default out/weights_data/sim)")
+    parser.add_argument("--split", default="val", help="split (default val)")
+    parser.add_argument("--max-images", type=int, default=max_images, help=f"first N images (default {max_images})")

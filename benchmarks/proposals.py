@@ -19,6 +19,7 @@ import numpy as np
 
 import pilepick  # noqa: F401  (MUJOCO_GL, and the torch-after-GL guard)
 import torch
+from common import add_segmenter_data_options  # benchmarks/common.py
 from pilepick.data.dataset import PileDataset
 from pilepick.perception.learned import LearnedPerception
 from pilepick.segment.breakdown import VISIBLE_BINS, detection_breakdown
@@ -28,10 +29,7 @@ from pilepick.segment.factory import set_test_proposals
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--weights", default=None, help="weights file (default: the shipped relook weights)")
-    parser.add_argument("--data", default="out/weights_data/sim", help="dataset folder (default out/weights_data/sim)")
-    parser.add_argument("--split", default="val", help="split (default val)")
-    parser.add_argument("--max-images", type=int, default=100, help="first N images (default 100)")
+    add_segmenter_data_options(parser, max_images=100)
     parser.add_argument("--counts", default="30,50,100,200,300", help="proposal counts (default 30,50,100,200,300)")
     parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     args = parser.parse_args()

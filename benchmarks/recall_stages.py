@@ -24,6 +24,7 @@ import numpy as np
 
 import pilepick  # noqa: F401  (MUJOCO_GL, and the torch-after-GL guard)
 import torch
+from common import add_segmenter_data_options  # benchmarks/common.py
 from pilepick.data.dataset import PileDataset
 from pilepick.perception.learned import LearnedPerception
 from pilepick.segment.breakdown import VISIBLE_BINS
@@ -34,10 +35,7 @@ IOU = 0.5
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--weights", default=None, help="weights file (default: the shipped relook weights)")
-    parser.add_argument("--data", default="out/weights_data/sim", help="dataset folder (default out/weights_data/sim)")
-    parser.add_argument("--split", default="val", help="split (default val)")
-    parser.add_argument("--max-images", type=int, default=60, help="first N images (default 60)")
+    add_segmenter_data_options(parser, max_images=60)
     parser.add_argument("--score-threshold", type=float, default=None,
                         help="the last stage's score (default: the one stored with the weights)")
     parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
