@@ -48,15 +48,22 @@ class Trained:
 
 
 def overfit(precision: str) -> Trained:
-    """The relook model overfit to two images: Adam, lr 1e-2 (10-step warm-up), 150 steps."""
+    """The relook model overfit to two images: Adam, lr 1e-2 (10-step warm-up), 150 steps, on one
+    thread (torch's sums depend on the thread count, and other test modules set it at import: one
+    thread gives the same model alone and in the full run)."""
     scenes = two_scenes()
     images, targets = [s.image() for s in scenes], [s.target() for s in scenes]
-    torch.manual_seed(0)
-    model = build_model(tiny_config(), seed=0)
-    optimizer = torch.optim.Adam(model.parameters(), lr=1e-2)
-    losses = [train_step(model, optimizer, images, targets, lr=1e-2 * min(1.0, (it + 1) / 10),
-                         precision=precision)["loss"]
-              for it in range(150)]
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        torch.manual_seed(0)
+        model = build_model(tiny_config(), seed=0)
+        optimizer = torch.optim.Adam(model.parameters(), lr=1e-2)
+        losses = [train_step(model, optimizer, images, targets, lr=1e-2 * min(1.0, (it + 1) / 10),
+                             precision=precision)["loss"]
+                  for it in range(150)]
+    finally:
+        torch.set_num_threads(threads)
     model.eval()
     return Trained(model, scenes, losses)
 
