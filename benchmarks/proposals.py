@@ -61,5 +61,6 @@ def main() -> None:
         print(f"| {count}{' (stored)' if count == stored else ''} | {1000 * float(np.median(seconds[count])):.0f} | "
               f"{scores.mpq:.3f} | {scores.map:.3f} | {recall} |")
 
+
 if __name__ == "__main__":
     main()

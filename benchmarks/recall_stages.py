@@ -27,7 +27,7 @@ import torch
 from common import add_segmenter_data_options  # benchmarks/common.py
 from pilepick.data.dataset import PileDataset
 from pilepick.perception.learned import LearnedPerception
-from pilepick.segment.breakdown import VISIBLE_BINS
+from pilepick.segment.breakdown import VISIBLE_BINS, visible_bin
 from torchvision.ops import box_iou
 
 IOU = 0.5
@@ -78,9 +78,7 @@ def object_stages(target: dict, proposals: torch.Tensor, detections: dict, thres
         same = detections["labels"] == target["labels"][k]
         covers = box_iou(boxes[k:k + 1], detections["boxes"][same])[0] >= IOU
         scored = covers & (detections["scores"][same] >= threshold)
-        bin_index = next(i for i, (_, low, high) in enumerate(VISIBLE_BINS)
-                         if low <= fraction < high or (high == 1.0 and fraction == 1.0))
-        out.append((bin_index, (bool(best_proposal[k] >= IOU), bool(covers.any()), bool(scored.any()))))
+        out.append((visible_bin(fraction), (bool(best_proposal[k] >= IOU), bool(covers.any()), bool(scored.any()))))
     return out
 
 

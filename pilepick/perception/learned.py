@@ -16,6 +16,7 @@ from pilepick.errors import CatalogMismatchError, InvalidArgumentError
 from pilepick.perception.base import Perceived, Perception, perceived_from_masks
 
 if TYPE_CHECKING:
+    from pilepick.segment.config import SegmenterConfig
     from pilepick.segment.model import OcclusionMaskRCNN
 
 __all__ = ["DEFAULT_WEIGHTS_FILE", "FIND_TARGET", "TARGET_SCORE_THRESHOLD", "LearnedPerception", "default_weights_path",
@@ -81,10 +82,9 @@ class LearnedPerception(Perception):
         if threads is not None:
             torch.set_num_threads(threads)
         self.weights = default_weights_path() if weights is None else Path(weights)
-        self.model, self.config, self.metadata = load_weights(self.weights)
+        self.model, _, self.metadata = load_weights(self.weights)
         if proposals is not None:
             set_test_proposals(self.model, proposals)
-            self.config = self.model.config
         self.score_threshold = stored_score_threshold(self.metadata) if score_threshold is None else score_threshold
         check_threshold("score_threshold", self.score_threshold)
         self.target_score_threshold = (self.score_threshold if target_score_threshold is None
@@ -95,6 +95,11 @@ class LearnedPerception(Perception):
                                        f"{self.config.variant!r} model")
         self.find_target = find_target
         self._checked: set[str] = set()
+
+    @property
+    def config(self) -> SegmenterConfig:
+        """The model's configuration (with the test-time ``proposals`` asked for)."""
+        return self.model.config
 
     @property
     def classes(self) -> dict[int, str] | None:

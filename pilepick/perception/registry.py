@@ -51,8 +51,8 @@ def _check_learned(weights: str | None = None, score_threshold: float | None = N
         check_bool("find_target", find_target)
     if proposals is not None:
         check_positive_int("proposals", proposals)
-    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
-        raise InvalidArgumentError(f"threads {threads!r} must be an int >= 1")
+    if threads is not None:
+        check_positive_int("threads", threads)
 
 
 def _check_maskrcnn(weights: str | None = None, **options: object) -> None:

@@ -24,7 +24,7 @@ import numpy as np
 
 from pilepick.segment.metrics import OcclusionInstance, Variant, match_instances
 
-__all__ = ["VISIBLE_BINS", "DetectionBreakdown", "RecallBin", "detection_breakdown"]
+__all__ = ["VISIBLE_BINS", "DetectionBreakdown", "RecallBin", "detection_breakdown", "visible_bin"]
 
 #: ``(label, low, high)`` of the visible-fraction bins, half-open ``[low, high)`` (the last is closed).
 VISIBLE_BINS = (("<20%", 0.0, 0.2), ("20-50%", 0.2, 0.5), ("50-80%", 0.5, 0.8), (">=80%", 0.8, 1.0))
@@ -87,7 +87,8 @@ class DetectionBreakdown:
         return "\n".join(lines)
 
 
-def _bin_index(fraction: float) -> int:
+def visible_bin(fraction: float) -> int:
+    """Index into :data:`VISIBLE_BINS` of a visible fraction in [0, 1] (1.0 falls in the last bin)."""
     for k, (_, low, high) in enumerate(VISIBLE_BINS):
         if low <= fraction < high:
             return k
@@ -115,7 +116,7 @@ def detection_breakdown(images: Sequence[tuple[Sequence[Any], Sequence[Any]]], *
             amodal = int(np.count_nonzero(g.amodal))
             if amodal == 0:
                 continue
-            b = _bin_index(int(np.count_nonzero(g.visible)) / amodal)
+            b = visible_bin(int(np.count_nonzero(g.visible)) / amodal)
             num_gt[b] += 1
             detected[b] += k in matched
             true_occluded = int(np.count_nonzero(g.occluded))
