@@ -15,6 +15,7 @@ from pilepick.cli import main
 from pilepick.data.dataset import PileDataset
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.perception.learned import LearnedPerception
+from pilepick.segment.config import SAMPLING_SETTINGS
 from pilepick.segment.evaluation import choose_score_threshold, evaluate_model, predict_dataset, score_predictions
 from pilepick.segment.metrics import evaluate
 from pilepick.segment.trainer import DatasetSource, TrainConfig, lr_at, train
@@ -158,6 +159,34 @@ def test_init_at_another_input_scale_keeps_every_tensor_but_not_another_anchor_c
     fewer = dataclasses.replace(base, anchor_sizes=base.anchor_sizes[:-1])
     with pytest.raises(InvalidArgumentError, match="anchor_sizes"):
         train(tmp_path / "fewer", fewer, quick(1, val_every=0), source, init=first.last_path, progress=False)
+
+
+def test_init_with_other_training_samples_keeps_every_tensor(data: Path, tmp_path: Path) -> None:
+    first = run(data, tmp_path / "first", quick(1, val_every=0))
+    base = tiny_config()
+    for name, value in (("rois_per_image", 2 * base.rois_per_image), ("roi_positive_fraction", 0.5),
+                        ("rpn_post_nms_train", 2 * base.rpn_post_nms_train)):
+        assert getattr(base, name) != value and name in SAMPLING_SETTINGS
+        out = tmp_path / name
+        train(out, dataclasses.replace(base, **{name: value}), quick(1, val_every=0),
+              DatasetSource(PileDataset(data, split="train"), 0), init=first.last_path, progress=False)
+        assert json.loads((out / "train.json").read_text())["init"]["reinitialised"] == []
+        assert getattr(load_weights(out / "last.pt")[1], name) == value
+
+
+def test_train_command_sets_the_rois_and_their_positive_share(data: Path, tmp_path: Path,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["train", "--data", str(data), "--iters", "1", "--val-every", "1", "--base-width", "8",
+            "--threads", "1", "--no-progress"]
+    assert main([*args, "--out", str(tmp_path / "first"), "--rois-per-image", "16"]) == 0
+    more = [*args, "--init", str(tmp_path / "first" / "last.pt"), "--rois-per-image", "32",
+            "--roi-positive-fraction", "0.5", "--out", str(tmp_path / "more")]
+    assert main(more) == 0
+    config = json.loads((tmp_path / "more" / "train.json").read_text())["model_config"]
+    assert (config["rois_per_image"], config["roi_positive_fraction"]) == (32, 0.5)
+    capsys.readouterr()
+    assert main([*args, "--out", str(tmp_path / "bad"), "--roi-positive-fraction", "1.5"]) != 0
+    assert "roi_positive_fraction" in capsys.readouterr().err
 
 
 def test_corrupt_checkpoint_names_the_file(data: Path, tmp_path: Path) -> None:

@@ -45,7 +45,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="model size: cpu (ResNet-18 C4, 320x240; default) or paper (ResNet-50 C4, 600 px)")
     p.add_argument("--backbone", choices=BACKBONES, default=None, help="override the preset's backbone")
     p.add_argument("--base-width", type=int, default=None, help="override the preset's conv1 width")
-    p.add_argument("--rois-per-image", type=int, default=None, help="override the preset's RoIs per image")
+    p.add_argument("--rois-per-image", type=int, default=None,
+                   help="override the preset's RoIs an image the box head trains on (CPU 64); weights trained with "
+                        "another count may start the run (--init)")
+    p.add_argument("--roi-positive-fraction", type=float, default=None, metavar="F",
+                   help="override the preset's largest share of those RoIs matched to an object (0.25); weights "
+                        "trained with another share may start the run (--init)")
     p.add_argument("--min-size", type=int, default=None,
                    help="override the preset's input scale: images are resized so the short side is this (CPU 240)")
     p.add_argument("--max-size", type=int, default=None, help="override the preset's longest input side (CPU 320)")
@@ -95,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
     catalog = None if args.objects is None else load_objects_arg(args)
     source, val = _sources(args, catalog)
     overrides = {k: v for k, v in (("backbone", args.backbone), ("base_width", args.base_width),
-                                   ("rois_per_image", args.rois_per_image), ("min_size", args.min_size),
+                                   ("rois_per_image", args.rois_per_image),
+                                   ("roi_positive_fraction", args.roi_positive_fraction), ("min_size", args.min_size),
                                    ("max_size", args.max_size), ("anchor_sizes", args.anchor_sizes),
                                    ("mask_class_weights", args.mask_class_weights),
                                    ("roi_occlusion_power", args.roi_occlusion_power)) if v is not None}

@@ -25,8 +25,8 @@ from typing import Any
 from pilepick.core.checks import check_positive_int  # also importable from here
 from pilepick.errors import InvalidArgumentError
 
-__all__ = ["BACKBONES", "DEPTH_MEAN_M", "DEPTH_STD_M", "INPUTS", "LOSS_SETTINGS", "NORMS", "SCALE_SETTINGS", "VARIANTS",
-           "SegmenterConfig"]
+__all__ = ["BACKBONES", "DEPTH_MEAN_M", "DEPTH_STD_M", "INPUTS", "LOSS_SETTINGS", "NORMS", "SAMPLING_SETTINGS",
+           "SCALE_SETTINGS", "VARIANTS", "SegmenterConfig"]
 
 #: Model variants: stage-1 softmax masks, the same with the mask loss doubled, relook, and the
 #: peer "maskrcnn": torchvision's stock Mask R-CNN, binary visible masks (pilepick.segment.stock).
@@ -38,6 +38,10 @@ NORMS = ("group", "batch")
 #: Fields that shape only the training loss, not the model's parameters or outputs (so weights
 #: trained with other values may start a run with ``--init``).
 LOSS_SETTINGS = ("mask_class_weights", "relook_stage1_loss", "roi_occlusion_power")
+#: Fields that set only which proposals and RoIs training draws (no parameter, and no output at
+#: inference): weights trained with other values may start a run with ``--init``.
+SAMPLING_SETTINGS = ("rpn_pre_nms_train", "rpn_post_nms_train", "rpn_batch_per_image", "rpn_positive_fraction",
+                     "rois_per_image", "roi_positive_fraction")
 #: Fields that set the input scale and the anchors' side lengths but no parameter's shape: weights
 #: trained at one scale may start a run at another with ``--init`` (with as many anchor sizes).
 SCALE_SETTINGS = ("min_size", "max_size", "anchor_sizes")
