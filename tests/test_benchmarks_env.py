@@ -26,3 +26,42 @@ def test_soak_samples_memory_and_counts_exceptions():
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "10 episodes" in proc.stdout and "RSS (MB) by episode: 0: " in proc.stdout and ", 10: " in proc.stdout
     assert "exceptions: 0" in proc.stdout
+
+
+def test_dig_rules_judge_each_rule_on_the_ground_truth_without_the_target():
+    import types
+
+    import numpy as np
+
+    sys.path.insert(0, str(BENCHMARKS))
+    from dig_rules import state_rates
+
+    from pilepick.sim.occlusion import occlusion_status
+
+    h, w = 40, 60
+    amodal = np.zeros((3, h, w), bool)
+    amodal[0, 10:20, 5:20] = True   # the target, partly under A
+    amodal[1, 5:35, 10:30] = True   # A: large, on the target
+    amodal[2, 10:20, 40:50] = True  # B: small, apart, the highest
+    visible = amodal.copy()
+    visible[0] &= ~amodal[1]
+    occluded = amodal & ~visible
+    truth = types.SimpleNamespace(class_ids=np.array([7, 1, 2]), visible=visible, occluded=occluded,
+                                  occlusion=occlusion_status(visible, occluded))
+    depth = np.full((h, w, 1), 1.0, np.float32)
+    depth[visible[1]] = 0.9
+    depth[visible[2]] = 0.8
+    hidden, rates = state_rates({"depth": depth}, {"ground_truth": truth, "target_index": 0})
+    assert not hidden
+    assert rates == {"highest (dig=highest)": 0.0, "largest unoccluded (dig=largest)": 1.0, "random": 0.5}
+    visible[0] = False  # wholly hidden now
+    truth.occlusion = occlusion_status(visible, amodal & ~visible)
+    truth.occluded = amodal & ~visible
+    assert state_rates({"depth": depth}, {"ground_truth": truth, "target_index": 0})[0]
+
+
+def test_dig_rules_prints_a_row_per_kind_of_target():
+    proc = _run("dig_rules.py", "--episodes", "3", "--seed", "1000")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "| hidden entirely |" in proc.stdout and "| partly visible |" in proc.stdout
+    assert "| all | 3 |" in proc.stdout

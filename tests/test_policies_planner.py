@@ -132,6 +132,36 @@ def test_a_target_not_perceived_makes_the_planner_pick_the_highest():
     assert picked("greedy", boxes) == "Y"
 
 
+def test_the_largest_dig_rule_takes_the_largest_unoccluded_object():
+    """No target seen. X (small, highest), Y (large, lower), Z (largest of all, but under W):
+    highest digs X; largest digs Y, the largest object nothing covers."""
+    boxes = [Box("X", 1, 5, 15, 5, 15, 0, 0.80), Box("Y", 2, 5, 45, 25, 55, 0, 0.90),
+             Box("Z", 3, 5, 55, 60, 98, 0, 0.95), Box("W", 4, 20, 40, 70, 90, 1, 0.85)]
+    _, perceived, _ = render(boxes)
+    assert perceived.status.occluders(2) == [3]
+    assert picked("occlusion", boxes) == "X"
+    assert picked("occlusion", boxes, OcclusionPolicy(dig="largest")) == "Y"
+    assert picked("occlusion", boxes, make_policy("occlusion:dig=largest")) == "Y"
+    assert picked("greedy", boxes) == "X"  # the baselines keep digging the highest
+
+
+def test_the_largest_dig_rule_falls_back_to_occluded_objects_and_leaves_a_seen_target_alone():
+    from pilepick.policies.base import largest_free
+    # A (large) lies under B's corner; C (medium) apart; B small on top
+    boxes = [Box("A", 1, 5, 55, 5, 50, 0, 0.9), Box("B", 2, 5, 30, 35, 60, 1, 0.8),
+             Box("C", 3, 10, 40, 65, 95, 0, 0.9)]
+    _, perceived, _ = render(boxes)
+    assert perceived.status.occluders(0) == [1]
+    assert largest_free(perceived) == 2                 # of the free B and C, the larger
+    assert largest_free(perceived, among=[0]) == 0      # only occluded ones asked for: the largest of them
+    assert largest_free(perceived, among=[]) is None
+    # a seen target under A is still dug out through A, whatever the rule
+    chained = chain(dict(T=0.80, A=0.90, B=0.88, C=0.86, D=0.70))[:2]
+    assert picked("occlusion", chained, OcclusionPolicy(dig="largest")) == "A"
+    with pytest.raises(InvalidArgumentError, match="dig must be one of"):
+        OcclusionPolicy(dig="deepest")
+
+
 def test_a_fully_buried_target_is_dug_out_through_its_occluder():
     """The oracle reports a target with no visible pixel: its occluder is picked, not the highest."""
     boxes = [Box("T", TARGET, 20, 30, 20, 30, 0, 0.95), Box("A", 1, 10, 40, 10, 40, 1, 0.9),

@@ -18,6 +18,10 @@ from pilepick.policies.pixels import SURFACES, depth_image, highest_mask, pick_p
 #: Default of :func:`~pilepick.policies.pixels.pick_pixel`'s ``surface`` for every policy.
 DEFAULT_SURFACE = "top"
 
+#: How :class:`OcclusionPolicy` digs while it does not see the target: the highest object
+#: (:func:`highest`), or the largest one that nothing occludes (:func:`largest_free`).
+DIG_RULES = ("highest", "largest")
+
 
 class Policy(ABC):
     """Chooses which object to pick next.
@@ -146,6 +150,20 @@ def highest(perceived: Perceived, depth: np.ndarray, among: list[int] | None = N
     return None if best is None else among[best]
 
 
+def largest_free(perceived: Perceived, among: list[int] | None = None) -> int | None:
+    """The instance with the most visible pixels among those with no occluder in the perceived
+    occlusion graph (among all of them when each has one), or None when none has a visible pixel.
+
+    A dig rule for a target that is not seen: a large object on top of the pile covers the most of
+    what lies under it (``python benchmarks/dig_rules.py`` measures how often each rule removes a
+    true obstacle of the target).
+    """
+    seen = visible_instances(perceived)
+    among = seen if among is None else [k for k in among if k in seen]
+    free = [k for k in among if not perceived.status.occluders(k)] or among
+    return max(free, key=lambda k: int(np.count_nonzero(perceived.instances[k].visible)), default=None)
+
+
 def target_instance(observation: dict, perceived: Perceived, visible_only: bool = True) -> int | None:
     """The most confident instance of the target class (with visible pixels, unless
     ``visible_only`` is False: an oracle also reports buried objects), or None."""
@@ -194,11 +212,13 @@ class OcclusionPolicy(Policy):
     r(j over target) >= the status's threshold, 0.1 by default), pick an obstacle: among the
     target's ancestors in the graph (occluders, their occluders, ... up to ``max_depth`` levels, as
     the authors' code), one that nothing occludes, the highest first; then the target.
-    When the target is not perceived at all (or is buried with no known occluder), pick the
-    highest object.
+    When the target is not perceived at all (or is buried with no known occluder), dig: pick by
+    the ``dig`` rule.
 
     Args:
         max_depth: Recursion depth of the obstacle search (the authors' code uses 3).
+        dig: :data:`DIG_RULES`: ``"highest"`` (default), the highest object, or ``"largest"``,
+            the largest object with no perceived occluder (:func:`largest_free`).
         target_gate: when given, the target counts as occluded only if its own occlusion ratio
             (occluded / amodal area) is at least this (the paper's demo: 0.3; the authors'
             code: 0.1); below it, the target is picked although it has occluders.
@@ -207,25 +227,31 @@ class OcclusionPolicy(Policy):
 
     name = "occlusion"
 
-    def __init__(self, max_depth: int = 3, target_gate: float | None = None, **options: object) -> None:
+    def __init__(self, max_depth: int = 3, target_gate: float | None = None, dig: str = "highest",
+                 **options: object) -> None:
         super().__init__(**options)  # type: ignore[arg-type]
+        if dig not in DIG_RULES:
+            raise InvalidArgumentError(f"dig must be one of {DIG_RULES}, got {dig!r}")
         if isinstance(max_depth, bool) or not isinstance(max_depth, int) or max_depth < 1:
             raise InvalidArgumentError(f"max_depth {max_depth!r} must be an int >= 1")
         if target_gate is not None and not 0.0 <= target_gate <= 1.0:
             raise InvalidArgumentError(f"target_gate {target_gate!r} must be in [0, 1] or None")
-        self.max_depth, self.target_gate = max_depth, target_gate
+        self.max_depth, self.target_gate, self.dig = max_depth, target_gate, dig
+
+    def _dig(self, perceived: Perceived, depth: np.ndarray) -> int | None:
+        return highest(perceived, depth) if self.dig == "highest" else largest_free(perceived)
 
     def choose(self, observation: dict, perceived: Perceived) -> int | None:
         depth = depth_image(observation)
         target = target_instance(observation, perceived, visible_only=False)
         if target is None:
-            return highest(perceived, depth)
+            return self._dig(perceived, depth)
         status = perceived.status
         ancestors = status.ancestors(target, max_depth=self.max_depth)
         if self.target_gate is not None and perceived.instances[target].occlusion_ratio < self.target_gate:
             ancestors = []
         if not ancestors:
-            return target if perceived.instances[target].visible.any() else highest(perceived, depth)
+            return target if perceived.instances[target].visible.any() else self._dig(perceived, depth)
         free = [k for k in ancestors if not status.occluders(k)]
         return highest(perceived, depth, among=free or ancestors)
 
@@ -234,7 +260,7 @@ POLICIES: dict[str, type[Policy]] = {p.name: p for p in (RandomPolicy, GreedyPol
 
 #: Options a policy spec may set, with their parsers (see :func:`make_policy`).
 POLICY_OPTIONS = {"surface": str, "filters": lambda v: v.lower() in ("1", "true", "yes", "on"),
-                  "max_depth": int, "target_gate": float}
+                  "max_depth": int, "target_gate": float, "dig": str}
 
 
 def parse_policy_spec(spec: str) -> tuple[str, dict[str, object]]:
@@ -258,8 +284,8 @@ def parse_policy_spec(spec: str) -> tuple[str, dict[str, object]]:
 
 def make_policy(spec: str) -> Policy:
     """A policy by name, one of ``random``, ``greedy``, ``height``, ``occlusion``, optionally with
-    options: ``"occlusion:surface=top,filters=1,target_gate=0.3,max_depth=3"`` (``surface`` and
-    ``filters`` for every policy, ``max_depth`` and ``target_gate`` for ``occlusion``)."""
+    options: ``"occlusion:surface=top,filters=1,target_gate=0.3,max_depth=3,dig=largest"`` (``surface``
+    and ``filters`` for every policy, ``max_depth``, ``target_gate`` and ``dig`` for ``occlusion``)."""
     name, options = parse_policy_spec(spec)
     try:
         policy = POLICIES[name](**options)
