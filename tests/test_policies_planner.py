@@ -126,9 +126,10 @@ def test_greedy_picks_the_visible_target_the_planner_its_obstacle():
     assert picked("occlusion", boxes) == "A"
 
 
-def test_a_target_not_perceived_makes_the_planner_pick_the_highest():
-    boxes = [Box("X", 1, 10, 40, 10, 40, 0, 0.9), Box("Y", 2, 10, 40, 60, 90, 0, 0.8)]
-    assert picked("occlusion", boxes) == "Y"
+def test_a_target_not_perceived_makes_the_planner_dig_the_largest_and_greedy_the_highest():
+    boxes = [Box("X", 1, 5, 45, 5, 45, 0, 0.9), Box("Y", 2, 10, 40, 60, 90, 0, 0.8)]  # X larger, Y higher
+    assert picked("occlusion", boxes) == "X"
+    assert picked("occlusion", boxes, OcclusionPolicy(dig="highest")) == "Y"
     assert picked("greedy", boxes) == "Y"
 
 
@@ -139,9 +140,9 @@ def test_the_largest_dig_rule_takes_the_largest_unoccluded_object():
              Box("Z", 3, 5, 55, 60, 98, 0, 0.95), Box("W", 4, 20, 40, 70, 90, 1, 0.85)]
     _, perceived, _ = render(boxes)
     assert perceived.status.occluders(2) == [3]
-    assert picked("occlusion", boxes) == "X"
+    assert picked("occlusion", boxes) == "Y"  # the default
     assert picked("occlusion", boxes, OcclusionPolicy(dig="largest")) == "Y"
-    assert picked("occlusion", boxes, make_policy("occlusion:dig=largest")) == "Y"
+    assert picked("occlusion", boxes, make_policy("occlusion:dig=highest")) == "X"
     assert picked("greedy", boxes) == "X"  # the baselines keep digging the highest
 
 
@@ -191,15 +192,15 @@ def test_max_depth_below_one_is_refused():
         OcclusionPolicy(max_depth=0)
 
 
-def test_a_target_hidden_by_nothing_perceived_makes_the_planner_dig_the_highest():
+def test_a_target_hidden_by_nothing_perceived_makes_the_planner_dig():
     """The oracle reports a target with no visible pixel and no occluder (e.g. hidden under
-    something perception missed): no ancestor to pick, so the highest object."""
+    something perception missed): no ancestor to pick, so it digs (dig=highest: the highest object)."""
     obs, perceived, names = render([Box("X", 1, 10, 40, 10, 40, 0, 0.9), Box("Y", 2, 10, 40, 60, 90, 0, 0.8)])
     hidden = perceived_from_masks(np.array([1, 2, TARGET]), np.ones(3),
                                   np.array([i.visible for i in perceived.instances] + [np.zeros((H, W), bool)]),
                                   np.array([i.occluded for i in perceived.instances] + [Box(
                                       "T", TARGET, 45, 55, 10, 20, 0, 1.0).amodal()]))
-    row, col = make_policy("occlusion").act(obs, hidden)
+    row, col = make_policy("occlusion:dig=highest").act(obs, hidden)
     assert hidden.instances[1].visible[row, col]  # Y, the highest
 
 

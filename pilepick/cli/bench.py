@@ -14,8 +14,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=int, default=40, help="episodes per policy (default 40)")
     p.add_argument("--policies", type=str, default="random,greedy,height,occlusion",
                    help="comma-separated policies (default random,greedy,height,occlusion), each optionally "
-                        "with options: occlusion:surface=top,filters=1,target_gate=0.3,max_depth=3 "
-                        "(surface median|top and filters for every policy)")
+                        "with options: occlusion:surface=top,filters=1,target_gate=0.3,max_depth=3,dig=largest "
+                        "(surface median|top and filters for every policy; dig highest|largest: what the "
+                        "occlusion policy picks while it does not see the target)")
     p.add_argument("--perception", type=str, default="oracle",
                    help="a registered perception (pilepick.perception.PERCEPTIONS): oracle: exact masks (default); "
                         "relook: the learned segmenter on RGB")

@@ -18,9 +18,13 @@ from pilepick.policies.pixels import SURFACES, depth_image, highest_mask, pick_p
 #: Default of :func:`~pilepick.policies.pixels.pick_pixel`'s ``surface`` for every policy.
 DEFAULT_SURFACE = "top"
 
-#: How :class:`OcclusionPolicy` digs while it does not see the target: the highest object
-#: (:func:`highest`), or the largest one that nothing occludes (:func:`largest_free`).
-DIG_RULES = ("highest", "largest")
+#: How :class:`OcclusionPolicy` digs while it does not see the target: the largest object that
+#: nothing occludes (:func:`largest_free`), or the highest object (:func:`highest`).
+DIG_RULES = ("largest", "highest")
+
+#: Default of ``OcclusionPolicy(dig=...)``. Chosen on the validation episodes 1000-1159 (relook
+#: perception, the README's table): it removes a true obstacle more often than the highest object.
+DEFAULT_DIG = "largest"
 
 
 class Policy(ABC):
@@ -213,12 +217,13 @@ class OcclusionPolicy(Policy):
     target's ancestors in the graph (occluders, their occluders, ... up to ``max_depth`` levels, as
     the authors' code), one that nothing occludes, the highest first; then the target.
     When the target is not perceived at all (or is buried with no known occluder), dig: pick by
-    the ``dig`` rule.
+    the ``dig`` rule, the largest object nothing occludes by default.
 
     Args:
         max_depth: Recursion depth of the obstacle search (the authors' code uses 3).
-        dig: :data:`DIG_RULES`: ``"highest"`` (default), the highest object, or ``"largest"``,
-            the largest object with no perceived occluder (:func:`largest_free`).
+        dig: :data:`DIG_RULES`: ``"largest"`` (:data:`DEFAULT_DIG`), the largest object with no
+            perceived occluder (:func:`largest_free`), or ``"highest"``, the highest object (the
+            paper's planner as first built here).
         target_gate: when given, the target counts as occluded only if its own occlusion ratio
             (occluded / amodal area) is at least this (the paper's demo: 0.3; the authors'
             code: 0.1); below it, the target is picked although it has occluders.
@@ -227,7 +232,7 @@ class OcclusionPolicy(Policy):
 
     name = "occlusion"
 
-    def __init__(self, max_depth: int = 3, target_gate: float | None = None, dig: str = "highest",
+    def __init__(self, max_depth: int = 3, target_gate: float | None = None, dig: str = DEFAULT_DIG,
                  **options: object) -> None:
         super().__init__(**options)  # type: ignore[arg-type]
         if dig not in DIG_RULES:
