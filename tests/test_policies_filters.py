@@ -59,6 +59,33 @@ def test_target_gate_picks_a_slightly_occluded_target_directly():
     assert OcclusionPolicy(target_gate=0.3).choose(obs, perceived) == 1    # 0.15 < 0.3: the target
 
 
+def test_occluded_share_finds_the_occluder_of_a_target_whose_edge_is_too_weak():
+    """A predicted occluded mask of 5 % of the target, under an obstacle: below the graph's
+    0.1 inter-instance ratio, so no edge; occluded_share 0.04 takes the obstacle, 0.06 does not."""
+    target_amodal = _rect(5, 25, 5, 25)                            # 400 px
+    obstacle = _rect(0, 7, 13, 30)                                 # covers rows 5-6, cols 13-24 of it
+    hidden = target_amodal & obstacle                              # 24 px: ratio 0.06
+    hidden[6, 13:17] = False                                       # 20 px: ratio 0.05
+    perceived = _perceived([(2, 0.9, obstacle, np.zeros((H, W), bool)),
+                            (1, 0.9, target_amodal & ~obstacle, hidden),
+                            (3, 0.8, _rect(26, 30, 0, 40), np.zeros((H, W), bool))])
+    assert perceived.status.occluders(1) == [] and perceived.status.overlap[0, 1] == 20
+    depth = np.full((H, W), 1.0, np.float32)
+    depth[obstacle] = 0.9
+    obs = {"target": 1, "depth": depth[..., None]}
+    assert OcclusionPolicy().choose(obs, perceived) == 1                          # off: the target
+    assert OcclusionPolicy(occluded_share=0.04).choose(obs, perceived) == 0       # 0.05 >= 0.04: the obstacle
+    assert OcclusionPolicy(occluded_share=0.06).choose(obs, perceived) == 1
+    assert OcclusionPolicy(occluded_share=0.04).covering(perceived, 1) == [0]
+    assert make_policy("occlusion:occluded_share=0.04").occluded_share == 0.04
+    # nothing seen over the occluded part: nothing to clear, the target is picked
+    alone = _perceived([(1, 0.9, target_amodal & ~obstacle, hidden),
+                        (3, 0.8, _rect(26, 30, 0, 40), np.zeros((H, W), bool))])
+    assert OcclusionPolicy(occluded_share=0.04).choose(obs, alone) == 0
+    with pytest.raises(InvalidArgumentError, match="occluded_share"):
+        OcclusionPolicy(occluded_share=1.5)
+
+
 def test_policy_specs_parse_and_bad_ones_are_named():
     assert parse_policy_spec("occlusion:surface=top,filters=1,target_gate=0.3") == (
         "occlusion", {"surface": "top", "filters": True, "target_gate": 0.3})

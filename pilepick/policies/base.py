@@ -227,13 +227,18 @@ class OcclusionPolicy(Policy):
         target_gate: when given, the target counts as occluded only if its own occlusion ratio
             (occluded / amodal area) is at least this (the paper's demo: 0.3; the authors'
             code: 0.1); below it, the target is picked although it has occluders.
+        occluded_share: when given, a target with no occluder in the graph whose occlusion ratio
+            is at least this still counts as occluded, by the instance seen over most of its
+            occluded part (any overlap, below the graph's inter-instance threshold), and that
+            one's ancestors: a predicted occluded mask is often too small for an edge (see
+            :meth:`covering`).
         surface, filters: as :class:`Policy`.
     """
 
     name = "occlusion"
 
     def __init__(self, max_depth: int = 3, target_gate: float | None = None, dig: str = DEFAULT_DIG,
-                 **options: object) -> None:
+                 occluded_share: float | None = None, **options: object) -> None:
         super().__init__(**options)  # type: ignore[arg-type]
         if dig not in DIG_RULES:
             raise InvalidArgumentError(f"dig must be one of {DIG_RULES}, got {dig!r}")
@@ -241,7 +246,22 @@ class OcclusionPolicy(Policy):
             raise InvalidArgumentError(f"max_depth {max_depth!r} must be an int >= 1")
         if target_gate is not None and not 0.0 <= target_gate <= 1.0:
             raise InvalidArgumentError(f"target_gate {target_gate!r} must be in [0, 1] or None")
+        if occluded_share is not None and not 0.0 <= occluded_share <= 1.0:
+            raise InvalidArgumentError(f"occluded_share {occluded_share!r} must be in [0, 1] or None")
         self.max_depth, self.target_gate, self.dig = max_depth, target_gate, dig
+        self.occluded_share = occluded_share
+
+    def covering(self, perceived: Perceived, target: int) -> list[int]:
+        """Obstacles of a target the graph gives none: ``[j, j's ancestors...]`` with ``j`` the
+        instance whose visible mask covers most of the target's occluded mask, when the target's
+        occlusion ratio reaches ``occluded_share`` and some instance covers any of it; else []."""
+        status = perceived.status
+        if (self.occluded_share is None or status.occluded_area[target] == 0
+                or status.occlusion_ratio[target] < self.occluded_share or status.overlap[:, target].max() == 0):
+            return []
+        cover = int(np.argmax(status.overlap[:, target]))
+        above = status.ancestors(cover, max_depth=self.max_depth - 1)
+        return [cover, *(k for k in above if k != target)]
 
     def _dig(self, perceived: Perceived, depth: np.ndarray) -> int | None:
         return highest(perceived, depth) if self.dig == "highest" else largest_free(perceived)
@@ -252,7 +272,7 @@ class OcclusionPolicy(Policy):
         if target is None:
             return self._dig(perceived, depth)
         status = perceived.status
-        ancestors = status.ancestors(target, max_depth=self.max_depth)
+        ancestors = status.ancestors(target, max_depth=self.max_depth) or self.covering(perceived, target)
         if self.target_gate is not None and perceived.instances[target].occlusion_ratio < self.target_gate:
             ancestors = []
         if not ancestors:
@@ -265,7 +285,7 @@ POLICIES: dict[str, type[Policy]] = {p.name: p for p in (RandomPolicy, GreedyPol
 
 #: Options a policy spec may set, with their parsers (see :func:`make_policy`).
 POLICY_OPTIONS = {"surface": str, "filters": lambda v: v.lower() in ("1", "true", "yes", "on"),
-                  "max_depth": int, "target_gate": float, "dig": str}
+                  "max_depth": int, "target_gate": float, "dig": str, "occluded_share": float}
 
 
 def parse_policy_spec(spec: str) -> tuple[str, dict[str, object]]:
