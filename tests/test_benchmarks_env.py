@@ -65,3 +65,42 @@ def test_dig_rules_prints_a_row_per_kind_of_target():
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "| hidden entirely |" in proc.stdout and "| partly visible |" in proc.stdout
     assert "| all | 3 |" in proc.stdout
+
+
+def test_occluded_share_judges_each_choice_on_the_ground_truth():
+    import types
+
+    import numpy as np
+
+    sys.path.insert(0, str(BENCHMARKS))
+    from occluded_share import judge, matched_object
+
+    from pilepick.perception.base import perceived_from_masks
+    from pilepick.sim.occlusion import occlusion_status
+
+    h, w = 20, 30
+    amodal = np.zeros((3, h, w), bool)
+    amodal[0, 5:15, 2:12] = True     # the target, under A's corner
+    amodal[1, 2:8, 8:20] = True      # A
+    amodal[2, 10:18, 20:28] = True   # B, apart
+    visible = amodal.copy()
+    visible[0] &= ~amodal[1]
+    truth = types.SimpleNamespace(visible=visible, occlusion=occlusion_status(visible, amodal & ~visible))
+    # perceived in another order: B, target, A (A's mask a little too large)
+    wide_a = visible[1].copy()
+    wide_a[2:8, 20:22] = True
+    perceived = perceived_from_masks(np.array([2, 7, 1]), np.ones(3), np.array([visible[2], visible[0], wide_a]),
+                                     np.zeros((3, h, w), bool))
+    assert matched_object(wide_a, visible) == 1 and matched_object(np.zeros((h, w), bool), visible) == -1
+    assert judge(2, 1, perceived, truth, 0) == "cleared"      # A: a true obstacle
+    assert judge(0, 1, perceived, truth, 0) == "wrong"        # B
+    assert judge(1, 1, perceived, truth, 0) == "missed"       # the target while occluded
+    free = types.SimpleNamespace(visible=amodal, occlusion=occlusion_status(amodal, np.zeros_like(amodal)))
+    assert judge(0, 1, perceived, free, 0) == "false"
+    assert judge(1, 1, perceived, free, 0) is None
+
+
+def test_occluded_share_prints_a_row_per_threshold():
+    proc = _run("occluded_share.py", "--episodes", "1", "--seed", "1000", "--shares", "0.02,0.5")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "| off |" in proc.stdout and "| 0.02 |" in proc.stdout and "| 0.5 |" in proc.stdout

@@ -1,0 +1,103 @@
+"""When the planner would pick a perceived target that has no perceived occluder: is it truly
+occluded, and what would ``occluded_share`` do there? A table by threshold, on the ground truth.
+
+    python benchmarks/occluded_share.py --episodes 80 --seed 1000
+    python benchmarks/occluded_share.py --weights OUT/best.pt --shares 0.02,0.04,0.06
+
+Runs the benchmark's episodes (occluded targets, 10 objects, arm) with the occlusion-aware planner
+and a learned perception. At each state where the perceived target has no ancestor in the perceived
+graph (so the plain planner picks the target), it asks ``OcclusionPolicy(occluded_share=S)`` for
+each S and judges the choice on the ground truth of that moment:
+
+* the target truly occluded, and the option picks a true obstacle: **cleared**; another object:
+  **wrong**; the target anyway: **missed** (a premature target pick);
+* the target truly free, and the option picks something else: **false** (an unnecessary pick).
+
+**breaks** = wrong + missed + false: the picks at these states that break the order ("off" is the
+plain planner: every truly occluded target missed). A perceived instance is matched to the object
+holding most of its visible pixels.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+import pilepick  # noqa: F401  (MUJOCO_GL)
+from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
+from pilepick.perception.base import Perceived
+from pilepick.perception.registry import make_perception
+from pilepick.policies.base import OcclusionPolicy, target_instance
+
+OUTCOMES = ("cleared", "wrong", "missed", "false")
+
+
+def matched_object(mask: np.ndarray, truth_visible: np.ndarray) -> int:
+    """Index of the ground-truth object holding most of ``mask``'s pixels ((H, W) bool against
+    (N, H, W) bool), or -1 when it holds none."""
+    votes = (truth_visible & mask[None]).reshape(len(truth_visible), -1).sum(axis=1)
+    return int(np.argmax(votes)) if votes.size and votes.max() > 0 else -1
+
+
+def judge(choice: int | None, target: int, perceived: Perceived, truth, truth_target: int) -> str | None:
+    """The outcome (one of :data:`OUTCOMES`) of the option's choice at a state, or None when a truly
+    free target is picked (nothing breaks)."""
+    occluded = bool(truth.occlusion.occluders(truth_target))
+    if choice is None or choice == target:
+        return "missed" if occluded else None
+    if not occluded:
+        return "false"
+    obj = matched_object(perceived.instances[choice].visible, truth.visible)
+    return "cleared" if obj in truth.occlusion.ancestors(truth_target) else "wrong"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--perception", default="relook", help="a registered learned perception (default relook)")
+    parser.add_argument("--weights", default=None, help="its weights (default: the shipped ones)")
+    parser.add_argument("--shares", default="0.01,0.02,0.03,0.04,0.05,0.06,0.08",
+                        help="comma-separated occluded_share values to judge")
+    parser.add_argument("--episodes", type=int, default=80, help="episodes (default 80)")
+    parser.add_argument("--seed", type=int, default=1000, help="seed of episode 0 (default 1000: the tuning range)")
+    args = parser.parse_args()
+    shares = [float(s) for s in args.shares.split(",")]
+    options = {"threads": 1} if args.weights is None else {"threads": 1, "weights": args.weights}
+    perception = make_perception(args.perception, **options)
+    planner = OcclusionPolicy()
+    options_by_share = {s: OcclusionPolicy(occluded_share=s) for s in shares}
+    counts = {s: dict.fromkeys(OUTCOMES, 0) for s in ["off", *shares]}
+    states = occluded_states = 0
+    env = PilePickEnv(EnvConfig(num_objects=10, difficulty="occluded", robot="arm"))
+    try:
+        for episode in range(args.episodes):
+            seed = args.seed + episode
+            obs, info = env.reset(seed=seed)
+            planner.reset(seed)
+            done = False
+            while not done:
+                perceived = perception.perceive(obs, info)
+                target = target_instance(obs, perceived)
+                if target is not None and not perceived.status.ancestors(target, max_depth=planner.max_depth):
+                    truth, truth_target = info["ground_truth"], int(info["target_index"])
+                    states += 1
+                    occluded_states += bool(truth.occlusion.occluders(truth_target))
+                    for share, policy in [("off", planner), *options_by_share.items()]:
+                        outcome = judge(policy.choose(obs, perceived), target, perceived, truth, truth_target)
+                        if outcome is not None:
+                            counts[share][outcome] += 1
+                obs, _, terminated, truncated, info = env.step(planner.act(obs, perceived))
+                done = terminated or truncated
+    finally:
+        env.close()
+    print(f"episodes {args.seed}-{args.seed + args.episodes - 1}: {states} states where the planner would pick the "
+          f"perceived target with no perceived occluder; {occluded_states} of them truly occluded\n")
+    print("| occluded_share | cleared | wrong | missed | false | breaks |")
+    print("|---|---|---|---|---|---|")
+    for share, c in counts.items():
+        print(f"| {share} | {c['cleared']} | {c['wrong']} | {c['missed']} | {c['false']} | "
+              f"{c['wrong'] + c['missed'] + c['false']} |")
+
+
+if __name__ == "__main__":
+    main()
