@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -36,3 +39,34 @@ def add_segmenter_data_options(parser: argparse.ArgumentParser, max_images: int)
     parser.add_argument("--data", default="out/weights_data/sim", help="dataset folder (default out/weights_data/sim)")
     parser.add_argument("--split", default="val", help="split (default val)")
     parser.add_argument("--max-images", type=int, default=max_images, help=f"first N images (default {max_images})")
+
+
+@dataclass
+class Step:
+    """One pick of a rollout: the state before it (``observation``, ``info``: the ground truth it is
+    judged on), what perception made of it, the action, and the env's ``info`` after it."""
+
+    seed: int
+    observation: dict
+    info: dict
+    perceived: Any
+    action: np.ndarray
+    next_info: dict
+    done: bool  # the episode ended with this pick (``next_info["scores"]`` are final)
+
+
+def rollout(env: Any, perception: Any, policy: Any, first_seed: int, episodes: int) -> Iterator[Step]:
+    """Episodes ``first_seed``, ``first_seed + 1``, ... of ``env`` with ``policy`` acting on
+    ``perception``, pick by pick (the policy is reset with each episode's seed)."""
+    for episode in range(episodes):
+        seed = first_seed + episode
+        obs, info = env.reset(seed=seed)
+        policy.reset(seed)
+        done = False
+        while not done:
+            perceived = perception.perceive(obs, info)
+            action = policy.act(obs, perceived)
+            next_obs, _, terminated, truncated, next_info = env.step(action)
+            done = bool(terminated or truncated)
+            yield Step(seed, obs, info, perceived, action, next_info, done)
+            obs, info = next_obs, next_info

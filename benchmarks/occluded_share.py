@@ -25,6 +25,7 @@ import argparse
 import numpy as np
 
 import pilepick  # noqa: F401  (MUJOCO_GL)
+from common import rollout  # benchmarks/common.py
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.perception.base import Perceived
 from pilepick.perception.registry import make_perception
@@ -70,24 +71,18 @@ def main() -> None:
     states = occluded_states = 0
     env = PilePickEnv(EnvConfig(num_objects=10, difficulty="occluded", robot="arm"))
     try:
-        for episode in range(args.episodes):
-            seed = args.seed + episode
-            obs, info = env.reset(seed=seed)
-            planner.reset(seed)
-            done = False
-            while not done:
-                perceived = perception.perceive(obs, info)
-                target = target_instance(obs, perceived)
-                if target is not None and not perceived.status.ancestors(target, max_depth=planner.max_depth):
-                    truth, truth_target = info["ground_truth"], int(info["target_index"])
-                    states += 1
-                    occluded_states += bool(truth.occlusion.occluders(truth_target))
-                    for share, policy in [("off", planner), *options_by_share.items()]:
-                        outcome = judge(policy.choose(obs, perceived), target, perceived, truth, truth_target)
-                        if outcome is not None:
-                            counts[share][outcome] += 1
-                obs, _, terminated, truncated, info = env.step(planner.act(obs, perceived))
-                done = terminated or truncated
+        for step in rollout(env, perception, planner, args.seed, args.episodes):
+            obs, perceived = step.observation, step.perceived
+            target = target_instance(obs, perceived)
+            if target is None or perceived.status.ancestors(target, max_depth=planner.max_depth):
+                continue
+            truth, truth_target = step.info["ground_truth"], int(step.info["target_index"])
+            states += 1
+            occluded_states += bool(truth.occlusion.occluders(truth_target))
+            for share, policy in [("off", planner), *options_by_share.items()]:
+                outcome = judge(policy.choose(obs, perceived), target, perceived, truth, truth_target)
+                if outcome is not None:
+                    counts[share][outcome] += 1
     finally:
         env.close()
     print(f"episodes {args.seed}-{args.seed + args.episodes - 1}: {states} states where the planner would pick the "

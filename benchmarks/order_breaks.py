@@ -34,6 +34,7 @@ import collections
 import numpy as np
 
 import pilepick  # noqa: F401  (MUJOCO_GL)
+from common import rollout  # benchmarks/common.py
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.env.scoring import judge_pick
 from pilepick.perception.registry import make_perception
@@ -68,24 +69,16 @@ def main() -> None:
     causes: collections.Counter[str] = collections.Counter()
     picks = successes = in_order = 0
     try:
-        for episode in range(args.episodes):
-            seed = args.seed + episode
-            obs, info = env.reset(seed=seed)
-            policy.reset(seed)
-            done = False
-            while not done:
-                perceived = perception.perceive(obs, info)
-                action = policy.act(obs, perceived)
-                before = info  # the ground truth the pick is judged on
-                obs, _, terminated, truncated, info = env.step(action)
-                done = terminated or truncated
-                cause = _judge(before, int(obs["target"]), perceived, action, info["pick"])
-                picks += 1
-                if cause is not None:
-                    causes[cause] += 1
-            scores = info["scores"]
-            successes += bool(scores["success"])
-            in_order += bool(scores["order_correct"])
+        for step in rollout(env, perception, policy, args.seed, args.episodes):
+            cause = _judge(step.info, int(step.observation["target"]), step.perceived, step.action,
+                           step.next_info["pick"])
+            picks += 1
+            if cause is not None:
+                causes[cause] += 1
+            if step.done:
+                scores = step.next_info["scores"]
+                successes += bool(scores["success"])
+                in_order += bool(scores["order_correct"])
     finally:
         env.close()
     breaking = sum(causes.values())
