@@ -310,7 +310,8 @@ def parse_policy_spec(spec: str) -> tuple[str, dict[str, object]]:
 def make_policy(spec: str) -> Policy:
     """A policy by name, one of ``random``, ``greedy``, ``height``, ``occlusion``, optionally with
     options: ``"occlusion:surface=top,filters=1,target_gate=0.3,max_depth=3,dig=largest"`` (``surface``
-    and ``filters`` for every policy, ``max_depth``, ``target_gate`` and ``dig`` for ``occlusion``)."""
+    and ``filters`` for every policy, ``max_depth``, ``target_gate``, ``dig`` and ``occluded_share`` for
+    ``occlusion``)."""
     name, options = parse_policy_spec(spec)
     try:
         policy = POLICIES[name](**options)
