@@ -63,8 +63,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1000, help="seed of episode 0 (default 1000: the tuning range)")
     args = parser.parse_args()
     shares = [float(s) for s in args.shares.split(",")]
-    options = {"threads": 1} if args.weights is None else {"threads": 1, "weights": args.weights}
-    perception = make_perception(args.perception, **options)
+    perception = make_perception(args.perception, threads=1, weights=args.weights)
     planner = OcclusionPolicy()
     options_by_share = {s: OcclusionPolicy(occluded_share=s) for s in shares}
     counts = {s: dict.fromkeys(OUTCOMES, 0) for s in ["off", *shares]}

@@ -162,10 +162,10 @@ def largest_free(perceived: Perceived, among: list[int] | None = None) -> int | 
     what lies under it (``python benchmarks/dig_rules.py`` measures how often each rule removes a
     true obstacle of the target).
     """
-    seen = visible_instances(perceived)
-    among = seen if among is None else [k for k in among if k in seen]
+    area = perceived.status.visible_area
+    among = [k for k in (range(len(area)) if among is None else among) if area[k] > 0]
     free = [k for k in among if not perceived.status.occluders(k)] or among
-    return max(free, key=lambda k: int(np.count_nonzero(perceived.instances[k].visible)), default=None)
+    return max(free, key=lambda k: int(area[k]), default=None)
 
 
 def target_instance(observation: dict, perceived: Perceived, visible_only: bool = True) -> int | None:
