@@ -67,13 +67,13 @@ def test_dig_rules_prints_a_row_per_kind_of_target():
     assert "| all | 3 |" in proc.stdout
 
 
-def test_occluded_share_judges_each_choice_on_the_ground_truth():
+def test_unseen_occluders_judges_each_choice_on_the_ground_truth():
     import types
 
     import numpy as np
 
     sys.path.insert(0, str(BENCHMARKS))
-    from occluded_share import judge, matched_object
+    from unseen_occluders import judge, matched_object
 
     from pilepick.perception.base import perceived_from_masks
     from pilepick.sim.occlusion import occlusion_status
@@ -100,7 +100,9 @@ def test_occluded_share_judges_each_choice_on_the_ground_truth():
     assert judge(1, 1, perceived, free, 0) is None
 
 
-def test_occluded_share_prints_a_row_per_threshold():
-    proc = _run("occluded_share.py", "--episodes", "1", "--seed", "1000", "--shares", "0.02,0.5")
+def test_unseen_occluders_prints_a_row_per_option():
+    proc = _run("unseen_occluders.py", "--episodes", "1", "--seed", "1000", "--shares", "0.02,0.5",
+                "--policies", "occlusion:border_rise=0.01,border_pixels=5")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "| off |" in proc.stdout and "| 0.02 |" in proc.stdout and "| 0.5 |" in proc.stdout
+    assert "| occlusion:border_rise=0.01,border_pixels=5 |" in proc.stdout

@@ -1,13 +1,15 @@
 """When the planner would pick a perceived target that has no perceived occluder: is it truly
-occluded, and what would ``occluded_share`` do there? A table by threshold, on the ground truth.
+occluded, and what would a planner option do there? A table by option, on the ground truth.
 
-    python benchmarks/occluded_share.py --episodes 80 --seed 1000
-    python benchmarks/occluded_share.py --weights OUT/best.pt --shares 0.02,0.04,0.06
+    python benchmarks/unseen_occluders.py --episodes 80 --seed 1000
+    python benchmarks/unseen_occluders.py --weights OUT/best.pt --shares 0.02,0.04,0.06
+    python benchmarks/unseen_occluders.py --shares "" --policies occlusion:border_rise=0.01,border_pixels=25
 
 Runs the benchmark's episodes (occluded targets, 10 objects, arm) with the occlusion-aware planner
 and a learned perception. At each state where the perceived target has no ancestor in the perceived
-graph (so the plain planner picks the target), it asks ``OcclusionPolicy(occluded_share=S)`` for
-each S and judges the choice on the ground truth of that moment:
+graph (so the plain planner picks the target), it asks each option (``OcclusionPolicy
+(occluded_share=S)`` for each S of ``--shares``, and each policy spec of ``--policies``) for its
+choice and judges it on the ground truth of that moment:
 
 * the target truly occluded, and the option picks a true obstacle: **cleared**; another object:
   **wrong**; the target anyway: **missed** (a premature target pick);
@@ -29,7 +31,7 @@ from common import rollout  # benchmarks/common.py
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.perception.base import Perceived
 from pilepick.perception.registry import make_perception
-from pilepick.policies.base import OcclusionPolicy, target_instance
+from pilepick.policies.base import OcclusionPolicy, make_policy, split_policy_list, target_instance
 
 OUTCOMES = ("cleared", "wrong", "missed", "false")
 
@@ -59,14 +61,22 @@ def main() -> None:
     parser.add_argument("--weights", default=None, help="its weights (default: the shipped ones)")
     parser.add_argument("--shares", default="0.01,0.02,0.03,0.04,0.05,0.06,0.08",
                         help="comma-separated occluded_share values to judge")
+    parser.add_argument("--policies", default="",
+                        help="occlusion-policy specs to judge as well, comma-separated (e.g. "
+                             "occlusion:border_rise=0.01,border_pixels=25)")
     parser.add_argument("--episodes", type=int, default=80, help="episodes (default 80)")
     parser.add_argument("--seed", type=int, default=1000, help="seed of episode 0 (default 1000: the tuning range)")
     args = parser.parse_args()
-    shares = [float(s) for s in args.shares.split(",")]
+    shares = [float(s) for s in args.shares.split(",") if s.strip()]
     perception = make_perception(args.perception, threads=1, weights=args.weights)
     planner = OcclusionPolicy()
-    options_by_share = {s: OcclusionPolicy(occluded_share=s) for s in shares}
-    counts = {s: dict.fromkeys(OUTCOMES, 0) for s in ["off", *shares]}
+    options: dict[object, OcclusionPolicy] = {s: OcclusionPolicy(occluded_share=s) for s in shares}
+    for spec in split_policy_list(args.policies):
+        policy = make_policy(spec)
+        if not isinstance(policy, OcclusionPolicy):
+            parser.error(f"--policies takes occlusion-policy specs, got {spec!r}")
+        options[spec] = policy
+    counts = {s: dict.fromkeys(OUTCOMES, 0) for s in ["off", *options]}
     states = occluded_states = 0
     env = PilePickEnv(EnvConfig(num_objects=10, difficulty="occluded", robot="arm"))
     try:
@@ -78,7 +88,7 @@ def main() -> None:
             truth, truth_target = step.info["ground_truth"], int(step.info["target_index"])
             states += 1
             occluded_states += bool(truth.occlusion.occluders(truth_target))
-            for share, policy in [("off", planner), *options_by_share.items()]:
+            for share, policy in [("off", planner), *options.items()]:
                 outcome = judge(policy.choose(obs, perceived), target, perceived, truth, truth_target)
                 if outcome is not None:
                     counts[share][outcome] += 1
@@ -86,7 +96,7 @@ def main() -> None:
         env.close()
     print(f"episodes {args.seed}-{args.seed + args.episodes - 1}: {states} states where the planner would pick the "
           f"perceived target with no perceived occluder; {occluded_states} of them truly occluded\n")
-    print("| occluded_share | cleared | wrong | missed | false | breaks |")
+    print("| option | cleared | wrong | missed | false | breaks |")
     print("|---|---|---|---|---|---|")
     for share, c in counts.items():
         print(f"| {share} | {c['cleared']} | {c['wrong']} | {c['missed']} | {c['false']} | "
