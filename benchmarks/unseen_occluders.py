@@ -3,7 +3,7 @@ occluded, and what would a planner option do there? A table by option, on the gr
 
     python benchmarks/unseen_occluders.py --episodes 80 --seed 1000
     python benchmarks/unseen_occluders.py --weights OUT/best.pt --shares 0.02,0.04,0.06
-    python benchmarks/unseen_occluders.py --shares "" --policies occlusion:border_rise=0.01,border_pixels=25
+    python benchmarks/unseen_occluders.py --shares "" --policies occlusion:occluded_share=0.04,target_gate=0.3
 
 Runs the benchmark's episodes (occluded targets, 10 objects, arm) with the occlusion-aware planner
 and a learned perception. At each state where the perceived target has no ancestor in the perceived
@@ -63,7 +63,7 @@ def main() -> None:
                         help="comma-separated occluded_share values to judge")
     parser.add_argument("--policies", default="",
                         help="occlusion-policy specs to judge as well, comma-separated (e.g. "
-                             "occlusion:border_rise=0.01,border_pixels=25)")
+                             "occlusion:occluded_share=0.04,target_gate=0.3)")
     parser.add_argument("--episodes", type=int, default=80, help="episodes (default 80)")
     parser.add_argument("--seed", type=int, default=1000, help="seed of episode 0 (default 1000: the tuning range)")
     args = parser.parse_args()

@@ -102,7 +102,7 @@ def test_unseen_occluders_judges_each_choice_on_the_ground_truth():
 
 def test_unseen_occluders_prints_a_row_per_option():
     proc = _run("unseen_occluders.py", "--episodes", "1", "--seed", "1000", "--shares", "0.02,0.5",
-                "--policies", "occlusion:border_rise=0.01,border_pixels=5")
+                "--policies", "occlusion:occluded_share=0.04,target_gate=0.3")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "| off |" in proc.stdout and "| 0.02 |" in proc.stdout and "| 0.5 |" in proc.stdout
-    assert "| occlusion:border_rise=0.01,border_pixels=5 |" in proc.stdout
+    assert "| occlusion:occluded_share=0.04,target_gate=0.3 |" in proc.stdout

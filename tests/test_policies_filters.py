@@ -86,31 +86,6 @@ def test_occluded_share_finds_the_occluder_of_a_target_whose_edge_is_too_weak():
         OcclusionPolicy(occluded_share=1.5)
 
 
-def test_border_rise_clears_an_occluder_standing_over_the_targets_edge():
-    """No predicted occluded mask at all: the obstacle next to the target stands 5 cm above it
-    (an occluding edge in depth), a lower neighbour does not; border_rise takes the obstacle."""
-    empty = np.zeros((H, W), bool)
-    target, obstacle, lower = _rect(5, 25, 5, 25), _rect(5, 25, 25, 32), _rect(5, 25, 0, 5)
-    perceived = _perceived([(2, 0.9, obstacle, empty), (1, 0.9, target, empty), (3, 0.8, lower, empty)])
-    depth = np.full((H, W), 1.0, np.float32)
-    depth[target], depth[obstacle], depth[lower] = 0.95, 0.90, 0.98
-    obs = {"target": 1, "depth": depth[..., None]}
-    assert OcclusionPolicy().choose(obs, perceived) == 1                                  # off: the target
-    assert OcclusionPolicy(border_rise=0.01).choose(obs, perceived) == 0                  # 80 px, 5 cm higher
-    assert OcclusionPolicy(border_rise=0.01, border_pixels=81).choose(obs, perceived) == 1
-    assert OcclusionPolicy(border_rise=0.06).choose(obs, perceived) == 1                  # not 6 cm higher
-    assert OcclusionPolicy(border_rise=0.01).bordering(perceived, 1, depth) == [0]
-    spec = make_policy("occlusion:border_rise=0.01,border_pixels=40")
-    assert (spec.border_rise, spec.border_pixels) == (0.01, 40)
-    # the higher pixels are nobody's: nothing perceived to clear, the target is picked
-    alone = _perceived([(1, 0.9, target, empty), (3, 0.8, lower, empty)])
-    assert OcclusionPolicy(border_rise=0.01).choose(obs, alone) == 0
-    with pytest.raises(InvalidArgumentError, match="border_rise"):
-        OcclusionPolicy(border_rise=-0.01)
-    with pytest.raises(InvalidArgumentError, match="border_pixels"):
-        OcclusionPolicy(border_rise=0.01, border_pixels=0)
-
-
 def test_policy_specs_parse_and_bad_ones_are_named():
     assert parse_policy_spec("occlusion:surface=top,filters=1,target_gate=0.3") == (
         "occlusion", {"surface": "top", "filters": True, "target_gate": 0.3})

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pilepick.errors import InvalidArgumentError
-from pilepick.policies.pixels import higher_border, pick_pixel, top_depth, unexplained_regions
+from pilepick.policies.pixels import pick_pixel, top_depth, unexplained_regions
 
 
 def test_pick_pixel_is_the_centre_of_a_flat_top():
@@ -103,32 +103,3 @@ def test_median_surface_ignores_a_spill_onto_a_higher_neighbour():
 def test_surface_must_be_known():
     with pytest.raises(InvalidArgumentError, match="surface"):
         pick_pixel(np.ones((4, 4), bool), np.ones((4, 4)), surface="lowest")
-
-
-def test_higher_border_is_the_band_beside_the_mask_that_stands_above_it():
-    depth = np.full((40, 40), 1.0, np.float32)
-    visible = np.zeros((40, 40), bool)
-    visible[10:30, 10:30] = True
-    depth[visible] = 0.95
-    depth[10:30, 30:36] = 0.90                      # 5 cm higher on the right
-    depth[10:30, 4:10] = 0.99                       # lower on the left
-    depth[12, 8] = np.nan                           # a hole in the depth never counts
-    higher = higher_border(visible, depth, rise=0.01, width_px=4)
-    assert not (higher & visible).any()
-    assert set(np.nonzero(higher)[1]) == {30, 31, 32, 33}    # the band of 4 px, right side only
-    assert np.count_nonzero(higher) == 80
-    assert not higher_border(visible, depth, rise=0.06).any()
-    # a tilted object's own slope is not a rise: the band beside its top is compared with its top
-    ramp = np.full((40, 40), 1.0, np.float32)
-    ramp[:, :] = 0.80 + 0.002 * np.arange(40)[None, :]  # 2 mm a pixel, rising to the left
-    assert not higher_border(visible, ramp, rise=0.01).any()
-
-
-def test_higher_border_bad_input():
-    visible = np.ones((4, 4), bool)
-    with pytest.raises(InvalidArgumentError, match="shapes"):
-        higher_border(visible, np.ones((4, 5)))
-    with pytest.raises(InvalidArgumentError, match="width_px"):
-        higher_border(visible, np.ones((4, 4)), width_px=0)
-    with pytest.raises(InvalidArgumentError, match="rise"):
-        higher_border(visible, np.ones((4, 4)), rise=float("nan"))

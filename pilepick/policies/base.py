@@ -13,8 +13,7 @@ import numpy as np
 from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perceived
 from pilepick.policies.filters import authors_filter
-from pilepick.policies.pixels import (SURFACES, depth_image, higher_border, highest_mask, pick_pixel,
-                                      unexplained_regions)
+from pilepick.policies.pixels import SURFACES, depth_image, highest_mask, pick_pixel, unexplained_regions
 
 #: Default of :func:`~pilepick.policies.pixels.pick_pixel`'s ``surface`` for every policy.
 DEFAULT_SURFACE = "top"
@@ -233,20 +232,13 @@ class OcclusionPolicy(Policy):
             occluded part (any overlap, below the graph's inter-instance threshold), and that
             one's ancestors: a predicted occluded mask is often too small for an edge (see
             :meth:`covering`).
-        border_rise: when given (metres), a target with no occluder in the graph still counts as
-            occluded when at least ``border_pixels`` pixels just outside its visible mask, in one
-            perceived instance, stand this much higher than the target beside them (an occluding
-            boundary in depth, :func:`~pilepick.policies.pixels.higher_border`): by that instance
-            and its ancestors (see :meth:`bordering`).
-        border_pixels: see ``border_rise``.
         surface, filters: as :class:`Policy`.
     """
 
     name = "occlusion"
 
     def __init__(self, max_depth: int = 3, target_gate: float | None = None, dig: str = DEFAULT_DIG,
-                 occluded_share: float | None = None, border_rise: float | None = None, border_pixels: int = 25,
-                 **options: object) -> None:
+                 occluded_share: float | None = None, **options: object) -> None:
         super().__init__(**options)  # type: ignore[arg-type]
         if dig not in DIG_RULES:
             raise InvalidArgumentError(f"dig must be one of {DIG_RULES}, got {dig!r}")
@@ -257,11 +249,7 @@ class OcclusionPolicy(Policy):
         if occluded_share is not None and not 0.0 <= occluded_share <= 1.0:
             raise InvalidArgumentError(f"occluded_share {occluded_share!r} must be in [0, 1] or None")
         self.max_depth, self.target_gate, self.dig = max_depth, target_gate, dig
-        if border_rise is not None and not 0.0 <= border_rise < 1.0:
-            raise InvalidArgumentError(f"border_rise {border_rise!r} must be in [0, 1) metres or None")
-        if isinstance(border_pixels, bool) or not isinstance(border_pixels, int) or border_pixels < 1:
-            raise InvalidArgumentError(f"border_pixels {border_pixels!r} must be an int >= 1")
-        self.occluded_share, self.border_rise, self.border_pixels = occluded_share, border_rise, border_pixels
+        self.occluded_share = occluded_share
 
     def covering(self, perceived: Perceived, target: int) -> list[int]:
         """Obstacles of a target the graph gives none: ``[j, j's ancestors...]`` with ``j`` the
@@ -275,22 +263,6 @@ class OcclusionPolicy(Policy):
         above = status.ancestors(cover, max_depth=self.max_depth - 1)
         return [cover, *(k for k in above if k != target)]
 
-    def bordering(self, perceived: Perceived, target: int, depth: np.ndarray) -> list[int]:
-        """Obstacles of a target the graph gives none, from depth: ``[j, j's ancestors...]`` with
-        ``j`` the instance holding most of the target's higher border
-        (:func:`~pilepick.policies.pixels.higher_border` at ``border_rise``), when it holds at least
-        ``border_pixels`` of them; else []."""
-        if self.border_rise is None or not perceived.instances[target].visible.any():
-            return []
-        higher = higher_border(perceived.instances[target].visible, depth, rise=self.border_rise)
-        votes = [0 if k == target else int(np.count_nonzero(inst.visible & higher))
-                 for k, inst in enumerate(perceived.instances)]
-        cover = int(np.argmax(votes))
-        if votes[cover] < self.border_pixels:
-            return []
-        above = perceived.status.ancestors(cover, max_depth=self.max_depth - 1)
-        return [cover, *(k for k in above if k != target)]
-
     def _dig(self, perceived: Perceived, depth: np.ndarray) -> int | None:
         return highest(perceived, depth) if self.dig == "highest" else largest_free(perceived)
 
@@ -300,8 +272,7 @@ class OcclusionPolicy(Policy):
         if target is None:
             return self._dig(perceived, depth)
         status = perceived.status
-        ancestors = (status.ancestors(target, max_depth=self.max_depth) or self.covering(perceived, target)
-                     or self.bordering(perceived, target, depth))
+        ancestors = status.ancestors(target, max_depth=self.max_depth) or self.covering(perceived, target)
         if self.target_gate is not None and perceived.instances[target].occlusion_ratio < self.target_gate:
             ancestors = []
         if not ancestors:
@@ -314,8 +285,7 @@ POLICIES: dict[str, type[Policy]] = {p.name: p for p in (RandomPolicy, GreedyPol
 
 #: Options a policy spec may set, with their parsers (see :func:`make_policy`).
 POLICY_OPTIONS = {"surface": str, "filters": lambda v: v.lower() in ("1", "true", "yes", "on"),
-                  "max_depth": int, "target_gate": float, "dig": str, "occluded_share": float,
-                  "border_rise": float, "border_pixels": int}
+                  "max_depth": int, "target_gate": float, "dig": str, "occluded_share": float}
 
 
 def parse_policy_spec(spec: str) -> tuple[str, dict[str, object]]:

@@ -125,33 +125,3 @@ def unexplained_regions(depth: np.ndarray, bin_mask: np.ndarray, explained: np.n
     keep = [k for k in range(1, count) if stats[k, cv2.CC_STAT_AREA] >= min_area]
     keep.sort(key=lambda k: -stats[k, cv2.CC_STAT_AREA])
     return [labels == k for k in keep]
-
-
-def higher_border(visible: np.ndarray, depth: np.ndarray, rise: float = 0.01, width_px: int = 4) -> np.ndarray:
-    """(H, W) bool: pixels just outside an object's visible mask that stand higher than the object
-    beside them, where something seen may lie on the object (the camera looks down: a pixel lying
-    on an occluder is nearer the camera than the occluded surface next to it).
-
-    A pixel within ``width_px`` pixels of the mask (outside it) counts when its depth is at least
-    ``rise`` metres smaller than the highest (nearest) mask pixel in the ``(2 width_px + 1)``-square
-    window around it: comparing with the window's top keeps a tilted object's own slope from
-    counting.
-
-    Args:
-        visible: (H, W) bool visible mask of the object.
-        depth: (H, W) float depth, metres (non-finite pixels never count).
-        rise: metres above the object's nearby top a border pixel must stand.
-        width_px: width of the border band, pixels (>= 1).
-    """
-    visible = np.asarray(visible, bool)
-    if visible.shape != depth.shape or visible.ndim != 2:
-        raise InvalidArgumentError(f"visible {visible.shape} and depth {depth.shape} must be equal (H, W) shapes")
-    if isinstance(width_px, bool) or not isinstance(width_px, int) or width_px < 1:
-        raise InvalidArgumentError(f"width_px {width_px!r} must be an int >= 1")
-    if not np.isfinite(rise) or rise < 0:
-        raise InvalidArgumentError(f"rise {rise!r} must be a finite number of metres >= 0")
-    kernel = np.ones((2 * width_px + 1, 2 * width_px + 1), np.uint8)
-    d = np.where(np.isfinite(depth), depth, np.inf).astype(np.float32)
-    own_top = cv2.erode(np.where(visible, d, np.float32(np.inf)), kernel, borderValue=float(np.inf))
-    band = cv2.dilate(visible.astype(np.uint8), kernel).astype(bool) & ~visible
-    return band & np.isfinite(d) & (d <= own_top - rise)
