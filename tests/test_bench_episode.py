@@ -48,6 +48,11 @@ def test_config_options_reach_the_perception():
         BenchConfig(perception="relook", target_threshold=1.5)
     assert BenchConfig(perception="relook", target_threshold=0.2).perception_options() == {
         "target_score_threshold": 0.2}
+    assert BenchConfig(perception="relook", score_threshold=0.3).perception_options() == {"score_threshold": 0.3}
+    with pytest.raises(ValueError, match="score_threshold"):
+        BenchConfig(perception="relook", score_threshold=-0.3)
+    with pytest.raises(ValueError, match="learned"):
+        BenchConfig(perception="oracle", score_threshold=0.3)  # the oracle has no scores to threshold
     assert BenchConfig(perception="relook", precision="bf16").perception_options() == {"precision": "bf16"}
     with pytest.raises(ValueError, match="'fp16'"):
         BenchConfig(perception="relook", precision="fp16")

@@ -64,6 +64,25 @@ def test_bench_find_target_flag_defaults_to_the_perceptions_choice():
     assert parse(["bench", "--no-find-target"]).find_target is False
 
 
+def test_bench_takes_a_score_threshold_that_reaches_the_config(monkeypatch):
+    from pilepick.bench import runner
+    from pilepick.cli import build_parser
+
+    parse = build_parser().parse_args
+    assert parse(["bench"]).score_threshold is None
+    seen = {}
+
+    def fake_run(config, backend, address):
+        seen["config"] = config
+        raise KeyboardInterrupt  # stop before any episode runs
+
+    monkeypatch.setattr(runner, "run_benchmark", fake_run)
+    with pytest.raises(KeyboardInterrupt):
+        cli.bench.run(parse(["bench", "--perception", "relook", "--score-threshold", "0.3", "--no-gifs"]))
+    assert seen["config"].score_threshold == 0.3
+    assert seen["config"].perception_options()["score_threshold"] == 0.3
+
+
 def test_bench_and_eval_take_a_number_of_proposals():
     from pilepick.cli import build_parser
 

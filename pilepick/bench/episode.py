@@ -35,6 +35,8 @@ class BenchConfig:
         perception: A name of :data:`~pilepick.perception.registry.PERCEPTIONS`: ``oracle`` (ground
             truth) or ``relook`` (the learned segmenter, RGB only).
         weights: weights file of a learned perception (None: the shipped relook weights).
+        score_threshold: a learned perception drops detections below this score (None: the
+            threshold stored with its weights, chosen for PQ on validation images).
         target_threshold: a learned perception keeps target-class detections down to this score
             (None: the perception's default,
             :data:`~pilepick.perception.learned.TARGET_SCORE_THRESHOLD`).
@@ -57,6 +59,7 @@ class BenchConfig:
     policies: tuple[str, ...] = ("random", "greedy", "height", "occlusion")
     perception: str = "oracle"
     weights: str | None = None
+    score_threshold: float | None = None
     target_threshold: float | None = None
     precision: str | None = None
     find_target: bool | None = None
@@ -78,8 +81,9 @@ class BenchConfig:
             check_policy(spec)
         if self.workers is not None and self.workers < 1:
             raise InvalidArgumentError(f"workers {self.workers} must be >= 1 (or None: all cores)")
-        if self.target_threshold is not None:
-            check_threshold("target_threshold", self.target_threshold)
+        for name in ("score_threshold", "target_threshold"):
+            if getattr(self, name) is not None:
+                check_threshold(name, getattr(self, name))
         catalog = load_objects(self.objects)  # a learned perception must know these classes
         check_perception(self.perception, classes=catalog.classes, source=f"the objects {str(catalog.root)!r}",
                          **self.perception_options())
@@ -87,7 +91,8 @@ class BenchConfig:
 
     def perception_options(self) -> dict:
         """Keyword options of :func:`~pilepick.perception.registry.make_perception` (only those set)."""
-        options = {"weights": self.weights, "target_score_threshold": self.target_threshold,
+        options = {"weights": self.weights, "score_threshold": self.score_threshold,
+                   "target_score_threshold": self.target_threshold,
                    "precision": self.precision, "find_target": self.find_target, "proposals": self.proposals}
         return {k: v for k, v in options.items() if v is not None}
 

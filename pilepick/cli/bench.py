@@ -22,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "relook: the learned segmenter on RGB")
     p.add_argument("--weights", type=str, default=None,
                    help="with --perception relook: weights file (default: the shipped assets/weights/relook.pt)")
+    p.add_argument("--score-threshold", type=float, default=None,
+                   help="with --perception relook: drop detections below this score (default: the threshold "
+                        "stored with the weights, chosen for PQ on validation images)")
     p.add_argument("--target-threshold", type=float, default=None,
                    help="with --perception relook: keep target-class detections down to this score "
                         "(default 0.1; the weights' PQ threshold applies to the other classes)")
@@ -64,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
     from pilepick.policies import split_policy_list
 
     config = BenchConfig(episodes=args.episodes, policies=split_policy_list(args.policies),
-                         perception=args.perception, weights=args.weights, target_threshold=args.target_threshold,
+                         perception=args.perception, weights=args.weights, score_threshold=args.score_threshold,
+                         target_threshold=args.target_threshold,
                          precision=args.precision, find_target=args.find_target, proposals=args.proposals,
                          difficulty=args.difficulty, robot=args.robot,
                          seed=args.seed, num_objects=args.num_objects, workers=args.workers,
