@@ -20,8 +20,12 @@ truth just before the pick). A pick that breaks the order is put in the first ca
   where perception saw nothing);
 * **right object, wrong pixel**: the perceived mask under the pixel is mostly (> 50 %) a true
   obstacle's, yet another object was lifted (a mask spilled onto a neighbour);
-* **wrong obstacle**: the planner's chosen object is not an obstacle of the target (a false or
-  missing edge in the perceived graph).
+* **wrong obstacle**: the planner's chosen object is not an obstacle of the target, split by why:
+  **another detection taken for the target** (the most confident detection of the target's class,
+  the one the planner works on, is not the one on the true target), **a false edge** (the chosen
+  instance is an ancestor of the perceived target in the perceived graph: the target's predicted
+  occluded mask reaches under an object that does not lie on it), or **other** (e.g. a pick
+  elsewhere after failed ones).
 
 The table counts picks per cause, and the episodes' success and order-correct rates.
 """
@@ -42,7 +46,8 @@ from pilepick.policies import make_policy
 
 CAUSES = ("failed pick", "target tried while occluded, occluders unseen", "target tried while occluded, other",
           "target hidden entirely", "target partly visible, not perceived", "nothing perceived at the pixel",
-          "right object, wrong pixel", "wrong obstacle")
+          "right object, wrong pixel", "wrong obstacle, another detection taken for the target",
+          "wrong obstacle, a false edge", "wrong obstacle, other")
 
 
 def main() -> None:
@@ -117,7 +122,9 @@ def _judge(info: dict, target_class: int, perceived, action: np.ndarray, pick) -
     obstacles = truth.occlusion.ancestors(target)
     if any(np.count_nonzero(mask & truth.visible[a]) > 0.5 * np.count_nonzero(mask) for a in obstacles):
         return CAUSES[6]
-    return CAUSES[7]
+    if perceived.of_class(target_class)[0] != mine:  # the planner works on the most confident one
+        return CAUSES[7]
+    return CAUSES[8] if under[0] in perceived.status.ancestors(mine) else CAUSES[9]
 
 
 def _perceived_target(target_class: int, perceived, true_visible: np.ndarray) -> int | None:

@@ -106,3 +106,48 @@ def test_unseen_occluders_prints_a_row_per_option():
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "| off |" in proc.stdout and "| 0.02 |" in proc.stdout and "| 0.5 |" in proc.stdout
     assert "| occlusion:occluded_share=0.04,target_gate=0.3 |" in proc.stdout
+
+
+def test_order_breaks_splits_a_wrong_obstacle_by_why_the_planner_chose_it():
+    import types
+
+    import numpy as np
+
+    sys.path.insert(0, str(BENCHMARKS))
+    from order_breaks import CAUSES, _judge
+
+    from pilepick.perception.base import perceived_from_masks
+    from pilepick.sim.occlusion import occlusion_status
+
+    h, w = 20, 40
+    amodal = np.zeros((3, h, w), bool)
+    amodal[0, 5:15, 2:12] = True     # the target (class 7), under A's corner
+    amodal[1, 2:8, 8:20] = True      # A (class 1): its true obstacle
+    amodal[2, 5:15, 12:24] = True    # B (class 2): beside the target, on nothing
+    amodal[1, 5:8, 12:20] = False    # A and B do not overlap
+    visible = amodal.copy()
+    visible[0] &= ~amodal[1]
+    truth = types.SimpleNamespace(visible=visible, occlusion=occlusion_status(visible, amodal & ~visible),
+                                  indices=np.array([10, 11, 12]))
+    info = {"ground_truth": truth, "target_index": 0}
+    pick_b = types.SimpleNamespace(picked=12)           # B was lifted: not an obstacle
+    at_b = np.array([10, 20])                           # a pixel of B alone
+    empty = np.zeros((h, w), bool)
+    under_b = amodal[0] & amodal[2]                     # nothing: B's pixels next to the target
+    under_b[5:15, 12:14] = True                         # the target's occluded mask reaching under B
+
+    def perceived(target_score: float, decoy_score: float, target_occluded: np.ndarray):
+        decoy = np.zeros((h, w), bool)
+        decoy[16:19, 30:38] = True                      # a detection of the target's class elsewhere
+        return perceived_from_masks(np.array([7, 2, 7]), np.array([target_score, 0.9, decoy_score]),
+                                    np.array([visible[0], visible[2], decoy]),
+                                    np.array([target_occluded, empty, empty]))
+
+    # the planner worked on the decoy, the more confident detection of the target's class
+    assert _judge(info, 7, perceived(0.5, 0.8, empty), at_b, pick_b) == CAUSES[7]
+    # it worked on the true target, whose predicted occluded mask reaches under B: a false edge
+    assert _judge(info, 7, perceived(0.8, 0.5, under_b), at_b, pick_b) == CAUSES[8]
+    # no edge to B: another reason
+    assert _judge(info, 7, perceived(0.8, 0.5, empty), at_b, pick_b) == CAUSES[9]
+    # lifting A, a true obstacle, keeps the order
+    assert _judge(info, 7, perceived(0.8, 0.5, empty), np.array([3, 15]), types.SimpleNamespace(picked=11)) is None
