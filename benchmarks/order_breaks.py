@@ -24,8 +24,9 @@ truth just before the pick). A pick that breaks the order is put in the first ca
   **another detection taken for the target** (the most confident detection of the target's class,
   the one the planner works on, is not the one on the true target), **a false edge** (the chosen
   instance is an ancestor of the perceived target in the perceived graph: the target's predicted
-  occluded mask reaches under an object that does not lie on it), or **other** (e.g. a pick
-  elsewhere after failed ones).
+  occluded mask reaches under an object that does not lie on it), **the target's mask spilled
+  onto it** (the pick went for the perceived target, but its pixel lies on another object), or
+  **other** (e.g. a pick elsewhere after failed ones).
 
 The table counts picks per cause, and the episodes' success and order-correct rates.
 """
@@ -47,7 +48,7 @@ from pilepick.policies import make_policy
 CAUSES = ("failed pick", "target tried while occluded, occluders unseen", "target tried while occluded, other",
           "target hidden entirely", "target partly visible, not perceived", "nothing perceived at the pixel",
           "right object, wrong pixel", "wrong obstacle, another detection taken for the target",
-          "wrong obstacle, a false edge", "wrong obstacle, other")
+          "wrong obstacle, a false edge", "wrong obstacle, the target's mask spilled onto it", "wrong obstacle, other")
 
 
 def main() -> None:
@@ -124,7 +125,9 @@ def _judge(info: dict, target_class: int, perceived, action: np.ndarray, pick) -
         return CAUSES[6]
     if perceived.of_class(target_class)[0] != mine:  # the planner works on the most confident one
         return CAUSES[7]
-    return CAUSES[8] if under[0] in perceived.status.ancestors(mine) else CAUSES[9]
+    if set(under) & set(perceived.status.ancestors(mine)):
+        return CAUSES[8]
+    return CAUSES[9] if mine in under else CAUSES[10]
 
 
 def _perceived_target(target_class: int, perceived, true_visible: np.ndarray) -> int | None:

@@ -148,6 +148,11 @@ def test_order_breaks_splits_a_wrong_obstacle_by_why_the_planner_chose_it():
     # it worked on the true target, whose predicted occluded mask reaches under B: a false edge
     assert _judge(info, 7, perceived(0.8, 0.5, under_b), at_b, pick_b) == CAUSES[8]
     # no edge to B: another reason
-    assert _judge(info, 7, perceived(0.8, 0.5, empty), at_b, pick_b) == CAUSES[9]
+    assert _judge(info, 7, perceived(0.8, 0.5, empty), at_b, pick_b) == CAUSES[10]
+    # the target's predicted mask spilled onto B, and the pick pixel landed there
+    spilled = visible[0] | visible[2]
+    spill = perceived_from_masks(np.array([7, 2]), np.array([0.8, 0.9]), np.array([spilled, visible[2]]),
+                                 np.array([empty, empty]))
+    assert _judge(info, 7, spill, at_b, pick_b) == CAUSES[9]
     # lifting A, a true obstacle, keeps the order
     assert _judge(info, 7, perceived(0.8, 0.5, empty), np.array([3, 15]), types.SimpleNamespace(picked=11)) is None
