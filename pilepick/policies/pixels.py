@@ -16,10 +16,15 @@ def depth_image(observation: dict) -> np.ndarray:
 
 
 #: Where :func:`pick_pixel` looks for an object's surface: a depth band below the mask's highest
-#: pixel (the default), or around its median depth (robust to a predicted mask that spills onto a
+#: pixel (the default), around its median depth (robust to a predicted mask that spills onto a
 #: higher neighbour, where the spill is a minority of the pixels; on exact masks it picked lower on
-#: tilted objects and failed more picks, so it is an option).
-SURFACES = ("top", "median")
+#: tilted objects and failed more picks, so it is an option), or below the highest pixel of the
+#: mask's largest piece that no step in depth cuts (:func:`largest_piece`: a spill onto a
+#: neighbour is cut off at the neighbour's edge).
+SURFACES = ("top", "median", "piece")
+
+#: Metres between neighbouring pixels that :func:`largest_piece` takes for an object's edge.
+PIECE_STEP = 0.005
 
 
 def pick_pixel(visible: np.ndarray, depth: np.ndarray, top_band: float = 0.03,
@@ -27,7 +32,8 @@ def pick_pixel(visible: np.ndarray, depth: np.ndarray, top_band: float = 0.03,
     """The (row, col) to pick an object at.
 
     Among the object's visible pixels within ``top_band`` metres of its surface depth (its
-    highest pixel, or with ``surface="median"`` the mask's depth nearest its median), keep those whose
+    highest pixel, or with ``surface="median"`` the mask's depth nearest its median; with
+    ``surface="piece"`` the highest pixel of :func:`largest_piece`, in that piece), keep those whose
     depth changes by less than ``flat_tol`` metres to their neighbours (flat), and return the one
     farthest from the region's border (distance-transform maximum; of a ridge of maxima, the pixel
     nearest the ridge's middle).
@@ -36,7 +42,7 @@ def pick_pixel(visible: np.ndarray, depth: np.ndarray, top_band: float = 0.03,
     Args:
         visible: (H, W) bool visible mask; must have at least one pixel.
         depth: (H, W) float depth, metres.
-        surface: ``"top"`` or ``"median"`` (see :data:`SURFACES`).
+        surface: ``"top"``, ``"median"`` or ``"piece"`` (see :data:`SURFACES`).
     """
     if surface not in SURFACES:
         raise InvalidArgumentError(f"surface must be one of {SURFACES}, got {surface!r}")
@@ -46,8 +52,10 @@ def pick_pixel(visible: np.ndarray, depth: np.ndarray, top_band: float = 0.03,
     if not visible.any():
         raise InvalidArgumentError("the visible mask is empty: nothing to pick")
     d = np.where(np.isfinite(depth), depth, np.inf).astype(np.float32)
+    if surface == "piece":
+        visible = largest_piece(visible, d)
     values = d[visible]
-    if surface == "top":
+    if surface in ("top", "piece"):
         top = visible & (d <= values.min() + top_band)
     else:
         top = visible & (np.abs(d - _median_surface(values)) <= top_band)
@@ -59,6 +67,30 @@ def pick_pixel(visible: np.ndarray, depth: np.ndarray, top_band: float = 0.03,
     rows, cols = np.nonzero(dist >= dist.max() - 0.5)
     k = int(np.argmin((rows - rows.mean()) ** 2 + (cols - cols.mean()) ** 2))
     return int(rows[k]), int(cols[k])
+
+
+def largest_piece(visible: np.ndarray, depth: np.ndarray, step: float = PIECE_STEP) -> np.ndarray:
+    """(H, W) bool: the largest 4-connected piece of ``visible`` once every pixel with a depth step
+    of more than ``step`` metres to a 4-neighbour (or a non-finite depth) is taken out; the whole
+    mask when nothing is left.
+
+    A predicted mask that spills onto a neighbour standing higher or lower is cut at the
+    neighbour's edge, and the object itself is the larger piece. ``depth``: (H, W) float metres.
+    """
+    visible = np.asarray(visible, bool)
+    d = np.where(np.isfinite(depth), depth, np.inf).astype(np.float32)
+    with np.errstate(invalid="ignore"):  # inf - inf: a hole beside a hole is a step too
+        rows, cols = np.abs(np.diff(d, axis=0)), np.abs(np.diff(d, axis=1))
+    jump = ~np.isfinite(d)
+    for axis_step, before, after in ((rows > step) | np.isnan(rows), np.s_[:-1, :], np.s_[1:, :]), \
+                                    ((cols > step) | np.isnan(cols), np.s_[:, :-1], np.s_[:, 1:]):
+        jump[before] |= axis_step
+        jump[after] |= axis_step
+    count, labels, stats, _ = cv2.connectedComponentsWithStats((visible & ~jump).astype(np.uint8), connectivity=4)
+    if count < 2:
+        return visible
+    largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    return labels == largest
 
 
 def _median_surface(values: np.ndarray) -> float:
