@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pilepick.errors import InvalidArgumentError
-from pilepick.policies.pixels import pick_pixel, top_depth, unexplained_regions
+from pilepick.policies.pixels import largest_piece, pick_pixel, top_depth, unexplained_regions
 
 
 def test_pick_pixel_is_the_centre_of_a_flat_top():
@@ -98,6 +98,32 @@ def test_median_surface_ignores_a_spill_onto_a_higher_neighbour():
     assert 10 <= row < 30 and 10 <= col < 40 and depth[row, col] == np.float32(0.95)
     _, col_top = pick_pixel(mask, depth)  # the default, below the highest pixel: on the neighbour
     assert 40 <= col_top < 48
+
+
+def test_the_piece_surface_cuts_a_spill_off_at_the_neighbours_edge():
+    # the same spill as above: the step in depth at the neighbour's edge cuts the mask in two, and
+    # the object is the larger piece; on a tilted object (a smooth ramp) nothing is cut
+    depth = np.full((40, 60), 1.0, np.float32)
+    depth[10:30, 10:40] = 0.95
+    depth[5:35, 40:55] = 0.85
+    mask = np.zeros((40, 60), bool)
+    mask[10:30, 10:48] = True
+    piece = largest_piece(mask, depth)
+    assert piece.any() and not piece[:, 40:].any() and piece[:, 11:39].all(axis=1)[11:29].all()
+    row, col = pick_pixel(mask, depth, surface="piece")
+    assert 10 <= row < 30 and 10 <= col < 40 and depth[row, col] == np.float32(0.95)
+    ramp = np.tile(0.80 + 0.001 * np.arange(60, dtype=np.float32), (40, 1))  # 1 mm a pixel
+    assert largest_piece(mask, ramp)[11:29, 11:47].all()
+    assert pick_pixel(mask, ramp, surface="piece") == pick_pixel(mask, ramp)
+    # the larger of two pieces wins even when the smaller stands higher; no piece: the whole mask
+    two = np.full((40, 60), 1.0, np.float32)
+    two[10:30, 10:30], two[10:30, 30:40] = 0.95, 0.90
+    wide = np.zeros((40, 60), bool)
+    wide[10:30, 10:40] = True
+    assert largest_piece(wide, two)[:, 30:].sum() == 0
+    dot = np.zeros((40, 60), bool)
+    dot[3, 3] = True
+    assert largest_piece(dot, two).sum() == 1 and largest_piece(dot, np.full((40, 60), np.nan)).sum() == 1
 
 
 def test_surface_must_be_known():
