@@ -37,7 +37,8 @@ class Policy(ABC):
 
     Args:
         surface: where on an instance's mask to pick (:data:`~pilepick.policies.pixels.SURFACES`):
-            a depth band below its highest pixel (default) or around its median depth.
+            a depth band below its highest pixel, around its median depth, or below the highest
+            pixel of its largest piece that no depth step cuts (:data:`DEFAULT_SURFACE`).
         filters: apply the authors' clean-up of the perceived instances first
             (:func:`~pilepick.policies.filters.authors_filter`).
     """
