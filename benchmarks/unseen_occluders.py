@@ -69,7 +69,7 @@ def main() -> None:
     args = parser.parse_args()
     shares = [float(s) for s in args.shares.split(",") if s.strip()]
     perception = make_perception(args.perception, threads=1, weights=args.weights)
-    planner = OcclusionPolicy()
+    planner = OcclusionPolicy(occluded_share=None)  # "off": the graph alone
     options: dict[object, OcclusionPolicy] = {s: OcclusionPolicy(occluded_share=s) for s in shares}
     for spec in split_policy_list(args.policies):
         policy = make_policy(spec)

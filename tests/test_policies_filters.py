@@ -73,11 +73,18 @@ def test_occluded_share_finds_the_occluder_of_a_target_whose_edge_is_too_weak():
     depth = np.full((H, W), 1.0, np.float32)
     depth[obstacle] = 0.9
     obs = {"target": 1, "depth": depth[..., None]}
-    assert OcclusionPolicy().choose(obs, perceived) == 1                          # off: the target
-    assert OcclusionPolicy(occluded_share=0.04).choose(obs, perceived) == 0       # 0.05 >= 0.04: the obstacle
+    assert OcclusionPolicy(occluded_share=None).choose(obs, perceived) == 1       # off: the target
+    assert OcclusionPolicy().choose(obs, perceived) == 0                          # default 0.04: the obstacle
+    assert OcclusionPolicy(occluded_share=0.04).choose(obs, perceived) == 0       # 0.05 >= 0.04
     assert OcclusionPolicy(occluded_share=0.06).choose(obs, perceived) == 1
     assert OcclusionPolicy(occluded_share=0.04).covering(perceived, 1) == [0]
-    assert make_policy("occlusion:occluded_share=0.04").occluded_share == 0.04
+    assert make_policy("occlusion:occluded_share=0.06").occluded_share == 0.06
+    assert make_policy("occlusion:occluded_share=none").occluded_share is None
+    # exact masks (an oracle's) are read as they are: a cover below the graph's threshold is no obstacle
+    exact = perceived_from_masks(np.array([2, 1, 3]), np.ones(3), np.array([i.visible for i in perceived.instances]),
+                                 np.array([i.occluded for i in perceived.instances]), exact=True)
+    assert exact.subset([0, 1]).exact and not perceived.subset([0, 1]).exact
+    assert OcclusionPolicy().covering(exact, 1) == [] and OcclusionPolicy().choose(obs, exact) == 1
     # nothing seen over the occluded part: nothing to clear, the target is picked
     alone = _perceived([(1, 0.9, target_amodal & ~obstacle, hidden),
                         (3, 0.8, _rect(26, 30, 0, 40), np.zeros((H, W), bool))])

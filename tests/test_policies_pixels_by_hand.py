@@ -171,7 +171,7 @@ def test_no_finite_depth_falls_back_to_the_mask_centre() -> None:
 
 
 def test_pick_pixel_errors_name_the_bad_value() -> None:
-    with pytest.raises(InvalidArgumentError, match=r"^surface must be one of \('top', 'median'\), got 'lowest'$"):
+    with pytest.raises(InvalidArgumentError, match=r"^surface must be one of \('top', 'median', 'piece'\), got 'lowest'$"):
         pick_pixel(np.ones((4, 4), bool), np.ones((4, 4)), surface="lowest")
     with pytest.raises(InvalidArgumentError, match=r"^visible \(4, 4\) and depth \(4, 5\) must be equal \(H, W\) shapes$"):
         pick_pixel(np.ones((4, 4), bool), np.ones((4, 5)))

@@ -23,10 +23,16 @@ PerceivedInstance = Instance
 
 @dataclass(frozen=True)
 class Perceived:
-    """All instances of one observation and their occlusion status (indices agree)."""
+    """All instances of one observation and their occlusion status (indices agree).
+
+    ``exact`` is True for masks that are the ground truth (an oracle) and False for masks a model
+    predicted, whose occluded parts run small (a policy may read those differently; see
+    :class:`~pilepick.policies.base.OcclusionPolicy`'s ``occluded_share``).
+    """
 
     instances: tuple[Instance, ...]
     status: OcclusionStatus
+    exact: bool = False
 
     def subset(self, keep: list[int]) -> Perceived:
         """The instances at indices ``keep`` (in that order), with their occlusion status among
@@ -39,7 +45,7 @@ class Perceived:
         occluded = np.array([i.occluded for i in instances], bool).reshape(len(keep), *shape)
         status = occlusion_status(visible, occluded, inter_threshold=self.status.inter_threshold,
                                   occluded_threshold=self.status.occluded_threshold)
-        return Perceived(instances=instances, status=status)
+        return Perceived(instances=instances, status=status, exact=self.exact)
 
     def of_class(self, class_id: int) -> list[int]:
         """Indices of the instances of a class, most confident first."""
@@ -49,8 +55,9 @@ class Perceived:
 
 def perceived_from_masks(class_ids: np.ndarray, scores: np.ndarray, visible: np.ndarray, occluded: np.ndarray,
                          inter_threshold: float = DEFAULT_INTER_THRESHOLD,
-                         occluded_threshold: float = DEFAULT_OCCLUDED_THRESHOLD) -> Perceived:
-    """Build a :class:`Perceived` from (N,) class ids, (N,) scores and (N, H, W) masks."""
+                         occluded_threshold: float = DEFAULT_OCCLUDED_THRESHOLD, exact: bool = False) -> Perceived:
+    """Build a :class:`Perceived` from (N,) class ids, (N,) scores and (N, H, W) masks (``exact``:
+    the ground truth's, not a model's)."""
     class_ids, scores = np.asarray(class_ids), np.asarray(scores)
     if not (len(class_ids) == len(scores) == len(visible) == len(occluded)):
         raise InvalidArgumentError(
@@ -60,7 +67,7 @@ def perceived_from_masks(class_ids: np.ndarray, scores: np.ndarray, visible: np.
                               occluded_threshold=occluded_threshold)
     instances = tuple(Instance(int(c), v, o, float(s))
                       for c, s, v, o in zip(class_ids, scores, visible, occluded))
-    return Perceived(instances=instances, status=status)
+    return Perceived(instances=instances, status=status, exact=bool(exact))
 
 
 class Perception(ABC):

@@ -26,4 +26,4 @@ class OraclePerception(Perception):
         visible, occluded = gt.visible, gt.occluded
         amodal = (visible | occluded).reshape(len(visible), -1)
         keep = np.flatnonzero(amodal.any(axis=1))
-        return perceived_from_masks(gt.class_ids[keep], np.ones(len(keep)), visible[keep], occluded[keep])
+        return perceived_from_masks(gt.class_ids[keep], np.ones(len(keep)), visible[keep], occluded[keep], exact=True)

@@ -15,12 +15,20 @@ from pilepick.perception.base import Perceived
 from pilepick.policies.filters import authors_filter
 from pilepick.policies.pixels import SURFACES, depth_image, highest_mask, pick_pixel, unexplained_regions
 
-#: Default of :func:`~pilepick.policies.pixels.pick_pixel`'s ``surface`` for every policy.
-DEFAULT_SURFACE = "top"
+#: Default of :func:`~pilepick.policies.pixels.pick_pixel`'s ``surface`` for every policy: the top
+#: of the mask's largest piece that no depth step cuts, so that a predicted mask spilled onto a
+#: neighbour is picked on the object itself (chosen on the validation episodes 1000-1159 with
+#: relook perception; the README's "The pick surface").
+DEFAULT_SURFACE = "piece"
 
 #: How :class:`OcclusionPolicy` digs while it does not see the target: the largest object that
 #: nothing occludes (:func:`largest_free`), or the highest object (:func:`highest`).
 DIG_RULES = ("largest", "highest")
+
+#: Default of ``OcclusionPolicy(occluded_share=...)``, applied to predicted masks only (exact ones
+#: have edges for every true obstacle). Chosen on the validation episodes 1000-1079 (relook
+#: perception; ``python benchmarks/unseen_occluders.py``, the README's "The occluded share").
+DEFAULT_OCCLUDED_SHARE = 0.04
 
 #: Default of ``OcclusionPolicy(dig=...)``. Chosen on the validation episodes 1000-1159 (relook
 #: perception, the README's table): it removes a true obstacle more often than the highest object.
@@ -228,18 +236,20 @@ class OcclusionPolicy(Policy):
         target_gate: when given, the target counts as occluded only if its own occlusion ratio
             (occluded / amodal area) is at least this (the paper's demo: 0.3; the authors'
             code: 0.1); below it, the target is picked although it has occluders.
-        occluded_share: when given, a target with no occluder in the graph whose occlusion ratio
-            is at least this still counts as occluded, by the instance seen over most of its
-            occluded part (any overlap, below the graph's inter-instance threshold), and that
-            one's ancestors: a predicted occluded mask is often too small for an edge (see
-            :meth:`covering`).
+        occluded_share: for predicted masks (``Perceived.exact`` False), a target with no
+            occluder in the graph whose occlusion ratio is at least this still counts as
+            occluded, by the instance seen over most of its occluded part (any overlap, below the
+            graph's inter-instance threshold), and that one's ancestors: a predicted occluded mask
+            is often too small for an edge (see :meth:`covering`). Default
+            :data:`DEFAULT_OCCLUDED_SHARE`; None turns it off. Exact masks are read as they are:
+            there an occluder below the graph's threshold is no obstacle.
         surface, filters: as :class:`Policy`.
     """
 
     name = "occlusion"
 
     def __init__(self, max_depth: int = 3, target_gate: float | None = None, dig: str = DEFAULT_DIG,
-                 occluded_share: float | None = None, **options: object) -> None:
+                 occluded_share: float | None = DEFAULT_OCCLUDED_SHARE, **options: object) -> None:
         super().__init__(**options)  # type: ignore[arg-type]
         if dig not in DIG_RULES:
             raise InvalidArgumentError(f"dig must be one of {DIG_RULES}, got {dig!r}")
@@ -254,10 +264,11 @@ class OcclusionPolicy(Policy):
 
     def covering(self, perceived: Perceived, target: int) -> list[int]:
         """Obstacles of a target the graph gives none: ``[j, j's ancestors...]`` with ``j`` the
-        instance whose visible mask covers most of the target's occluded mask, when the target's
-        occlusion ratio reaches ``occluded_share`` and some instance covers any of it; else []."""
+        instance whose visible mask covers most of the target's occluded mask, when the masks are
+        predicted, the target's occlusion ratio reaches ``occluded_share`` and some instance covers
+        any of it; else []."""
         status = perceived.status
-        if (self.occluded_share is None or status.occluded_area[target] == 0
+        if (self.occluded_share is None or perceived.exact or status.occluded_area[target] == 0
                 or status.occlusion_ratio[target] < self.occluded_share or status.overlap[:, target].max() == 0):
             return []
         cover = int(np.argmax(status.overlap[:, target]))
@@ -286,7 +297,8 @@ POLICIES: dict[str, type[Policy]] = {p.name: p for p in (RandomPolicy, GreedyPol
 
 #: Options a policy spec may set, with their parsers (see :func:`make_policy`).
 POLICY_OPTIONS = {"surface": str, "filters": lambda v: v.lower() in ("1", "true", "yes", "on"),
-                  "max_depth": int, "target_gate": float, "dig": str, "occluded_share": float}
+                  "max_depth": int, "target_gate": float, "dig": str,
+                  "occluded_share": lambda v: None if v.lower() in ("none", "off") else float(v)}
 
 
 def parse_policy_spec(spec: str) -> tuple[str, dict[str, object]]:
