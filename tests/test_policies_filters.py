@@ -117,3 +117,25 @@ def test_a_policy_list_splits_where_a_policy_name_follows():
     assert split_policy_list("random, greedy,height,occlusion") == ("random", "greedy", "height", "occlusion")
     assert split_policy_list("greedy,occlusion:surface=top,filters=1,occlusion") == (
         "greedy", "occlusion:surface=top,filters=1", "occlusion")
+
+
+def test_the_auto_surface_picks_a_spilled_predicted_mask_on_the_object_and_exact_masks_at_their_top():
+    # the target's mask spills 6 columns onto a neighbour standing 5 cm higher
+    empty = np.zeros((H, W), bool)
+    target, neighbour = _rect(5, 25, 2, 22), _rect(5, 25, 22, 34)
+    spilled = target | _rect(5, 25, 22, 28)
+    depth = np.full((H, W), 1.0, np.float32)
+    depth[target], depth[neighbour] = 0.95, 0.90
+    obs = {"target": 1, "depth": depth[..., None]}
+    masks = (np.array([1]), np.ones(1), np.array([spilled]), np.array([empty]))
+    predicted, exact = perceived_from_masks(*masks), perceived_from_masks(*masks, exact=True)
+    policy = make_policy("greedy")
+    assert policy.surface == "auto" and policy.surface_for(predicted) == "piece" and policy.surface_for(exact) == "top"
+    row, col = policy.act(obs, predicted)
+    assert target[row, col]                                     # on the object itself
+    policy.reset(0)
+    row, col = policy.act(obs, exact)
+    assert neighbour[row, col]                                  # the whole mask's top (an exact mask never spills)
+    assert make_policy("greedy:surface=piece").surface_for(exact) == "piece"
+    with pytest.raises(InvalidArgumentError, match="surface"):
+        make_policy("greedy:surface=highest")

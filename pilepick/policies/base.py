@@ -15,11 +15,15 @@ from pilepick.perception.base import Perceived
 from pilepick.policies.filters import authors_filter
 from pilepick.policies.pixels import SURFACES, depth_image, highest_mask, pick_pixel, unexplained_regions
 
-#: Default of :func:`~pilepick.policies.pixels.pick_pixel`'s ``surface`` for every policy: the top
-#: of the mask's largest piece that no depth step cuts, so that a predicted mask spilled onto a
-#: neighbour is picked on the object itself (chosen on the validation episodes 1000-1159 with
-#: relook perception; the README's "The pick surface").
-DEFAULT_SURFACE = "piece"
+#: Where a policy may pick on a mask: a :data:`~pilepick.policies.pixels.SURFACES` name, or
+#: ``"auto"``: ``"piece"`` on predicted masks (``Perceived.exact`` False), where the top of the
+#: mask's largest piece that no depth step cuts keeps a mask spilled onto a neighbour picked on the
+#: object itself, and ``"top"`` on exact masks, which do not spill.
+POLICY_SURFACES = ("auto", *SURFACES)
+
+#: Default of every policy's ``surface``. ``"piece"`` for predicted masks was chosen on the
+#: validation episodes 1000-1159 with relook perception (the README's "The pick surface").
+DEFAULT_SURFACE = "auto"
 
 #: How :class:`OcclusionPolicy` digs while it does not see the target: the largest object that
 #: nothing occludes (:func:`largest_free`), or the highest object (:func:`highest`).
@@ -44,9 +48,10 @@ class Policy(ABC):
     adds what every policy needs when perception is imperfect (see there).
 
     Args:
-        surface: where on an instance's mask to pick (:data:`~pilepick.policies.pixels.SURFACES`):
-            a depth band below its highest pixel, around its median depth, or below the highest
-            pixel of its largest piece that no depth step cuts (:data:`DEFAULT_SURFACE`).
+        surface: where on an instance's mask to pick (:data:`POLICY_SURFACES`): a depth band
+            below its highest pixel (``"top"``), around its median depth (``"median"``), or below
+            the highest pixel of its largest piece that no depth step cuts (``"piece"``); by default
+            (``"auto"``) ``"piece"`` on predicted masks and ``"top"`` on exact ones.
         filters: apply the authors' clean-up of the perceived instances first
             (:func:`~pilepick.policies.filters.authors_filter`).
     """
@@ -58,8 +63,8 @@ class Policy(ABC):
     unchanged_depth: float = 0.005  # metres: a pick pixel whose depth moved less than this failed
 
     def __init__(self, surface: str = DEFAULT_SURFACE, filters: bool = False) -> None:
-        if surface not in SURFACES:
-            raise InvalidArgumentError(f"surface must be one of {SURFACES}, got {surface!r}")
+        if surface not in POLICY_SURFACES:
+            raise InvalidArgumentError(f"surface must be one of {POLICY_SURFACES}, got {surface!r}")
         self.surface, self.filters = surface, bool(filters)
         self.spec = self.name
         self.reset(0)
@@ -100,10 +105,17 @@ class Policy(ABC):
         if region is None:
             pixel = (depth.shape[0] // 2, depth.shape[1] // 2)
         else:
-            pixel = pick_pixel(self._untried(region), depth, surface=self.surface)
+            pixel = pick_pixel(self._untried(region), depth, surface=self.surface_for(perceived))
             self.tried.append(pixel)
         self._last = (pixel, float(depth[pixel]))
         return np.array(pixel, dtype=np.int64)
+
+    def surface_for(self, perceived: Perceived) -> str:
+        """The :func:`~pilepick.policies.pixels.pick_pixel` surface for these masks (``"auto"``
+        resolved: ``"top"`` for exact masks, ``"piece"`` for predicted ones)."""
+        if self.surface != "auto":
+            return self.surface
+        return "top" if perceived.exact else "piece"
 
     def _region(self, observation: dict, perceived: Perceived) -> np.ndarray | None:
         """(H, W) bool region to pick in, in the order :meth:`act` states, or None."""
