@@ -86,14 +86,19 @@ def test_unexplained_regions_are_things_in_the_bin_no_mask_covers():
         unexplained_regions(depth, bin_mask[:10], nothing)
 
 
-def test_median_surface_ignores_a_spill_onto_a_higher_neighbour():
-    # the object: 20 x 30 px flat at 0.95 m; its predicted mask spills 8 columns onto a neighbour
-    # standing 10 cm higher (a minority of the mask's pixels, but its highest point)
+def _spilled_mask() -> tuple[np.ndarray, np.ndarray]:
+    """(depth, mask): the object is 20 x 30 px flat at 0.95 m; its predicted mask spills 8 columns
+    onto a neighbour standing 10 cm higher (a minority of the mask's pixels, but its highest point)."""
     depth = np.full((40, 60), 1.0, np.float32)
     depth[10:30, 10:40] = 0.95
     depth[5:35, 40:55] = 0.85
     mask = np.zeros((40, 60), bool)
     mask[10:30, 10:48] = True
+    return depth, mask
+
+
+def test_median_surface_ignores_a_spill_onto_a_higher_neighbour():
+    depth, mask = _spilled_mask()
     row, col = pick_pixel(mask, depth, surface="median")  # the band around the median depth
     assert 10 <= row < 30 and 10 <= col < 40 and depth[row, col] == np.float32(0.95)
     _, col_top = pick_pixel(mask, depth)  # the default, below the highest pixel: on the neighbour
@@ -101,13 +106,9 @@ def test_median_surface_ignores_a_spill_onto_a_higher_neighbour():
 
 
 def test_the_piece_surface_cuts_a_spill_off_at_the_neighbours_edge():
-    # the same spill as above: the step in depth at the neighbour's edge cuts the mask in two, and
-    # the object is the larger piece; on a tilted object (a smooth ramp) nothing is cut
-    depth = np.full((40, 60), 1.0, np.float32)
-    depth[10:30, 10:40] = 0.95
-    depth[5:35, 40:55] = 0.85
-    mask = np.zeros((40, 60), bool)
-    mask[10:30, 10:48] = True
+    # the step in depth at the neighbour's edge cuts the mask in two, and the object is the larger
+    # piece; on a tilted object (a smooth ramp) nothing is cut
+    depth, mask = _spilled_mask()
     piece = largest_piece(mask, depth)
     assert piece.any() and not piece[:, 40:].any() and piece[:, 11:39].all(axis=1)[11:29].all()
     row, col = pick_pixel(mask, depth, surface="piece")
