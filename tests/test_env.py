@@ -115,7 +115,9 @@ def test_info_carries_privileged_ground_truth():
 def test_picking_the_target_directly_ends_the_episode_with_success():
     env = PilePickEnv(**FAST)
     obs, info = env.reset(seed=0, options={"classes": ["tissue_box"], "target": "tissue_box"})
-    action = make_policy("greedy").act(obs, OraclePerception().perceive(obs, info))
+    perceived = OraclePerception().perceive(obs, info)
+    assert perceived.exact  # the ground truth's masks
+    action = make_policy("greedy").act(obs, perceived)
     obs, reward, terminated, truncated, info = env.step(action)
     assert terminated and not truncated
     assert info["scores"]["success"] and info["scores"]["order_correct"]

@@ -25,6 +25,7 @@ def test_learned_perception_uses_only_rgb_and_is_deterministic(tmp_path):
            "target": 1}
     a = perception.perceive(obs, info={})  # no ground truth needed
     b = perception.perceive(obs, info={})
+    assert not a.exact  # predicted masks: the planner reads them as such
     assert len(a.instances) == len(b.instances)
     for x, y in zip(a.instances, b.instances):
         assert x.class_id == y.class_id and np.array_equal(x.visible, y.visible)
