@@ -13,7 +13,8 @@ class OraclePerception(Perception):
 
     Every object in the camera's view is reported, fully hidden ones included (with an empty
     visible mask): the oracle knows what lies under the pile, so a buried target's occluders are
-    known. Objects outside the view (empty silhouette) are left out.
+    known. Objects outside the view (empty silhouette) are left out. The result is marked
+    ``exact`` (:class:`~pilepick.perception.base.Perceived`): policies read its masks as they are.
     """
 
     name = "oracle"
