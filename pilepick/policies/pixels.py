@@ -79,13 +79,14 @@ def largest_piece(visible: np.ndarray, depth: np.ndarray, step: float = PIECE_ST
     """
     visible = np.asarray(visible, bool)
     d = np.where(np.isfinite(depth), depth, np.inf).astype(np.float32)
-    with np.errstate(invalid="ignore"):  # inf - inf: a hole beside a hole is a step too
-        rows, cols = np.abs(np.diff(d, axis=0)), np.abs(np.diff(d, axis=1))
+    with np.errstate(invalid="ignore"):  # inf - inf between two holes: both are taken out anyway
+        down = np.abs(np.diff(d, axis=0)) > step   # (H - 1, W): between rows r and r + 1
+        across = np.abs(np.diff(d, axis=1)) > step  # (H, W - 1): between columns c and c + 1
     jump = ~np.isfinite(d)
-    for axis_step, before, after in ((rows > step) | np.isnan(rows), np.s_[:-1, :], np.s_[1:, :]), \
-                                    ((cols > step) | np.isnan(cols), np.s_[:, :-1], np.s_[:, 1:]):
-        jump[before] |= axis_step
-        jump[after] |= axis_step
+    jump[:-1] |= down
+    jump[1:] |= down
+    jump[:, :-1] |= across
+    jump[:, 1:] |= across
     count, labels, stats, _ = cv2.connectedComponentsWithStats((visible & ~jump).astype(np.uint8), connectivity=4)
     if count < 2:
         return visible
