@@ -26,7 +26,8 @@ class Perceived:
     """All instances of one observation and their occlusion status (indices agree).
 
     ``exact`` is True for masks that are the ground truth (an oracle) and False for masks a model
-    predicted, whose occluded parts run small (a policy may read those differently; see
+    predicted, whose occluded parts run small and which may spill onto a neighbour (policies read
+    those differently: :class:`~pilepick.policies.base.Policy`'s ``surface`` and
     :class:`~pilepick.policies.base.OcclusionPolicy`'s ``occluded_share``).
     """
 
