@@ -90,3 +90,27 @@ def test_bench_and_eval_take_a_number_of_proposals():
     assert parse(["bench"]).proposals is None
     assert parse(["bench", "--proposals", "200"]).proposals == 200
     assert parse(["eval", "--weights", "w.pt", "--data", "d", "--proposals", "50"]).proposals == 50
+
+
+def test_bench_and_eval_take_an_occluded_bias_that_reaches_the_perception(monkeypatch):
+    from pilepick.bench import runner
+    from pilepick.cli import build_parser
+
+    parse = build_parser().parse_args
+    assert parse(["bench"]).occluded_bias is None
+    assert parse(["eval", "--weights", "w.pt", "--data", "d", "--occluded-bias", "0.5"]).occluded_bias == 0.5
+    seen = {}
+
+    def fake_run(config, backend, address):
+        seen["config"] = config
+        raise KeyboardInterrupt  # stop before any episode runs
+
+    monkeypatch.setattr(runner, "run_benchmark", fake_run)
+    with pytest.raises(KeyboardInterrupt):
+        cli.bench.run(parse(["bench", "--perception", "relook", "--occluded-bias", "0.5", "--no-gifs"]))
+    assert seen["config"].perception_options()["occluded_bias"] == 0.5
+    from pilepick.bench.runner import BenchConfig
+    from pilepick.errors import InvalidArgumentError
+
+    with pytest.raises(InvalidArgumentError, match="occluded_bias"):
+        BenchConfig(perception="relook", occluded_bias=float("nan"))

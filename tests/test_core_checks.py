@@ -56,3 +56,12 @@ def test_check_bool_takes_only_true_and_false():
     for bad in (1, 0, "yes", None):
         with pytest.raises(InvalidArgumentError, match=f"flag must be True or False, got {bad!r}"):
             check_bool("flag", bad)
+
+
+def test_check_finite_takes_numbers_and_names_the_rest() -> None:
+    from pilepick.core.checks import check_finite
+
+    assert check_finite("bias", 2) == 2.0 and check_finite("bias", np.float32(-0.5)) == -0.5
+    for bad in (float("nan"), float("inf"), -float("inf"), True, "1", None):
+        with pytest.raises(InvalidArgumentError, match="bias must be a finite number"):
+            check_finite("bias", bad)

@@ -122,3 +122,16 @@ def test_proposals_set_how_many_rois_the_box_head_scores(tmp_path):
     for bad in (0, 2.5, True):
         with pytest.raises(InvalidArgumentError, match="proposals"):
             LearnedPerception(path, proposals=bad)
+
+
+def test_occluded_bias_grows_the_perceived_occluded_masks(tmp_path):
+    path = _tiny(tmp_path)
+    obs = {"rgb": np.random.default_rng(3).integers(0, 255, (64, 96, 3), dtype=np.uint8), "target": 1}
+    plain = LearnedPerception(path, score_threshold=0.0).perceive(obs, {})
+    biased = LearnedPerception(path, score_threshold=0.0, occluded_bias=4.0)
+    assert biased.config.occluded_logit_bias == 4.0
+    grown = biased.perceive(obs, {})
+    assert [i.score for i in grown.instances] == [i.score for i in plain.instances]
+    assert sum(i.occluded.sum() for i in grown.instances) > sum(i.occluded.sum() for i in plain.instances)
+    with pytest.raises(InvalidArgumentError, match="occluded_logit_bias"):
+        LearnedPerception(path, occluded_bias=float("inf"))

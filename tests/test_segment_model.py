@@ -175,6 +175,45 @@ def test_paste_mask_labels() -> None:
     assert np.array_equal(out[0].numpy(), expected)
 
 
+def test_paste_mask_labels_occluded_bias_moves_only_close_pixels_to_occluded() -> None:
+    # one row of 4 pixels: bg wins by 0.3, visible wins by 0.8, bg wins by 2, occluded already wins
+    logits = torch.tensor([[0.3, 0.0, 0.0], [0.0, 0.8, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 1.0]]).T
+    logits = logits.reshape(1, 3, 1, 4)
+    box = torch.tensor([[0.0, 0.0, 4.0, 1.0]])
+    labels = {bias: paste_mask_labels(logits, box, (1, 4), occluded_bias=bias)[0, 0].tolist()
+              for bias in (0.0, 0.5, 1.0, 2.5)}
+    assert labels[0.0] == [0, 1, 0, 2]
+    assert labels[0.5] == [2, 1, 0, 2]  # only the background pixel 0.3 behind flips
+    assert labels[1.0] == [2, 2, 0, 2]
+    assert labels[2.5] == [2, 2, 2, 2]
+    assert paste_mask_labels(logits, box, (1, 4), occluded_bias=-2.0)[0, 0].tolist() == [0, 1, 0, 0]
+    assert logits[0, 2].tolist() == [[0.0, 0.0, 0.0, 1.0]]  # the caller's logits are left as they were
+
+
+def test_occluded_logit_bias_grows_occluded_masks_and_leaves_detections_alone() -> None:
+    from pilepick.segment.factory import set_occluded_bias
+
+    model = build_model(tiny_config("relook"), seed=0).eval()
+    image = image_to_tensor(make_scene(np.random.default_rng(4)).rgb)
+    outputs = {}
+    for bias in (0.0, 3.0):
+        set_occluded_bias(model, bias)
+        assert model.config.occluded_logit_bias == bias
+        with torch.no_grad():
+            (outputs[bias],) = model([image])
+    plain, biased = outputs[0.0], outputs[3.0]
+    assert len(plain["scores"]) > 0
+    for key in ("boxes", "scores", "labels"):
+        assert torch.equal(plain[key], biased[key])
+    assert int(biased["occluded_masks"].sum()) > int(plain["occluded_masks"].sum())
+    assert not (biased["visible_masks"] & ~plain["visible_masks"]).any()  # visible only shrinks
+    for bad in (float("nan"), float("inf"), "1", True):
+        with pytest.raises(InvalidArgumentError, match="occluded_logit_bias"):
+            set_occluded_bias(model, bad)
+    with pytest.raises(InvalidArgumentError, match="maskrcnn"):
+        tiny_config("maskrcnn").replace(occluded_logit_bias=1.0)
+
+
 # --- structure -------------------------------------------------------------------------------
 
 

@@ -75,6 +75,8 @@ def test_eval_command_scores_a_predictions_file(data: Path, tmp_path: Path,
     assert "detection recall by true visible fraction" in text and "authors PQ" in text
     assert main(["eval", "--predictions", str(path), "--data", str(data), "--proposals", "50"]) == 2
     assert "--proposals needs --weights" in capsys.readouterr().err
+    assert main(["eval", "--predictions", str(path), "--data", str(data), "--occluded-bias", "0.5"]) == 2
+    assert "--occluded-bias needs --weights" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("change, error, words", [

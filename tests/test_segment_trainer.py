@@ -15,7 +15,7 @@ from pilepick.cli import main
 from pilepick.data.dataset import PileDataset
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.perception.learned import LearnedPerception
-from pilepick.segment.config import SAMPLING_SETTINGS
+from pilepick.segment.config import SAMPLING_SETTINGS, TEST_SETTINGS
 from pilepick.segment.evaluation import choose_score_threshold, evaluate_model, predict_dataset, score_predictions
 from pilepick.segment.metrics import evaluate
 from pilepick.segment.trainer import DatasetSource, TrainConfig, lr_at, train
@@ -161,12 +161,12 @@ def test_init_at_another_input_scale_keeps_every_tensor_but_not_another_anchor_c
         train(tmp_path / "fewer", fewer, quick(1, val_every=0), source, init=first.last_path, progress=False)
 
 
-def test_init_with_other_training_samples_keeps_every_tensor(data: Path, tmp_path: Path) -> None:
+def test_init_with_other_training_samples_or_test_settings_keeps_every_tensor(data: Path, tmp_path: Path) -> None:
     first = run(data, tmp_path / "first", quick(1, val_every=0))
     base = tiny_config()
     for name, value in (("rois_per_image", 2 * base.rois_per_image), ("roi_positive_fraction", 0.5),
-                        ("rpn_post_nms_train", 2 * base.rpn_post_nms_train)):
-        assert getattr(base, name) != value and name in SAMPLING_SETTINGS
+                        ("rpn_post_nms_train", 2 * base.rpn_post_nms_train), ("occluded_logit_bias", 0.5)):
+        assert getattr(base, name) != value and name in (*SAMPLING_SETTINGS, *TEST_SETTINGS)
         out = tmp_path / name
         train(out, dataclasses.replace(base, **{name: value}), quick(1, val_every=0),
               DatasetSource(PileDataset(data, split="train"), 0), init=first.last_path, progress=False)

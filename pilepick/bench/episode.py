@@ -45,6 +45,8 @@ class BenchConfig:
             its default, :data:`~pilepick.perception.learned.FIND_TARGET`).
         proposals: RPN proposals an image a learned perception's box head scores (None: the
             weights', 100 for the shipped ones).
+        occluded_bias: added to a learned perception's occluded mask logit before the argmax (None:
+            the weights', 0 for the shipped ones).
         difficulty: ``any`` or ``occluded``.
         robot: ``arm`` or ``floating``.
         seed: Seed of episode 0.
@@ -64,6 +66,7 @@ class BenchConfig:
     precision: str | None = None
     find_target: bool | None = None
     proposals: int | None = None
+    occluded_bias: float | None = None
     difficulty: str = "occluded"
     robot: str = "arm"
     seed: int = 0
@@ -93,7 +96,8 @@ class BenchConfig:
         """Keyword options of :func:`~pilepick.perception.registry.make_perception` (only those set)."""
         options = {"weights": self.weights, "score_threshold": self.score_threshold,
                    "target_score_threshold": self.target_threshold,
-                   "precision": self.precision, "find_target": self.find_target, "proposals": self.proposals}
+                   "precision": self.precision, "find_target": self.find_target, "proposals": self.proposals,
+                   "occluded_bias": self.occluded_bias}
         return {k: v for k, v in options.items() if v is not None}
 
     def env_config(self) -> EnvConfig:

@@ -37,6 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--proposals", type=int, default=None,
                    help="with --perception relook: RPN proposals an image the box head scores (default: the "
                         "weights', 100 for the shipped ones; more find more occluded objects and cost time)")
+    p.add_argument("--occluded-bias", type=float, default=None,
+                   help="with --perception relook: add this to the occluded mask logit before each pixel's argmax "
+                        "(default: the weights', 0; > 0 gives larger occluded masks)")
     p.add_argument("--difficulty", choices=("any", "occluded"), default="occluded",
                    help="occluded: the target starts >= 30 %% occluded (default)")
     p.add_argument("--robot", choices=("arm", "floating"), default="arm", help="arm (default) or floating cup")
@@ -70,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
                          perception=args.perception, weights=args.weights, score_threshold=args.score_threshold,
                          target_threshold=args.target_threshold,
                          precision=args.precision, find_target=args.find_target, proposals=args.proposals,
+                         occluded_bias=args.occluded_bias,
                          difficulty=args.difficulty, robot=args.robot,
                          seed=args.seed, num_objects=args.num_objects, workers=args.workers,
                          objects=None if args.objects is None else str(args.objects.resolve()),

@@ -41,6 +41,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--proposals", type=int, default=None,
                    help="with --weights: RPN proposals an image the box head scores (default: the weights', 100 "
                         "for the shipped ones)")
+    p.add_argument("--occluded-bias", type=float, default=None,
+                   help="with --weights: add this to the occluded mask logit before each pixel's argmax (default: "
+                        "the weights', 0 for the shipped ones)")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores)")
     p.add_argument("--json", action="store_true", help="print the scores as JSON (fractions in [0, 1])")
     p.add_argument("--out", type=Path, default=None, help="also write the JSON scores to this file")
@@ -65,8 +68,9 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(f"--max-images {args.max_images} must be >= 1")
     if args.save_predictions is not None and args.weights is None:
         raise InvalidArgumentError("--save-predictions needs --weights (a predictions file is already saved)")
-    if args.proposals is not None and args.weights is None:
-        raise InvalidArgumentError("--proposals needs --weights (a predictions file's detections are already made)")
+    for option, value in (("--proposals", args.proposals), ("--occluded-bias", args.occluded_bias)):
+        if value is not None and args.weights is None:
+            raise InvalidArgumentError(f"{option} needs --weights (a predictions file's detections are already made)")
     if args.weights is not None:  # the weights first: a missing file says how to get one
         from pilepick.segment.evaluation import predict_dataset
         from pilepick.segment.weights import load_weights
@@ -76,7 +80,11 @@ def run(args: argparse.Namespace) -> int:
             from pilepick.segment.factory import set_test_proposals
 
             set_test_proposals(model, args.proposals)
-            config = model.config
+        if args.occluded_bias is not None:
+            from pilepick.segment.factory import set_occluded_bias
+
+            set_occluded_bias(model, args.occluded_bias)
+        config = model.config
     with_depth = args.weights is not None and config.input == "rgbd"  # an RGB-D model reads the depth images
     dataset = PileDataset(args.data, split=split_if_any(args.data, args.split), with_depth=with_depth)
     count = len(dataset) if args.max_images is None else min(args.max_images, len(dataset))
@@ -87,7 +95,8 @@ def run(args: argparse.Namespace) -> int:
         images = predict_dataset(model, dataset, range(count), args.progress, args.precision)
         if args.save_predictions is not None:
             write_predictions(args.save_predictions, images, [int(dataset.record(k).id) for k in range(count)])
-        source = {"weights": str(args.weights), "precision": args.precision, "proposals": config.rpn_post_nms_test}
+        source = {"weights": str(args.weights), "precision": args.precision, "proposals": config.rpn_post_nms_test,
+                  "occluded_bias": config.occluded_logit_bias}
         model_name = config.variant
     else:
         threshold = DEFAULT_SCORE_THRESHOLD if args.score_threshold is None else args.score_threshold

@@ -8,11 +8,13 @@ from __future__ import annotations
 
 from typing import Any
 
+import math
+
 import numpy as np
 
 from pilepick.core.errors import InvalidArgumentError
 
-__all__ = ["IMAGE_SUFFIXES", "as_binary_mask", "check_bool", "check_positive_int", "check_threshold", "describe"]
+__all__ = ["IMAGE_SUFFIXES", "as_binary_mask", "check_bool", "check_finite", "check_positive_int", "check_threshold", "describe"]
 
 #: File suffixes (lower case) of the image files pilepick reads with OpenCV: photos, textures.
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
@@ -35,6 +37,14 @@ def check_threshold(name: str, value: float) -> float:
     if not 0.0 <= value <= 1.0:  # also rejects NaN
         raise InvalidArgumentError(f"{name} must be in [0, 1], got {value}")
     return value
+
+
+def check_finite(name: str, value: Any) -> float:
+    """``value`` as a float, or InvalidArgumentError naming ``name`` unless it is a finite number (not a bool)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(value):
+        raise InvalidArgumentError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
 
 
 def check_positive_int(name: str, value: Any) -> None:

@@ -65,15 +65,20 @@ class LearnedPerception(Perception):
             ``config.rpn_post_nms_test``, 100 for the shipped ones): more find more occluded
             objects and cost time (:func:`~pilepick.segment.factory.set_test_proposals`; the
             README measures 200).
+        occluded_bias: added to the occluded mask logit before each pixel's argmax (default: the
+            weights', ``config.occluded_logit_bias``, 0 for the shipped ones): > 0 gives larger
+            occluded masks and fewer empty ones, the detections unchanged
+            (:func:`~pilepick.segment.factory.set_occluded_bias`; the README measures it).
     """
 
     def __init__(self, weights: Path | str | None = None, score_threshold: float | None = None,
                  threads: int | None = None, target_score_threshold: float | None = TARGET_SCORE_THRESHOLD,
-                 precision: str = "fp32", find_target: bool = FIND_TARGET, proposals: int | None = None) -> None:
+                 precision: str = "fp32", find_target: bool = FIND_TARGET, proposals: int | None = None,
+                 occluded_bias: float | None = None) -> None:
         import torch  # torch is imported only when a learned perception is used
 
         from pilepick.segment.evaluation import stored_score_threshold
-        from pilepick.segment.factory import set_test_proposals
+        from pilepick.segment.factory import set_occluded_bias, set_test_proposals
         from pilepick.segment.precision import check_precision
         from pilepick.segment.weights import load_weights
 
@@ -85,6 +90,8 @@ class LearnedPerception(Perception):
         self.model, _, self.metadata = load_weights(self.weights)
         if proposals is not None:
             set_test_proposals(self.model, proposals)
+        if occluded_bias is not None:
+            set_occluded_bias(self.model, occluded_bias)
         self.score_threshold = stored_score_threshold(self.metadata) if score_threshold is None else score_threshold
         check_threshold("score_threshold", self.score_threshold)
         self.target_score_threshold = (self.score_threshold if target_score_threshold is None
@@ -98,7 +105,7 @@ class LearnedPerception(Perception):
 
     @property
     def config(self) -> SegmenterConfig:
-        """The model's configuration (with the test-time ``proposals`` asked for)."""
+        """The model's configuration (with the test-time ``proposals`` and ``occluded_bias`` asked for)."""
         return self.model.config
 
     @property

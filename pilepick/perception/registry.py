@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from pilepick.core.checks import check_bool, check_positive_int, check_threshold
+from pilepick.core.checks import check_bool, check_finite, check_positive_int, check_threshold
 from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
 from pilepick.perception.learned import LearnedPerception, check_weights_classes, default_weights_path
@@ -37,7 +37,8 @@ class PerceptionEntry:
 
 def _check_learned(weights: str | None = None, score_threshold: float | None = None, threads: int | None = None,
                    target_score_threshold: float | None = None, precision: str | None = None,
-                   find_target: bool | None = None, proposals: int | None = None) -> None:
+                   find_target: bool | None = None, proposals: int | None = None,
+                   occluded_bias: float | None = None) -> None:
     from pilepick.segment.precision import check_precision
     from pilepick.segment.weights import check_weights_exist
 
@@ -53,6 +54,8 @@ def _check_learned(weights: str | None = None, score_threshold: float | None = N
         check_positive_int("proposals", proposals)
     if threads is not None:
         check_positive_int("threads", threads)
+    if occluded_bias is not None:
+        check_finite("occluded_bias", occluded_bias)
 
 
 def _check_maskrcnn(weights: str | None = None, **options: object) -> None:
@@ -74,7 +77,7 @@ def _make_maskrcnn(weights: str | None = None, **options: object) -> LearnedPerc
 
 #: Options of the learned perceptions (:class:`~pilepick.perception.learned.LearnedPerception`'s).
 _LEARNED_OPTIONS = ("weights", "score_threshold", "threads", "target_score_threshold", "precision",
-                    "find_target", "proposals")
+                    "find_target", "proposals", "occluded_bias")
 
 #: Perception name -> entry. ``oracle``: the ground truth; ``relook``: the learned segmenter
 #: (``weights`` file, default the shipped one); ``maskrcnn``: the stock torchvision Mask R-CNN

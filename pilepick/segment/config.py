@@ -22,11 +22,11 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
-from pilepick.core.checks import check_positive_int  # also importable from here
+from pilepick.core.checks import check_finite, check_positive_int  # check_positive_int also importable from here
 from pilepick.errors import InvalidArgumentError
 
 __all__ = ["BACKBONES", "DEPTH_MEAN_M", "DEPTH_STD_M", "INPUTS", "LOSS_SETTINGS", "NORMS", "SAMPLING_SETTINGS",
-           "SCALE_SETTINGS", "VARIANTS", "SegmenterConfig"]
+           "SCALE_SETTINGS", "TEST_SETTINGS", "VARIANTS", "SegmenterConfig"]
 
 #: Model variants: stage-1 softmax masks, the same with the mask loss doubled, relook, and the
 #: peer "maskrcnn": torchvision's stock Mask R-CNN, binary visible masks (pilepick.segment.stock).
@@ -45,6 +45,9 @@ SAMPLING_SETTINGS = ("rpn_pre_nms_train", "rpn_post_nms_train", "rpn_batch_per_i
 #: Fields that set the input scale and the anchors' side lengths but no parameter's shape: weights
 #: trained at one scale may start a run at another with ``--init`` (with as many anchor sizes).
 SCALE_SETTINGS = ("min_size", "max_size", "anchor_sizes")
+#: Fields that act only on a trained model's outputs, at test time: weights made with other values
+#: may start a run with ``--init``.
+TEST_SETTINGS = ("rpn_post_nms_test", "occluded_logit_bias")
 #: Model inputs: RGB (3 channels), or RGB and depth (4 channels).
 INPUTS = ("rgb", "rgbd")
 
@@ -116,6 +119,11 @@ class SegmenterConfig:
             -p (:mod:`pilepick.segment.sampling`; 0 every instance alike, 1 inversely with the
             visible fraction), so heavily occluded objects are trained on more often. A loss
             setting, like ``mask_class_weights``; not for the ``maskrcnn`` peer.
+        occluded_logit_bias: test time only: added to every pixel's occluded logit before the
+            3-class argmax that makes the masks (default 0, the trained logits as they are). A
+            shift of the prior toward the rare class: larger occluded masks, fewer empty ones,
+            the detections and their scores unchanged (the README's "Occluded-logit bias").
+            Not for the ``maskrcnn`` peer.
     """
 
     num_classes: int
@@ -155,6 +163,7 @@ class SegmenterConfig:
     relook_stage1_loss: bool = True
     mask_class_weights: tuple[float, ...] = (1.0, 1.0, 1.0)
     roi_occlusion_power: float | None = None
+    occluded_logit_bias: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("image_mean", "image_std", "anchor_sizes", "aspect_ratios", "mask_class_weights"):
@@ -179,6 +188,8 @@ class SegmenterConfig:
         _check_roi_occlusion_power(self.roi_occlusion_power, self.variant)
         if self.roi_occlusion_power is not None:
             object.__setattr__(self, "roi_occlusion_power", float(self.roi_occlusion_power))
+        _check_occluded_logit_bias(self.occluded_logit_bias, self.variant)
+        object.__setattr__(self, "occluded_logit_bias", float(self.occluded_logit_bias))
         if self.max_size < self.min_size:
             raise InvalidArgumentError(
                 f"max_size {self.max_size} must be >= min_size {self.min_size}"
@@ -275,6 +286,14 @@ class SegmenterConfig:
 def _is_positive_number(value: Any) -> bool:
     """A finite int or float > 0 (not a bool)."""
     return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value) and value > 0
+
+
+def _check_occluded_logit_bias(bias: Any, variant: str) -> None:
+    """A finite number; nonzero only for the 3-class softmax masks (not the ``maskrcnn`` peer)."""
+    check_finite("occluded_logit_bias", bias)
+    if bias != 0 and variant == "maskrcnn":
+        raise InvalidArgumentError(
+            f"occluded_logit_bias {bias!r} needs 3-class softmax masks; the 'maskrcnn' peer has none")
 
 
 def _check_mask_class_weights(weights: tuple[Any, ...], variant: str) -> None:

@@ -17,7 +17,7 @@ from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.model import OcclusionMaskRCNN
 from pilepick.segment.stock import STOCK_VARIANT, StockMaskRCNN
 
-__all__ = ["SEGMENTER_TYPES", "build_segmenter", "segmenter_class", "set_test_proposals"]
+__all__ = ["SEGMENTER_TYPES", "build_segmenter", "segmenter_class", "set_occluded_bias", "set_test_proposals"]
 
 #: Every model class a weights file may hold.
 SEGMENTER_TYPES: tuple[type[nn.Module], ...] = (OcclusionMaskRCNN, StockMaskRCNN)
@@ -48,3 +48,12 @@ def set_test_proposals(model: nn.Module, proposals: int) -> None:
     # torchvision's RPN reads its counts from this dict and has no setter for them.
     rpn._post_nms_top_n["testing"] = proposals
     model.config = model.config.replace(rpn_post_nms_test=proposals)
+
+
+def set_occluded_bias(model: nn.Module, bias: float) -> None:
+    """Add ``bias`` to the occluded mask logit before each pixel's argmax at test time
+    (``config.occluded_logit_bias``), in place; ``model.config`` records the new value. The boxes,
+    classes and scores do not change; a bias > 0 makes the occluded masks larger. InvalidArgumentError
+    for a non-finite bias, or a nonzero one on the ``maskrcnn`` peer (it has no occluded masks)."""
+    model.config = model.config.replace(occluded_logit_bias=bias)
+

@@ -161,13 +161,15 @@ def channel_argmax(x: Tensor, dim: int) -> Tensor:
     return index
 
 
-def paste_mask_labels(logits: Tensor, boxes: Tensor, image_size: tuple[int, int]) -> Tensor:
+def paste_mask_labels(logits: Tensor, boxes: Tensor, image_size: tuple[int, int],
+                      occluded_bias: float = 0.0) -> Tensor:
     """Resize each detection's mask logits to its box, argmax per pixel, place in the image.
 
     Args:
         logits: ``(D, 3, M, M) float`` fused mask logits (bg, visible, occluded).
         boxes: ``(D, 4) float`` boxes in pixels of the output image.
         image_size: ``(H, W)``.
+        occluded_bias: added to the occluded logit before the argmax (0: the logits as they are).
 
     Returns:
         ``(D, H, W) uint8`` label maps; 0 (background) outside each box's cells
@@ -176,6 +178,9 @@ def paste_mask_labels(logits: Tensor, boxes: Tensor, image_size: tuple[int, int]
     height, width = image_size
     out = torch.zeros((logits.shape[0], height, width), dtype=torch.uint8, device=logits.device)
     cells = box_cells(boxes, 1.0, height, width).tolist()
+    if occluded_bias:  # bilinear resizing is linear and keeps constants: bias before or after is the same
+        logits = logits.clone()
+        logits[:, OCCLUDED] += occluded_bias
     for k, (x0, y0, x1, y1) in enumerate(cells):
         resized = F.interpolate(logits[k : k + 1], size=(y1 - y0, x1 - x0), mode="bilinear",
                                 align_corners=False)

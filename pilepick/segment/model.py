@@ -116,15 +116,16 @@ class OcclusionMaskRCNN(nn.Module):
                                                  None if self.training else found)
         if self.training:
             return {**rpn_losses, **head_losses}
-        return [_finish(d, size, original)
+        return [_finish(d, size, original, self.config.occluded_logit_bias)
                 for d, size, original in zip(detections, batch.image_sizes, original_sizes)]
 
 
-def _finish(det: dict[str, Tensor], size: tuple[int, int], original: tuple[int, int]
-            ) -> dict[str, Tensor]:
-    """Boxes back to the caller's pixels; mask logits pasted and argmaxed at that size."""
+def _finish(det: dict[str, Tensor], size: tuple[int, int], original: tuple[int, int],
+            occluded_bias: float) -> dict[str, Tensor]:
+    """Boxes back to the caller's pixels; mask logits pasted and argmaxed at that size (the
+    occluded logit shifted by ``occluded_bias``)."""
     boxes = resize_boxes(det["boxes"], list(size), list(original))
-    labels = paste_mask_labels(det["mask_logits"], boxes, original)
+    labels = paste_mask_labels(det["mask_logits"], boxes, original, occluded_bias)
     return {
         "boxes": boxes,
         "labels": det["labels"],

@@ -39,7 +39,7 @@ from pilepick.data.coco import Category
 from pilepick.data.dataset import PileDataset, Target, hflip
 from pilepick.errors import CorruptFileError, InvalidArgumentError
 from pilepick.core.checks import check_positive_int
-from pilepick.segment.config import LOSS_SETTINGS, SAMPLING_SETTINGS, SCALE_SETTINGS, SegmenterConfig
+from pilepick.segment.config import LOSS_SETTINGS, SAMPLING_SETTINGS, SCALE_SETTINGS, TEST_SETTINGS, SegmenterConfig
 from pilepick.segment.evaluation import THRESHOLD_GRID, choose_score_threshold, predict_dataset, score_predictions
 from pilepick.segment.factory import build_segmenter
 from pilepick.segment.model import OcclusionMaskRCNN
@@ -215,20 +215,21 @@ def _load_init(model: OcclusionMaskRCNN, model_config: SegmenterConfig, path: Pa
     sha256, the run they came from and the class-specific tensors left at the seeded initialisation.
 
     The config must be the same except ``num_classes``, the loss settings (:data:`LOSS_SETTINGS`),
-    the training's sampling (:data:`SAMPLING_SETTINGS`) and the input scale (:data:`SCALE_SETTINGS`, with as many anchor sizes): fine-tuning to another
+    the training's sampling (:data:`SAMPLING_SETTINGS`), the test-time settings (:data:`TEST_SETTINGS`)
+    and the input scale (:data:`SCALE_SETTINGS`, with as many anchor sizes): fine-tuning to another
     object set resizes the class-specific layers (see :func:`load_matching_state`). RGB weights also
     start an RGB-D model (``input`` ``"rgb"`` -> ``"rgbd"``): conv1 gets a zero depth column
     (:func:`add_zero_depth_column`), so the initial model computes the RGB model's function."""
     initial, config, metadata = load_weights(path)
     changed = sorted(k for k, v in model_config.to_dict().items() if config.to_dict().get(k) != v)
-    allowed = {"num_classes", *LOSS_SETTINGS, *SAMPLING_SETTINGS} | (
+    allowed = {"num_classes", *LOSS_SETTINGS, *SAMPLING_SETTINGS, *TEST_SETTINGS} | (
         {"input"} if (config.input, model_config.input) == ("rgb", "rgbd") else set()) | (
         set(SCALE_SETTINGS) if len(config.anchor_sizes) == len(model_config.anchor_sizes) else set())
     if set(changed) - allowed:
         raise InvalidArgumentError(
             f"initial weights {str(path)!r} differ from the model to train in {changed}; "
             "train with the same --model, --preset and overrides as they were (only the classes, the loss "
-            f"settings {list(LOSS_SETTINGS)}, the sampling {list(SAMPLING_SETTINGS)} and the scale {list(SCALE_SETTINGS)} with "
+            f"settings {list(LOSS_SETTINGS)}, the sampling {list(SAMPLING_SETTINGS)}, the test-time settings {list(TEST_SETTINGS)} and the scale {list(SCALE_SETTINGS)} with "
             f"{len(config.anchor_sizes)} anchor sizes may differ, and RGB weights may start an --input rgbd model)")
     state = initial.state_dict()
     widened = add_zero_depth_column(model, state) if "input" in changed else None
