@@ -1,5 +1,6 @@
-"""benchmarks/recall_stages.py (the stages of recall, on hand-made boxes and end to end) and
-benchmarks/proposals.py (a row per proposal count), on a tiny model of ellipse scenes."""
+"""benchmarks/recall_stages.py (the stages of recall, on hand-made boxes and end to end),
+benchmarks/proposals.py (a row per proposal count) and benchmarks/occluded_bias.py (a row per bias),
+on a tiny model of ellipse scenes."""
 
 from __future__ import annotations
 
@@ -76,3 +77,12 @@ def test_proposals_prints_a_row_per_count(tiny_run: tuple[Path, Path]) -> None:
     rows = [line.split(" | ") for line in proc.stdout.splitlines() if line.startswith("| ") and line[2].isdigit()]
     assert [row[0] for row in rows] == ["| 3", "| 100 (stored)"], proc.stdout  # the CPU preset keeps 100
     assert all(0.0 <= float(row[2]) <= 1.0 and len(row) == 8 for row in rows), proc.stdout
+
+
+def test_occluded_bias_prints_a_row_per_bias(tiny_run: tuple[Path, Path]) -> None:
+    data, weights = tiny_run
+    proc = _script("occluded_bias.py", "--weights", str(weights), "--data", str(data), "--max-images", "2",
+                   "--biases", "0,8")
+    rows = [line.split(" | ") for line in proc.stdout.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    assert [row[0] for row in rows] == ["| 0", "| 8"], proc.stdout
+    assert all(0.0 <= float(row[1]) <= 1.0 and len(row) == 6 for row in rows), proc.stdout
