@@ -60,13 +60,16 @@ def main() -> None:
                         help="a learned perception's score threshold (default: the one stored with the weights)")
     parser.add_argument("--find-target", action="store_true",
                         help="a relook perception reports its best guess of the target however weak")
+    parser.add_argument("--occluded-bias", type=float, default=None,
+                        help="added to a learned perception's occluded mask logit (default: the weights', 0)")
     parser.add_argument("--policy", default="occlusion", help="policy spec (default occlusion)")
     parser.add_argument("--episodes", type=int, default=40, help="episodes (default 40)")
     parser.add_argument("--seed", type=int, default=1000, help="seed of episode 0 (default 1000: the tuning range)")
     parser.add_argument("--robot", choices=("arm", "floating"), default="arm", help="arm (default) or floating cup")
     args = parser.parse_args()
     options = {k: v for k, v in (("weights", args.weights), ("precision", args.precision),
-                                 ("score_threshold", args.score_threshold)) if v is not None}
+                                 ("score_threshold", args.score_threshold),
+                                 ("occluded_bias", args.occluded_bias)) if v is not None}
     if args.find_target:
         options["find_target"] = True
     perception = make_perception(args.perception, **options)
