@@ -33,12 +33,27 @@ def raw_step_time(model: mujoco.MjModel, qpos: np.ndarray, steps: int = 1000) ->
 
 
 def add_segmenter_data_options(parser: argparse.ArgumentParser, max_images: int) -> None:
-    """``--weights``, ``--data``, ``--split`` and ``--max-images`` of the scripts that run a segmenter
-    on the first images of a dataset split."""
+    """``--weights``, ``--data``, ``--split``, ``--max-images`` and ``--threads`` of the scripts that run
+    a segmenter on the first images of a dataset split (see :func:`open_segmenter_data`)."""
     parser.add_argument("--weights", default=None, help="weights file (default: the shipped relook weights)")
     parser.add_argument("--data", default="out/weights_data/sim", help="dataset folder (default out/weights_data/sim)")
     parser.add_argument("--split", default="val", help="split (default val)")
     parser.add_argument("--max-images", type=int, default=max_images, help=f"first N images (default {max_images})")
+    parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
+
+
+def open_segmenter_data(args: argparse.Namespace) -> tuple[Any, Any, range]:
+    """``(LearnedPerception, PileDataset, indices of the first --max-images images)`` of the options of
+    :func:`add_segmenter_data_options`, with torch's threads set."""
+    import torch
+
+    from pilepick.data.dataset import PileDataset
+    from pilepick.perception.learned import LearnedPerception
+
+    torch.set_num_threads(args.threads)
+    perception = LearnedPerception(args.weights)
+    dataset = PileDataset(args.data, split=args.split)
+    return perception, dataset, range(min(args.max_images, len(dataset)))
 
 
 @dataclass

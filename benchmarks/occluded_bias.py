@@ -16,10 +16,7 @@ from __future__ import annotations
 import argparse
 
 import pilepick  # noqa: F401  (MUJOCO_GL, and the torch-after-GL guard)
-import torch
-from common import add_segmenter_data_options  # benchmarks/common.py
-from pilepick.data.dataset import PileDataset
-from pilepick.perception.learned import LearnedPerception
+from common import add_segmenter_data_options, open_segmenter_data  # benchmarks/common.py
 from pilepick.segment.breakdown import detection_breakdown
 from pilepick.segment.evaluation import predict_dataset, score_predictions
 from pilepick.segment.factory import set_occluded_bias
@@ -30,14 +27,10 @@ def main() -> None:
     add_segmenter_data_options(parser, max_images=100)
     parser.add_argument("--biases", default="0,0.25,0.5,1", help="biases to add to the occluded logit "
                         "(default 0,0.25,0.5,1)")
-    parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
     biases = [float(b) for b in args.biases.split(",")]
-    perception = LearnedPerception(args.weights)
+    perception, dataset, indices = open_segmenter_data(args)
     model, threshold = perception.model, perception.score_threshold
-    dataset = PileDataset(args.data, split=args.split)
-    indices = range(min(args.max_images, len(dataset)))
     images: dict[float, list] = {}
     for bias in biases:
         set_occluded_bias(model, bias)

@@ -18,10 +18,7 @@ import time
 import numpy as np
 
 import pilepick  # noqa: F401  (MUJOCO_GL, and the torch-after-GL guard)
-import torch
-from common import add_segmenter_data_options  # benchmarks/common.py
-from pilepick.data.dataset import PileDataset
-from pilepick.perception.learned import LearnedPerception
+from common import add_segmenter_data_options, open_segmenter_data  # benchmarks/common.py
 from pilepick.segment.breakdown import VISIBLE_BINS, detection_breakdown
 from pilepick.segment.evaluation import predict_dataset, score_predictions
 from pilepick.segment.factory import set_test_proposals
@@ -31,15 +28,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_segmenter_data_options(parser, max_images=100)
     parser.add_argument("--counts", default="30,50,100,200,300", help="proposal counts (default 30,50,100,200,300)")
-    parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
     counts = [int(c) for c in args.counts.split(",")]
-    perception = LearnedPerception(args.weights)
+    perception, dataset, indices = open_segmenter_data(args)
     model, threshold = perception.model, perception.score_threshold
     stored = model.config.rpn_post_nms_test
-    dataset = PileDataset(args.data, split=args.split)
-    indices = range(min(args.max_images, len(dataset)))
     images: dict[int, list] = {count: [] for count in counts}
     seconds: dict[int, list[float]] = {count: [] for count in counts}
     predict_dataset(model, dataset, indices[:1])  # warm caches

@@ -24,9 +24,7 @@ import numpy as np
 
 import pilepick  # noqa: F401  (MUJOCO_GL, and the torch-after-GL guard)
 import torch
-from common import add_segmenter_data_options  # benchmarks/common.py
-from pilepick.data.dataset import PileDataset
-from pilepick.perception.learned import LearnedPerception
+from common import add_segmenter_data_options, open_segmenter_data  # benchmarks/common.py
 from pilepick.segment.breakdown import VISIBLE_BINS, visible_bin
 from torchvision.ops import box_iou
 
@@ -38,18 +36,15 @@ def main() -> None:
     add_segmenter_data_options(parser, max_images=60)
     parser.add_argument("--score-threshold", type=float, default=None,
                         help="the last stage's score (default: the one stored with the weights)")
-    parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
-    perception = LearnedPerception(args.weights)
+    perception, dataset, indices = open_segmenter_data(args)
     threshold = perception.score_threshold if args.score_threshold is None else args.score_threshold
     model = perception.model.eval()
-    dataset = PileDataset(args.data, split=args.split)
     captured: dict[str, object] = {}
     model.rpn.register_forward_hook(lambda module, inputs, output: captured.update(
         proposals=output[0][0], size=inputs[0].image_sizes[0]))
     counts = np.zeros((len(VISIBLE_BINS), 4), int)  # objects, proposal, detected, >= threshold
-    for index in range(min(args.max_images, len(dataset))):
+    for index in indices:
         image, target = dataset[index]
         with torch.no_grad():
             detections = model([image])[0]
@@ -57,7 +52,7 @@ def main() -> None:
         stages = object_stages(target, captured["proposals"] * scale, detections, threshold)
         for bin_index, flags in stages:
             counts[bin_index] += (1, *flags)
-    print(f"{min(args.max_images, len(dataset))} images of {dataset.path}, box IoU >= {IOU}, "
+    print(f"{len(indices)} images of {dataset.path}, box IoU >= {IOU}, "
           f"score threshold {threshold:g}\n")
     print("| visible fraction | objects | proposal | detected (any score) | >= threshold |\n|---|---|---|---|---|")
     for (label, _, _), (n, *found) in zip(VISIBLE_BINS, counts):

@@ -64,23 +64,30 @@ def test_bench_find_target_flag_defaults_to_the_perceptions_choice():
     assert parse(["bench", "--no-find-target"]).find_target is False
 
 
-def test_bench_takes_a_score_threshold_that_reaches_the_config(monkeypatch):
+def _bench_config(monkeypatch, *args: str):
+    """The BenchConfig ``pilepick bench ARGS`` builds, caught before any episode runs."""
     from pilepick.bench import runner
     from pilepick.cli import build_parser
 
-    parse = build_parser().parse_args
-    assert parse(["bench"]).score_threshold is None
     seen = {}
 
     def fake_run(config, backend, address):
         seen["config"] = config
-        raise KeyboardInterrupt  # stop before any episode runs
+        raise KeyboardInterrupt
 
     monkeypatch.setattr(runner, "run_benchmark", fake_run)
     with pytest.raises(KeyboardInterrupt):
-        cli.bench.run(parse(["bench", "--perception", "relook", "--score-threshold", "0.3", "--no-gifs"]))
-    assert seen["config"].score_threshold == 0.3
-    assert seen["config"].perception_options()["score_threshold"] == 0.3
+        cli.bench.run(build_parser().parse_args(["bench", *args, "--no-gifs"]))
+    return seen["config"]
+
+
+def test_bench_takes_a_score_threshold_that_reaches_the_config(monkeypatch):
+    from pilepick.cli import build_parser
+
+    assert build_parser().parse_args(["bench"]).score_threshold is None
+    config = _bench_config(monkeypatch, "--perception", "relook", "--score-threshold", "0.3")
+    assert config.score_threshold == 0.3
+    assert config.perception_options()["score_threshold"] == 0.3
 
 
 def test_bench_and_eval_take_a_number_of_proposals():
@@ -93,22 +100,13 @@ def test_bench_and_eval_take_a_number_of_proposals():
 
 
 def test_bench_and_eval_take_an_occluded_bias_that_reaches_the_perception(monkeypatch):
-    from pilepick.bench import runner
     from pilepick.cli import build_parser
 
     parse = build_parser().parse_args
     assert parse(["bench"]).occluded_bias is None
     assert parse(["eval", "--weights", "w.pt", "--data", "d", "--occluded-bias", "0.5"]).occluded_bias == 0.5
-    seen = {}
-
-    def fake_run(config, backend, address):
-        seen["config"] = config
-        raise KeyboardInterrupt  # stop before any episode runs
-
-    monkeypatch.setattr(runner, "run_benchmark", fake_run)
-    with pytest.raises(KeyboardInterrupt):
-        cli.bench.run(parse(["bench", "--perception", "relook", "--occluded-bias", "0.5", "--no-gifs"]))
-    assert seen["config"].perception_options()["occluded_bias"] == 0.5
+    config = _bench_config(monkeypatch, "--perception", "relook", "--occluded-bias", "0.5")
+    assert config.perception_options()["occluded_bias"] == 0.5
     from pilepick.bench.runner import BenchConfig
     from pilepick.errors import InvalidArgumentError
 
