@@ -6,15 +6,15 @@ argument, the bad value and what was expected.
 
 from __future__ import annotations
 
-from typing import Any
-
 import math
+from typing import Any
 
 import numpy as np
 
 from pilepick.core.errors import InvalidArgumentError
 
-__all__ = ["IMAGE_SUFFIXES", "as_binary_mask", "check_bool", "check_finite", "check_positive_int", "check_threshold", "describe"]
+__all__ = ["IMAGE_SUFFIXES", "as_binary_mask", "check_bool", "check_finite", "check_positive_int", "check_threshold",
+           "describe"]
 
 #: File suffixes (lower case) of the image files pilepick reads with OpenCV: photos, textures.
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")

@@ -122,7 +122,7 @@ class SegmenterConfig:
         occluded_logit_bias: test time only: added to every pixel's occluded logit before the
             3-class argmax that makes the masks (default 0, the trained logits as they are). A
             shift of the prior toward the rare class: larger occluded masks, fewer empty ones,
-            the detections and their scores unchanged (the README's "Occluded-logit bias").
+            the detections and their scores unchanged (the README's "Occluded-logit bias at test time").
             Not for the ``maskrcnn`` peer.
     """
 

@@ -229,7 +229,8 @@ def _load_init(model: OcclusionMaskRCNN, model_config: SegmenterConfig, path: Pa
         raise InvalidArgumentError(
             f"initial weights {str(path)!r} differ from the model to train in {changed}; "
             "train with the same --model, --preset and overrides as they were (only the classes, the loss "
-            f"settings {list(LOSS_SETTINGS)}, the sampling {list(SAMPLING_SETTINGS)}, the test-time settings {list(TEST_SETTINGS)} and the scale {list(SCALE_SETTINGS)} with "
+            f"settings {list(LOSS_SETTINGS)}, the sampling {list(SAMPLING_SETTINGS)}, the test-time settings "
+            f"{list(TEST_SETTINGS)} and the scale {list(SCALE_SETTINGS)} with "
             f"{len(config.anchor_sizes)} anchor sizes may differ, and RGB weights may start an --input rgbd model)")
     state = initial.state_dict()
     widened = add_zero_depth_column(model, state) if "input" in changed else None
