@@ -93,6 +93,37 @@ def test_occluded_share_finds_the_occluder_of_a_target_whose_edge_is_too_weak():
         OcclusionPolicy(occluded_share=1.5)
 
 
+def test_doubt_clears_the_higher_neighbour_of_a_low_scoring_target():
+    """A target detected with a low score and no predicted occluded mask, beside an obstacle that
+    stands 3 cm higher along their border (and a lower neighbour on its other side, and a higher
+    object that does not touch it): doubt takes the higher neighbour for its obstacle."""
+    empty = np.zeros((H, W), bool)
+    target, higher, lower, far = _rect(10, 20, 10, 20), _rect(10, 20, 0, 10), _rect(10, 20, 20, 28), _rect(0, 4, 34, 40)
+    depth = np.full((H, W), 1.0, np.float32)
+    depth[target], depth[higher], depth[lower], depth[far] = 0.95, 0.92, 0.97, 0.80
+    obs = {"target": 1, "depth": depth[..., None]}
+
+    def perceived(score: float, exact: bool = False):
+        return perceived_from_masks(np.array([2, 1, 3, 4]), np.array([0.9, score, 0.9, 0.9]),
+                                    np.array([higher, target, lower, far]), np.array([empty] * 4), exact=exact)
+
+    doubtful = perceived(0.5)
+    assert doubtful.status.occluders(1) == []
+    assert OcclusionPolicy().choose(obs, doubtful) == 1                     # off by default: the target
+    assert OcclusionPolicy(doubt=0.7).choose(obs, doubtful) == 0            # 0.5 < 0.7: the higher neighbour
+    assert OcclusionPolicy(doubt=0.7).doubted(doubtful, 1, depth) == [0]
+    assert OcclusionPolicy(doubt=0.4).choose(obs, doubtful) == 1            # 0.5 >= 0.4: the target
+    assert OcclusionPolicy(doubt=0.7).choose(obs, perceived(0.9)) == 1      # a confident target
+    assert OcclusionPolicy(doubt=0.7).choose(obs, perceived(0.5, exact=True)) == 1  # exact masks as they are
+    no_higher = depth.copy()
+    no_higher[higher] = 0.96                                                # the neighbour now lies lower
+    assert OcclusionPolicy(doubt=0.7).choose({"target": 1, "depth": no_higher[..., None]}, doubtful) == 1
+    assert make_policy("occlusion:doubt=0.7").doubt == 0.7
+    assert make_policy("occlusion:doubt=none").doubt is None
+    with pytest.raises(InvalidArgumentError, match="doubt"):
+        OcclusionPolicy(doubt=1.5)
+
+
 def test_policy_specs_parse_and_bad_ones_are_named():
     assert parse_policy_spec("occlusion:surface=top,filters=1,target_gate=0.3") == (
         "occlusion", {"surface": "top", "filters": True, "target_gate": 0.3})

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from pilepick.errors import InvalidArgumentError
-from pilepick.policies.pixels import depth_image, highest_mask, pick_pixel, top_depth, unexplained_regions
+from pilepick.policies.pixels import (depth_image, highest_mask, pick_pixel, top_depth, touching_higher,
+                                      unexplained_regions)
 
 
 def _box(shape: tuple[int, int], rows: slice, cols: slice) -> np.ndarray:
@@ -340,3 +341,25 @@ def test_the_opening_kernel_is_an_ellipse() -> None:
     depth[5:15, 5:20] = 0.9
     (region,) = unexplained_regions(depth, inside, nothing)
     assert not region[5, 5] and not region[14, 19] and region[5, 7] and region[7, 5] and region.sum() < 150
+
+
+# --- touching_higher: neighbours standing higher along a shared border ------------------------
+
+
+def test_touching_higher_finds_the_neighbours_that_stand_higher_where_they_touch() -> None:
+    """A square at 0.95 m with neighbours on four sides: one 2 cm higher (found), one 1 cm lower,
+    one 4 mm higher (under the 5 mm rise), one 2 cm higher beyond a 4 px gap (outside the 3 px border),
+    and an empty mask."""
+    shape = (40, 40)
+    target = _box(shape, slice(10, 20), slice(10, 20))
+    higher, lower = _box(shape, slice(10, 20), slice(0, 10)), _box(shape, slice(10, 20), slice(20, 30))
+    barely, apart = _box(shape, slice(0, 10), slice(10, 20)), _box(shape, slice(24, 30), slice(10, 20))
+    depth = np.full(shape, 1.0, np.float32)
+    depth[target], depth[higher], depth[lower], depth[barely], depth[apart] = 0.95, 0.93, 0.96, 0.946, 0.93
+    others = [higher, lower, barely, apart, np.zeros(shape, bool)]
+    assert touching_higher(target, others, depth) == [0]
+    assert touching_higher(target, others, depth, rise=0.003) == [0, 2]
+    assert touching_higher(target, others, depth, border_px=5) == [0, 3]
+    assert touching_higher(target, others, depth, rise=0.03) == []
+    assert touching_higher(np.zeros(shape, bool), others, depth) == []
+

@@ -13,7 +13,8 @@ import numpy as np
 from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perceived
 from pilepick.policies.filters import authors_filter
-from pilepick.policies.pixels import SURFACES, depth_image, highest_mask, pick_pixel, unexplained_regions
+from pilepick.policies.pixels import (SURFACES, depth_image, highest_mask, pick_pixel, touching_higher,
+                                      unexplained_regions)
 
 #: Where a policy may pick on a mask: a :data:`~pilepick.policies.pixels.SURFACES` name, or
 #: ``"auto"``: ``"piece"`` on predicted masks (``Perceived.exact`` False), where the top of the
@@ -33,6 +34,10 @@ DIG_RULES = ("largest", "highest")
 #: have edges for every true obstacle). Chosen on the validation episodes 1000-1079 (relook
 #: perception; ``python benchmarks/unseen_occluders.py``, the README's "The occluded share").
 DEFAULT_OCCLUDED_SHARE = 0.04
+
+#: Default of ``OcclusionPolicy(doubt=...)``, applied to predicted masks only: off until measured
+#: in episodes.
+DEFAULT_DOUBT: float | None = None
 
 #: Default of ``OcclusionPolicy(dig=...)``. Chosen on the validation episodes 1000-1159 (relook
 #: perception, the README's table): it removes a true obstacle more often than the highest object.
@@ -255,13 +260,19 @@ class OcclusionPolicy(Policy):
             is often too small for an edge (see :meth:`covering`). Default
             :data:`DEFAULT_OCCLUDED_SHARE`; None turns it off. Exact masks are read as they are:
             there an occluder below the graph's threshold is no obstacle.
+        doubt: for predicted masks, a target still without obstacles whose detection score is
+            below this is taken as lying under the highest perceived neighbour that touches it
+            and stands higher along their border (:meth:`doubted`), and that one's ancestors: a
+            partly hidden target is detected with a low score while its predicted occluded mask
+            is often empty. None (default :data:`DEFAULT_DOUBT`) turns it off.
         surface, filters: as :class:`Policy`.
     """
 
     name = "occlusion"
 
     def __init__(self, max_depth: int = 3, target_gate: float | None = None, dig: str = DEFAULT_DIG,
-                 occluded_share: float | None = DEFAULT_OCCLUDED_SHARE, **options: object) -> None:
+                 occluded_share: float | None = DEFAULT_OCCLUDED_SHARE, doubt: float | None = DEFAULT_DOUBT,
+                 **options: object) -> None:
         super().__init__(**options)  # type: ignore[arg-type]
         if dig not in DIG_RULES:
             raise InvalidArgumentError(f"dig must be one of {DIG_RULES}, got {dig!r}")
@@ -271,8 +282,10 @@ class OcclusionPolicy(Policy):
             raise InvalidArgumentError(f"target_gate {target_gate!r} must be in [0, 1] or None")
         if occluded_share is not None and not 0.0 <= occluded_share <= 1.0:
             raise InvalidArgumentError(f"occluded_share {occluded_share!r} must be in [0, 1] or None")
+        if doubt is not None and not 0.0 <= doubt <= 1.0:
+            raise InvalidArgumentError(f"doubt {doubt!r} must be in [0, 1] or None")
         self.max_depth, self.target_gate, self.dig = max_depth, target_gate, dig
-        self.occluded_share = occluded_share
+        self.occluded_share, self.doubt = occluded_share, doubt
 
     def covering(self, perceived: Perceived, target: int) -> list[int]:
         """Obstacles of a target the graph gives none: ``[j, j's ancestors...]`` with ``j`` the
@@ -287,6 +300,23 @@ class OcclusionPolicy(Policy):
         above = status.ancestors(cover, max_depth=self.max_depth - 1)
         return [cover, *(k for k in above if k != target)]
 
+    def doubted(self, perceived: Perceived, target: int, depth: np.ndarray) -> list[int]:
+        """Obstacles of a doubtful target: ``[j, j's ancestors...]`` with ``j`` the highest
+        instance that touches the target and stands more than 5 mm above it along their border
+        (:func:`~pilepick.policies.pixels.touching_higher`), when the masks are predicted and the
+        target's score is below ``doubt``; else []."""
+        score = perceived.instances[target].score
+        if self.doubt is None or perceived.exact or score is None or score >= self.doubt:
+            return []
+        others = [k for k in range(len(perceived.instances)) if k != target]
+        touching = touching_higher(perceived.instances[target].visible,
+                                   [perceived.instances[k].visible for k in others], depth)
+        cover = highest(perceived, depth, among=[others[i] for i in touching]) if touching else None
+        if cover is None:
+            return []
+        above = perceived.status.ancestors(cover, max_depth=self.max_depth - 1)
+        return [cover, *(k for k in above if k != target)]
+
     def _dig(self, perceived: Perceived, depth: np.ndarray) -> int | None:
         return highest(perceived, depth) if self.dig == "highest" else largest_free(perceived)
 
@@ -296,7 +326,8 @@ class OcclusionPolicy(Policy):
         if target is None:
             return self._dig(perceived, depth)
         status = perceived.status
-        ancestors = status.ancestors(target, max_depth=self.max_depth) or self.covering(perceived, target)
+        ancestors = (status.ancestors(target, max_depth=self.max_depth) or self.covering(perceived, target)
+                     or self.doubted(perceived, target, depth))
         if self.target_gate is not None and perceived.instances[target].occlusion_ratio < self.target_gate:
             ancestors = []
         if not ancestors:
@@ -310,7 +341,8 @@ POLICIES: dict[str, type[Policy]] = {p.name: p for p in (RandomPolicy, GreedyPol
 #: Options a policy spec may set, with their parsers (see :func:`make_policy`).
 POLICY_OPTIONS = {"surface": str, "filters": lambda v: v.lower() in ("1", "true", "yes", "on"),
                   "max_depth": int, "target_gate": float, "dig": str,
-                  "occluded_share": lambda v: None if v.lower() in ("none", "off") else float(v)}
+                  "occluded_share": lambda v: None if v.lower() in ("none", "off") else float(v),
+                  "doubt": lambda v: None if v.lower() in ("none", "off") else float(v)}
 
 
 def parse_policy_spec(spec: str) -> tuple[str, dict[str, object]]:

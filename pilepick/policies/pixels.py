@@ -123,6 +123,38 @@ def highest_mask(masks: list[np.ndarray] | np.ndarray, depth: np.ndarray, min_pi
     return min(candidates, key=lambda k: top_depth(masks[k], depth))
 
 
+#: Pixels around a mask that :func:`touching_higher` takes for its border with a neighbour.
+BORDER_PX = 3
+
+
+def touching_higher(mask: np.ndarray, others: list[np.ndarray], depth: np.ndarray,
+                    rise: float = PIECE_STEP, border_px: int = BORDER_PX) -> list[int]:
+    """Indices of the masks in ``others`` that touch ``mask`` and stand higher than it where they
+    touch: some of their pixels lie within ``border_px`` pixels of ``mask``, and there their median
+    depth is more than ``rise`` metres above (smaller than) the median depth of ``mask``'s own pixels
+    along that border. An object lying on another one stands so along their shared edge.
+
+    Args:
+        mask: (H, W) bool mask of the object.
+        others: (H, W) bool masks of its possible neighbours.
+        depth: (H, W) float depth, metres (the top camera: smaller is higher).
+    """
+    mask = np.asarray(mask, bool)
+    if not mask.any():
+        return []
+    kernel = np.ones((2 * border_px + 1, 2 * border_px + 1), np.uint8)
+    ring = cv2.dilate(mask.astype(np.uint8), kernel).astype(bool) & ~mask
+    inner = cv2.dilate(ring.astype(np.uint8), kernel).astype(bool) & mask
+    d = np.where(np.isfinite(depth), depth, np.inf)
+    own = float(np.median(d[inner])) if inner.any() else float(np.median(d[mask]))
+    found = []
+    for k, other in enumerate(others):
+        contact = ring & np.asarray(other, bool)
+        if contact.any() and own - float(np.median(d[contact])) > rise:
+            found.append(k)
+    return found
+
+
 def unexplained_regions(depth: np.ndarray, bin_mask: np.ndarray, explained: np.ndarray,
                         min_height: float = 0.01, min_area: int = 80, open_px: int = 5) -> list[np.ndarray]:
     """Things in the bin that perception did not report: connected regions of pixels inside
