@@ -109,7 +109,8 @@ def test_doubt_clears_the_higher_neighbour_of_a_low_scoring_target():
 
     doubtful = perceived(0.5)
     assert doubtful.status.occluders(1) == []
-    assert OcclusionPolicy().choose(obs, doubtful) == 1                     # off by default: the target
+    assert OcclusionPolicy(doubt=None).choose(obs, doubtful) == 1           # off: the target
+    assert OcclusionPolicy().choose(obs, doubtful) == 0                     # the default 0.7
     assert OcclusionPolicy(doubt=0.7).choose(obs, doubtful) == 0            # 0.5 < 0.7: the higher neighbour
     assert OcclusionPolicy(doubt=0.7).doubted(doubtful, 1, depth) == [0]
     assert OcclusionPolicy(doubt=0.4).choose(obs, doubtful) == 1            # 0.5 >= 0.4: the target

@@ -35,9 +35,10 @@ DIG_RULES = ("largest", "highest")
 #: perception; ``python benchmarks/unseen_occluders.py``, the README's "The occluded share").
 DEFAULT_OCCLUDED_SHARE = 0.04
 
-#: Default of ``OcclusionPolicy(doubt=...)``, applied to predicted masks only: off until measured
-#: in episodes.
-DEFAULT_DOUBT: float | None = None
+#: Default of ``OcclusionPolicy(doubt=...)``, applied to predicted masks only (an exact mask's score
+#: is 1). Chosen on validation states of episodes 1000-1159 and kept on 320 validation episodes
+#: (1000-1319; relook perception; the README's "A doubtful target").
+DEFAULT_DOUBT: float | None = 0.7
 
 #: Default of ``OcclusionPolicy(dig=...)``. Chosen on the validation episodes 1000-1159 (relook
 #: perception, the README's table): it removes a true obstacle more often than the highest object.
@@ -264,7 +265,7 @@ class OcclusionPolicy(Policy):
             below this is taken as lying under the highest perceived neighbour that touches it
             and stands higher along their border (:meth:`doubted`), and that one's ancestors: a
             partly hidden target is detected with a low score while its predicted occluded mask
-            is often empty. None (default :data:`DEFAULT_DOUBT`) turns it off.
+            is often empty. Default :data:`DEFAULT_DOUBT`; None turns it off.
         surface, filters: as :class:`Policy`.
     """
 
