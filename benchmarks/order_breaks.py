@@ -25,8 +25,10 @@ truth just before the pick). A pick that breaks the order is put in the first ca
   the one the planner works on, is not the one on the true target), **a false edge** (the chosen
   instance is an ancestor of the perceived target in the perceived graph: the target's predicted
   occluded mask reaches under an object that does not lie on it), **the target's mask spilled
-  onto it** (the pick went for the perceived target, but its pixel lies on another object), or
-  **other** (e.g. a pick elsewhere after failed ones).
+  onto it** (the pick went for the perceived target, but its pixel lies on another object),
+  **named by the occluded share or the doubt rule** (the instance the planner's
+  ``OcclusionPolicy.covering`` or ``OcclusionPolicy.doubted`` gave the perceived target as its
+  cover), or **other** (e.g. a pick elsewhere after failed ones).
 
 The table counts picks per cause, and the episodes' success and order-correct rates.
 """
@@ -44,11 +46,14 @@ from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.env.scoring import judge_pick
 from pilepick.perception.registry import make_perception
 from pilepick.policies import make_policy
+from pilepick.policies.base import OcclusionPolicy
+from pilepick.policies.pixels import depth_image
 
 CAUSES = ("failed pick", "target tried while occluded, occluders unseen", "target tried while occluded, other",
           "target hidden entirely", "target partly visible, not perceived", "nothing perceived at the pixel",
           "right object, wrong pixel", "wrong obstacle, another detection taken for the target",
-          "wrong obstacle, a false edge", "wrong obstacle, the target's mask spilled onto it", "wrong obstacle, other")
+          "wrong obstacle, a false edge", "wrong obstacle, the target's mask spilled onto it",
+          "wrong obstacle, named by the occluded share or the doubt rule", "wrong obstacle, other")
 
 
 def main() -> None:
@@ -80,7 +85,7 @@ def main() -> None:
     try:
         for step in rollout(env, perception, policy, args.seed, args.episodes):
             cause = _judge(step.info, int(step.observation["target"]), step.perceived, step.action,
-                           step.next_info["pick"])
+                           step.next_info["pick"], policy, depth_image(step.observation))
             picks += 1
             if cause is not None:
                 causes[cause] += 1
@@ -100,8 +105,11 @@ def main() -> None:
         print(f"| {cause} | {causes[cause]} | {share} |")
 
 
-def _judge(info: dict, target_class: int, perceived, action: np.ndarray, pick) -> str | None:
-    """The cause of an order-breaking pick (module docstring), None for a pick that keeps the order."""
+def _judge(info: dict, target_class: int, perceived, action: np.ndarray, pick, policy=None,
+           depth: np.ndarray | None = None) -> str | None:
+    """The cause of an order-breaking pick (module docstring), None for a pick that keeps the order.
+    ``policy`` (an :class:`OcclusionPolicy`) and the observation's ``depth`` tell the covers its
+    rules named; without them that cause is never given."""
     truth = info["ground_truth"]  # StateTruth: the objects in the bin, by position
     target = info["target_index"]
     positions = {int(index): p for p, index in enumerate(truth.indices)}
@@ -130,7 +138,11 @@ def _judge(info: dict, target_class: int, perceived, action: np.ndarray, pick) -
         return CAUSES[7]
     if set(under) & set(perceived.status.ancestors(mine)):
         return CAUSES[8]
-    return CAUSES[9] if mine in under else CAUSES[10]
+    if mine in under:
+        return CAUSES[9]
+    named = (policy.covering(perceived, mine) + policy.doubted(perceived, mine, depth)
+             if isinstance(policy, OcclusionPolicy) and depth is not None else [])
+    return CAUSES[10] if set(under) & set(named) else CAUSES[11]
 
 
 def _perceived_target(target_class: int, perceived, true_visible: np.ndarray) -> int | None:

@@ -8,8 +8,9 @@ occluded, and what would a planner option do there? A table by option, on the gr
 Runs the benchmark's episodes (occluded targets, 10 objects, arm) with the occlusion-aware planner
 and a learned perception. At each state where the perceived target has no ancestor in the perceived
 graph (so the plain planner picks the target), it asks each option (``OcclusionPolicy
-(occluded_share=S)`` for each S of ``--shares``, and each policy spec of ``--policies``) for its
-choice and judges it on the ground truth of that moment:
+(occluded_share=S, doubt=None)`` for each S of ``--shares``, and each policy spec of ``--policies``,
+with the planner's defaults for what it does not set) for its choice and judges it on the ground
+truth of that moment:
 
 * the target truly occluded, and the option picks a true obstacle: **cleared**; another object:
   **wrong**; the target anyway: **missed** (a premature target pick);
@@ -17,7 +18,8 @@ choice and judges it on the ground truth of that moment:
 
 **breaks** = wrong + missed + false: the picks at these states that break the order ("off" is the
 plain planner: every truly occluded target missed). A perceived instance is matched to the object
-holding most of its visible pixels.
+holding most of its visible pixels. Below the table: the perceived target's detection score at
+these states, for the truly occluded targets and the free ones (what ``doubt`` reads).
 """
 
 from __future__ import annotations
@@ -69,8 +71,8 @@ def main() -> None:
     args = parser.parse_args()
     shares = [float(s) for s in args.shares.split(",") if s.strip()]
     perception = make_perception(args.perception, threads=1, weights=args.weights)
-    planner = OcclusionPolicy(occluded_share=None)  # "off": the graph alone
-    options: dict[object, OcclusionPolicy] = {s: OcclusionPolicy(occluded_share=s) for s in shares}
+    planner = OcclusionPolicy(occluded_share=None, doubt=None)  # "off": the graph alone
+    options: dict[object, OcclusionPolicy] = {s: OcclusionPolicy(occluded_share=s, doubt=None) for s in shares}
     for spec in split_policy_list(args.policies):
         policy = make_policy(spec)
         if not isinstance(policy, OcclusionPolicy):
@@ -78,6 +80,7 @@ def main() -> None:
         options[spec] = policy
     counts = {s: dict.fromkeys(OUTCOMES, 0) for s in ["off", *options]}
     states = occluded_states = 0
+    scores: dict[bool, list[float]] = {True: [], False: []}  # the target's score, by truly occluded
     env = PilePickEnv(EnvConfig(num_objects=10, difficulty="occluded", robot="arm"))
     try:
         for step in rollout(env, perception, planner, args.seed, args.episodes):
@@ -87,7 +90,9 @@ def main() -> None:
                 continue
             truth, truth_target = step.info["ground_truth"], int(step.info["target_index"])
             states += 1
-            occluded_states += bool(truth.occlusion.occluders(truth_target))
+            occluded = bool(truth.occlusion.occluders(truth_target))
+            occluded_states += occluded
+            scores[occluded].append(float(perceived.instances[target].score or 0.0))
             for share, policy in [("off", planner), *options.items()]:
                 outcome = judge(policy.choose(obs, perceived), target, perceived, truth, truth_target)
                 if outcome is not None:
@@ -101,6 +106,11 @@ def main() -> None:
     for share, c in counts.items():
         print(f"| {share} | {c['cleared']} | {c['wrong']} | {c['missed']} | {c['false']} | "
               f"{c['wrong'] + c['missed'] + c['false']} |")
+    print("\nthe perceived target's score at these states, median [10th, 90th percentile]:")
+    for occluded, name in ((True, "truly occluded"), (False, "free")):
+        if scores[occluded]:
+            low, mid, high = np.percentile(scores[occluded], [10, 50, 90])
+            print(f"- {name} ({len(scores[occluded])} states): {mid:.2f} [{low:.2f}, {high:.2f}]")
 
 
 if __name__ == "__main__":

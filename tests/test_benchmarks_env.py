@@ -102,10 +102,11 @@ def test_unseen_occluders_judges_each_choice_on_the_ground_truth():
 
 def test_unseen_occluders_prints_a_row_per_option():
     proc = _run("unseen_occluders.py", "--episodes", "1", "--seed", "1000", "--shares", "0.02,0.5",
-                "--policies", "occlusion:occluded_share=0.04,target_gate=0.3")
+                "--policies", "occlusion:occluded_share=0.04,target_gate=0.3,occlusion:doubt=0.9")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "| off |" in proc.stdout and "| 0.02 |" in proc.stdout and "| 0.5 |" in proc.stdout
     assert "| occlusion:occluded_share=0.04,target_gate=0.3 |" in proc.stdout
+    assert "| occlusion:doubt=0.9 |" in proc.stdout and "the perceived target's score" in proc.stdout
 
 
 def test_order_breaks_splits_a_wrong_obstacle_by_why_the_planner_chose_it():
@@ -148,7 +149,17 @@ def test_order_breaks_splits_a_wrong_obstacle_by_why_the_planner_chose_it():
     # it worked on the true target, whose predicted occluded mask reaches under B: a false edge
     assert _judge(info, 7, perceived(0.8, 0.5, under_b), at_b, pick_b) == CAUSES[8]
     # no edge to B: another reason
-    assert _judge(info, 7, perceived(0.8, 0.5, empty), at_b, pick_b) == CAUSES[10]
+    assert _judge(info, 7, perceived(0.8, 0.5, empty), at_b, pick_b) == CAUSES[11]
+    # a doubtful target (score 0.5 < the default doubt 0.7) beside B standing higher: B named by the rule
+    from pilepick.policies.base import OcclusionPolicy
+
+    depth = np.full((h, w), 1.0, np.float32)
+    depth[visible[0]], depth[visible[1]], depth[visible[2]] = 0.95, 0.90, 0.92
+    doubtful = perceived(0.5, 0.3, empty)
+    assert OcclusionPolicy().doubted(doubtful, 0, depth) == [1]
+    assert _judge(info, 7, doubtful, at_b, pick_b, OcclusionPolicy(), depth) == CAUSES[10]
+    assert _judge(info, 7, doubtful, at_b, pick_b, OcclusionPolicy(doubt=None), depth) == CAUSES[11]
+    assert _judge(info, 7, doubtful, at_b, pick_b) == CAUSES[11]
     # the target's predicted mask spilled onto B, and the pick pixel landed there
     spilled = visible[0] | visible[2]
     spill = perceived_from_masks(np.array([7, 2]), np.array([0.8, 0.9]), np.array([spilled, visible[2]]),
