@@ -362,4 +362,12 @@ def test_touching_higher_finds_the_neighbours_that_stand_higher_where_they_touch
     assert touching_higher(target, others, depth, border_px=5) == [0, 3]
     assert touching_higher(target, others, depth, rise=0.03) == []
     assert touching_higher(np.zeros(shape, bool), others, depth) == []
+    holes = depth.copy()
+    holes[target] = np.nan                                   # no depth on the object: nothing to compare
+    assert touching_higher(target, others, holes) == []
+    holes = depth.copy()
+    holes[higher] = np.inf                                   # no depth on a neighbour: it is not found
+    assert touching_higher(target, others, holes) == []
+    with pytest.raises(InvalidArgumentError, match="shapes"):
+        touching_higher(target, others, depth[:-1])
 

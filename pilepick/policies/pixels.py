@@ -134,23 +134,27 @@ def touching_higher(mask: np.ndarray, others: list[np.ndarray], depth: np.ndarra
     depth is more than ``rise`` metres above (smaller than) the median depth of ``mask``'s own pixels
     along that border. An object lying on another one stands so along their shared edge.
 
+    Pixels without a finite depth are left out; with none left along the border, nothing is found.
+
     Args:
         mask: (H, W) bool mask of the object.
         others: (H, W) bool masks of its possible neighbours.
         depth: (H, W) float depth, metres (the top camera: smaller is higher).
     """
     mask = np.asarray(mask, bool)
-    if not mask.any():
-        return []
+    if mask.shape != np.shape(depth) or mask.ndim != 2:
+        raise InvalidArgumentError(f"mask {mask.shape} and depth {np.shape(depth)} must be equal (H, W) shapes")
+    measured = np.isfinite(depth)
     kernel = np.ones((2 * border_px + 1, 2 * border_px + 1), np.uint8)
-    ring = cv2.dilate(mask.astype(np.uint8), kernel).astype(bool) & ~mask
-    inner = cv2.dilate(ring.astype(np.uint8), kernel).astype(bool) & mask
-    d = np.where(np.isfinite(depth), depth, np.inf)
-    own = float(np.median(d[inner])) if inner.any() else float(np.median(d[mask]))
+    ring = cv2.dilate(mask.astype(np.uint8), kernel).astype(bool) & ~mask & measured
+    inner = cv2.dilate(ring.astype(np.uint8), kernel).astype(bool) & mask & measured
+    if not inner.any():
+        return []
+    own = float(np.median(depth[inner]))
     found = []
     for k, other in enumerate(others):
         contact = ring & np.asarray(other, bool)
-        if contact.any() and own - float(np.median(d[contact])) > rise:
+        if contact.any() and own - float(np.median(depth[contact])) > rise:
             found.append(k)
     return found
 
