@@ -46,7 +46,7 @@ from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.env.scoring import judge_pick
 from pilepick.perception.registry import make_perception
 from pilepick.policies import make_policy
-from pilepick.policies.base import OcclusionPolicy
+from pilepick.policies.base import OcclusionPolicy, Policy
 from pilepick.policies.pixels import depth_image
 
 CAUSES = ("failed pick", "target tried while occluded, occluders unseen", "target tried while occluded, other",
@@ -105,8 +105,8 @@ def main() -> None:
         print(f"| {cause} | {causes[cause]} | {share} |")
 
 
-def _judge(info: dict, target_class: int, perceived, action: np.ndarray, pick, policy=None,
-           depth: np.ndarray | None = None) -> str | None:
+def _judge(info: dict, target_class: int, perceived, action: np.ndarray, pick,
+           policy: Policy | None = None, depth: np.ndarray | None = None) -> str | None:
     """The cause of an order-breaking pick (module docstring), None for a pick that keeps the order.
     ``policy`` (an :class:`OcclusionPolicy`) and the observation's ``depth`` tell the covers its
     rules named; without them that cause is never given."""
