@@ -297,9 +297,7 @@ class OcclusionPolicy(Policy):
         if (self.occluded_share is None or perceived.exact or status.occluded_area[target] == 0
                 or status.occlusion_ratio[target] < self.occluded_share or status.overlap[:, target].max() == 0):
             return []
-        cover = int(np.argmax(status.overlap[:, target]))
-        above = status.ancestors(cover, max_depth=self.max_depth - 1)
-        return [cover, *(k for k in above if k != target)]
+        return self._cover_first(perceived, int(np.argmax(status.overlap[:, target])), target)
 
     def doubted(self, perceived: Perceived, target: int, depth: np.ndarray) -> list[int]:
         """Obstacles of a doubtful target: ``[j, j's ancestors...]`` with ``j`` the highest
@@ -313,8 +311,11 @@ class OcclusionPolicy(Policy):
         touching = touching_higher(perceived.instances[target].visible,
                                    [perceived.instances[k].visible for k in others], depth)
         cover = highest(perceived, depth, among=[others[i] for i in touching]) if touching else None
-        if cover is None:
-            return []
+        return [] if cover is None else self._cover_first(perceived, cover, target)
+
+    def _cover_first(self, perceived: Perceived, cover: int, target: int) -> list[int]:
+        """``[cover, cover's ancestors (up to max_depth - 1 levels)...]``, the target left out: the
+        obstacles of a target whose cover a rule named."""
         above = perceived.status.ancestors(cover, max_depth=self.max_depth - 1)
         return [cover, *(k for k in above if k != target)]
 
@@ -339,11 +340,15 @@ class OcclusionPolicy(Policy):
 
 POLICIES: dict[str, type[Policy]] = {p.name: p for p in (RandomPolicy, GreedyPolicy, HeightPolicy, OcclusionPolicy)}
 
+def _optional_float(value: str) -> float | None:
+    """A spec value: ``"none"`` or ``"off"`` -> None, else the float."""
+    return None if value.lower() in ("none", "off") else float(value)
+
+
 #: Options a policy spec may set, with their parsers (see :func:`make_policy`).
 POLICY_OPTIONS = {"surface": str, "filters": lambda v: v.lower() in ("1", "true", "yes", "on"),
                   "max_depth": int, "target_gate": float, "dig": str,
-                  "occluded_share": lambda v: None if v.lower() in ("none", "off") else float(v),
-                  "doubt": lambda v: None if v.lower() in ("none", "off") else float(v)}
+                  "occluded_share": _optional_float, "doubt": _optional_float}
 
 
 def parse_policy_spec(spec: str) -> tuple[str, dict[str, object]]:
