@@ -5,7 +5,9 @@
 
 Inference is timed on sim piles of the default benchmark (10 objects, 320x240 top camera):
 ``predict_perceived`` (the model, mask pasting and the occlusion status), median and 90th
-percentile, as a ratio to rendering one RGB frame of the same scene; in float32 (the default) and,
+percentile, as a ratio to rendering one RGB frame of the same scene; the model alone as
+``predict_image`` calls it (the relook pass and pasting for the kept detections only) against
+its full call (every detection's), interleaved; in float32 (the default) and,
 where the CPU supports it, in bf16 autocast (``LearnedPerception(precision="bf16")``). The training step is the CPU
 preset's (batch 2, relook, untrained) on the same images, in float32 and at the default precision
 (bf16 autocast where the CPU supports it), each as a ratio to the forward + backward of the C4
@@ -25,7 +27,8 @@ import torch
 from pilepick.data.dataset import image_to_tensor, record_to_target
 from pilepick.data.scenes import truth_to_record
 from pilepick.perception.learned import LearnedPerception, predict_perceived
-from pilepick.segment.model import build_model
+from pilepick.segment.heads import returned_detections
+from pilepick.segment.model import build_model, predict_image
 from pilepick.segment.precision import default_precision
 from pilepick.segment.training import make_sgd, train_step
 from pilepick.sim.ground_truth import render_ground_truth
@@ -45,6 +48,8 @@ def main() -> None:
     model = perception.model
     precision = default_precision()
     infer, infer_low, render, detections, samples = [], [], [], [], []
+    skipping: list[float] = []
+    full: list[float] = []
     for seed in range(args.piles):
         pile = make_pile(seed=1000 + seed, num_objects=10)
         renderer = SceneRenderer(pile.scene)
@@ -61,6 +66,11 @@ def main() -> None:
             predict_perceived(model, rgb, score_threshold=perception.score_threshold, precision=precision)
             infer_low.append(time.perf_counter() - t0)
         detections.append(len(perceived.instances))
+        for k in range(2):  # which goes first alternates from pile to pile
+            if (seed + k) % 2 == 0:
+                skipping.append(_timed(predict_image, model, rgb, score_threshold=perception.score_threshold))
+            else:
+                full.append(_timed(_full_call, model, rgb, perception.score_threshold))
         record = truth_to_record(render_ground_truth(renderer), "x.png")
         samples.append((image_to_tensor(rgb), record_to_target(record)))
         renderer.close()
@@ -88,6 +98,10 @@ def main() -> None:
               f"{np.median(infer_low) / frame:.0f} | render |")
         print(f"| inference in {precision} (option), 90th percentile | {1000 * np.percentile(infer_low, 90):.1f} | "
               f"{np.percentile(infer_low, 90) / frame:.0f} | render |")
+    print(f"| the model as `predict_image` calls it (relook for the kept detections), median | "
+          f"{1000 * np.median(skipping):.1f} | {np.median(skipping) / frame:.0f} | render |")
+    print(f"| the model's full call (relook for every detection), median | {1000 * np.median(full):.1f} | "
+          f"{np.median(full) / frame:.0f} | render |")
     print(f"| C4 trunk forward + backward (batch 2) | {1000 * trunk_s:.1f} | 1 | |")
     for name in step:
         seconds = float(np.median(times[name]))
@@ -95,6 +109,21 @@ def main() -> None:
               f"{seconds / trunk_s:.1f} | trunk |")
     if len(step) == 2:
         print(f"\n{precision} step: {np.median(times['fp32']) / np.median(times[precision]):.2f}x faster than fp32")
+
+
+def _timed(fn, *args, **kwargs) -> float:
+    t0 = time.perf_counter()
+    fn(*args, **kwargs)
+    return time.perf_counter() - t0
+
+
+@torch.no_grad()
+def _full_call(model, rgb: np.ndarray, threshold: float) -> None:
+    """What ``predict_image`` did before it passed its thresholds to the model: every detection
+    above the model's own floor gets its relook pass and pasting, then they are filtered."""
+    (det,) = model([image_to_tensor(rgb)])
+    keep = returned_detections(det["scores"], det["labels"], torch.full((model.config.num_classes + 1,), threshold))
+    [det[key][keep] for key in ("labels", "scores", "visible_masks", "occluded_masks")]
 
 
 def _step_timer(config, precision: str, samples):  # -> Callable[[int], float]

@@ -492,6 +492,42 @@ def test_add_found_appends_the_best_roi_of_each_missing_class() -> None:
     assert len(boxes[1]) == len(scores[1]) == len(labels[1]) == 0  # no proposals: nothing to find
 
 
+def test_min_scores_return_the_full_calls_detections_above_them_and_skip_the_others_relook(
+        trained: Trained) -> None:
+    model, image = trained.model, trained.scenes[0].image()
+    with torch.no_grad():
+        (full,) = model([image])
+    scores, labels = full["scores"], full["labels"]
+    assert len(scores) >= 3, "the overfit model should detect the scene's objects"
+    floors = torch.full((4,), float(scores.median()))
+    floors[int(labels[scores.argmin()])] = 2.0  # a class of its own: none of its detections come back
+    expected = scores >= floors[labels]
+    assert 0 < int(expected.sum()) < len(scores)
+    relook_rois: list[int] = []
+    hook = model.roi_heads.relook_logits.register_forward_hook(
+        lambda module, args, out: relook_rois.append(args[0].shape[0]))
+    try:
+        with torch.no_grad():
+            (part,) = model([image], min_scores=[floors])
+    finally:
+        hook.remove()
+    assert relook_rois == [int(expected.sum())]  # the relook pass ran on the returned ones only
+    for key in ("boxes", "scores", "labels", "visible_masks", "occluded_masks"):
+        torch.testing.assert_close(part[key], full[key][expected], rtol=0, atol=0)
+    # A find class comes back through its most confident detection, whatever the floor.
+    c = int(labels[0])
+    with torch.no_grad():
+        (found,) = model([image], min_scores=[torch.full((4,), 2.0)], find=[[c]])
+    mine = torch.where(labels == c)[0]
+    best = mine[scores[mine].argmax()]
+    assert found["labels"].tolist() == [c] and float(found["scores"][0]) == float(scores[best])
+    torch.testing.assert_close(found["visible_masks"][0], full["visible_masks"][best], rtol=0, atol=0)
+    with pytest.raises(InvalidArgumentError, match="one \\(4,\\) tensor per image"):
+        model([image], min_scores=[floors, floors])
+    with pytest.raises(InvalidArgumentError, match=r"min_scores\[0\] must be a \(4,\) float tensor.*\(3,\)"):
+        model([image], min_scores=[torch.zeros(3)])
+
+
 def test_find_gives_a_weak_class_its_best_detection(trained: Trained) -> None:
     blank = np.full((H, W, 3), 90, np.uint8)  # the background colour: nothing to detect
     # A threshold above every detection on it (the tiny model may still see something there).

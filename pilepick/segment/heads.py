@@ -24,6 +24,10 @@ what the paper adds:
 * Finding a class (``find``, this project's addition for target search): for each class asked
   for that has no detection after that filter, the RoI scoring highest for it is added as a
   detection, with its score and its class-specific box, however low the score.
+* Returning only some detections (``min_scores``, this project's addition for speed): the
+  detections under a caller's per-class score floor still make the relook density map, so the
+  masks of the others are exactly as without it, but they get no relook pass and are not
+  returned (the most confident detection of each ``find`` class is returned whatever its score).
 """
 
 from __future__ import annotations
@@ -40,7 +44,7 @@ from pilepick.segment.masks import NUM_MASK_CLASSES, instance_density_map, mask_
 from pilepick.segment.roi_pool import roi_align_separable
 from pilepick.segment.sampling import instance_weights, sample_rois
 
-__all__ = ["OcclusionRoIHeads"]
+__all__ = ["OcclusionRoIHeads", "returned_detections"]
 
 
 class OcclusionRoIHeads(RoIHeads):
@@ -141,9 +145,11 @@ class OcclusionRoIHeads(RoIHeads):
         x = x.view(x.shape[0], self.num_classes, NUM_MASK_CLASSES, *x.shape[2:])
         return x[torch.arange(x.shape[0], device=x.device), labels - 1]
 
-    def stage2_logits(self, features: Tensor, boxes: list[Tensor], logits1: Tensor) -> Tensor:
-        """Relook: ``(R, 3, M, M)`` class-agnostic logits from the density map of the RoIs'
-        stage-1 probabilities (``logits1``, ``(R, 3, M, M)``, detached here)."""
+    def stage2_logits(self, features: Tensor, boxes: list[Tensor], logits1: Tensor,
+                      rois: list[Tensor] | None = None) -> Tensor:
+        """Relook: ``(R', 3, M, M)`` class-agnostic logits from the density map of the RoIs'
+        stage-1 probabilities (``logits1``, ``(R, 3, M, M)`` for the per-image ``boxes``, detached
+        here), for the per-image boxes ``rois`` (default: ``boxes``, R' = R)."""
         assert self.relook_conv is not None and self.relook_logits is not None
         batch_index = torch.cat([
             torch.full((len(b),), i, dtype=torch.int64, device=features.device)
@@ -154,7 +160,7 @@ class OcclusionRoIHeads(RoIHeads):
             (features.shape[0], features.shape[2], features.shape[3]), 1.0 / FEATURE_STRIDE,
         )
         relook = F.relu(self.relook_conv(torch.cat([density, features], dim=1)))
-        x = self.res5(self.roi_features(relook, boxes))
+        x = self.res5(self.roi_features(relook, boxes if rois is None else rois))
         return self.relook_logits(F.relu(self.upsample(x)))
 
     # --- forward ---------------------------------------------------------------------------
@@ -166,6 +172,7 @@ class OcclusionRoIHeads(RoIHeads):
         image_shapes: list[tuple[int, int]],
         targets: list[dict[str, Tensor]] | None = None,
         find: list[list[int]] | None = None,
+        min_scores: list[Tensor] | None = None,
     ) -> tuple[list[dict[str, Tensor]], dict[str, Tensor]]:
         """Train: losses from sampled proposals. Eval: detections with fused mask logits.
 
@@ -177,6 +184,9 @@ class OcclusionRoIHeads(RoIHeads):
                 ``masks (N, H, W) uint8`` label maps (0 / 1 / 2).
             find: eval only: per image, class ids in 1..K that get a detection however low
                 their best score (see the module docstring); None: none.
+            min_scores: eval only: per image a ``(K + 1,)`` float tensor, entry c the lowest
+                score a class-c detection is returned with (entry 0 unused; see the module
+                docstring); None: every detection is returned.
 
         Returns:
             ``(detections, losses)``. In eval, each detection dict holds ``boxes (D, 4)``,
@@ -189,7 +199,7 @@ class OcclusionRoIHeads(RoIHeads):
             if targets is None:
                 raise ValueError("targets are needed in training mode")
             return [], self._losses(features, proposals, targets)
-        return self._detect(features, proposals, image_shapes, find), {}
+        return self._detect(features, proposals, image_shapes, find, min_scores), {}
 
     def _losses(self, features: Tensor, proposals: list[Tensor],
                 targets: list[dict[str, Tensor]]) -> dict[str, Tensor]:
@@ -241,7 +251,8 @@ class OcclusionRoIHeads(RoIHeads):
         return proposals, matched, labels, self.box_coder.encode(matched_boxes, proposals)
 
     def _detect(self, features: Tensor, proposals: list[Tensor], image_shapes: list[tuple[int, int]],
-                find: list[list[int]] | None = None) -> list[dict[str, Tensor]]:
+                find: list[list[int]] | None = None, min_scores: list[Tensor] | None = None
+                ) -> list[dict[str, Tensor]]:
         res5_out = self.res5(self.roi_features(features, proposals))
         class_logits, box_regression = self.box_outputs(res5_out)
         boxes, scores, labels = self.postprocess_detections(class_logits, box_regression,
@@ -249,7 +260,15 @@ class OcclusionRoIHeads(RoIHeads):
         if find is not None:
             boxes, scores, labels = self.add_found(class_logits, box_regression, proposals, image_shapes,
                                                    find, (boxes, scores, labels))
-        logits = self.fused_mask_logits(features, boxes, labels)
+        returned = None
+        if min_scores is not None:
+            returned = [returned_detections(s, lab, floor, () if find is None else find[i])
+                        for i, (s, lab, floor) in enumerate(zip(scores, labels, min_scores))]
+        logits = self.fused_mask_logits(features, boxes, labels, returned)
+        if returned is not None:
+            boxes = [b[r] for b, r in zip(boxes, returned)]
+            scores = [s[r] for s, r in zip(scores, returned)]
+            labels = [lab[r] for lab, r in zip(labels, returned)]
         counts = [len(b) for b in boxes]
         return [
             {"boxes": b, "scores": s, "labels": lab, "mask_logits": m}
@@ -286,18 +305,35 @@ class OcclusionRoIHeads(RoIHeads):
                 kept.append(part)
         return out
 
-    def fused_mask_logits(self, features: Tensor, boxes: list[Tensor], labels: list[Tensor]
-                          ) -> Tensor:
+    def fused_mask_logits(self, features: Tensor, boxes: list[Tensor], labels: list[Tensor],
+                          returned: list[Tensor] | None = None) -> Tensor:
         """Mask logits ``(sum D_i, 3, M, M)`` of per-image boxes ``(D_i, 4)`` with labels
-        ``(D_i,)``: stage 1 of each label, plus stage 2 for relook."""
+        ``(D_i,)``: stage 1 of each label, plus stage 2 for relook. With ``returned`` (per image a
+        ``(D_i,)`` bool), only those detections' logits, ``(sum |returned_i|, 3, M, M)``; the
+        relook density map is still made from every detection's stage 1."""
         m = self.mask_size
         total = sum(len(b) for b in boxes)
         if total == 0:
             return features.new_zeros((0, NUM_MASK_CLASSES, m, m))
-        logits = self.stage1_logits(self.res5(self.roi_features(features, boxes)), torch.cat(labels))
-        if self.relook_conv is not None:
-            logits = logits + self.stage2_logits(features, boxes, logits)
-        return logits.float()
+        stage1 = self.stage1_logits(self.res5(self.roi_features(features, boxes)), torch.cat(labels))
+        kept = stage1 if returned is None else stage1[torch.cat(returned)]
+        if self.relook_conv is not None and len(kept):
+            rois = boxes if returned is None else [b[r] for b, r in zip(boxes, returned)]
+            kept = kept + self.stage2_logits(features, boxes, stage1, rois)
+        return kept.float()
+
+
+def returned_detections(scores: Tensor, labels: Tensor, min_score: Tensor, find: list[int] | tuple[int, ...] = ()
+                        ) -> Tensor:
+    """``(D,) bool``: which of one image's detections (``(D,)`` scores and labels in 1..K) reach
+    ``min_score[label]`` (``(K + 1,)``), or are the most confident detection of a class in
+    ``find``."""
+    keep = scores >= min_score.to(scores.dtype)[labels]
+    for class_id in find:
+        mine = torch.where(labels == int(class_id))[0]
+        if len(mine):
+            keep[mine[scores[mine].argmax()]] = True
+    return keep
 
 
 def _mask_loss(logits: Tensor, targets: Tensor, class_weights: tuple[float, ...] | None = None) -> Tensor:

@@ -35,7 +35,7 @@ from pilepick.data.dataset import image_to_tensor, rgbd_to_tensor
 from pilepick.errors import InvalidArgumentError
 from pilepick.segment.backbone import build_resnet_parts
 from pilepick.segment.config import SegmenterConfig
-from pilepick.segment.heads import OcclusionRoIHeads
+from pilepick.segment.heads import OcclusionRoIHeads, returned_detections
 from pilepick.segment.masks import OCCLUDED, VISIBLE, label_maps, paste_mask_labels
 from pilepick.segment.precision import autocast
 from pilepick.segment.rpn import ProposalNetwork, RPNHiddenHead
@@ -90,15 +90,23 @@ class OcclusionMaskRCNN(nn.Module):
         self.roi_heads = OcclusionRoIHeads(config, parts.c4_channels, parts.res5, parts.res5_channels)
 
     def forward(self, images: list[Tensor], targets: list[dict[str, Tensor]] | None = None, *,
-                find: Sequence[Sequence[int]] | None = None) -> dict[str, Tensor] | list[dict[str, Tensor]]:
+                find: Sequence[Sequence[int]] | None = None, min_scores: Sequence[Tensor] | None = None,
+                ) -> dict[str, Tensor] | list[dict[str, Tensor]]:
         """Losses (train mode, ``targets`` required) or detections (eval mode).
 
         ``find`` (eval mode): per image, class ids in 1..K that get a detection however low
         their best score: the RoI scoring highest for the class when no detection of it passed
         ``config.score_thresh`` and NMS (a target search; see :mod:`pilepick.segment.heads`).
+
+        ``min_scores`` (eval mode): per image a ``(K + 1,)`` float tensor, entry c the lowest
+        score a class-c detection is returned with (entry 0 unused); the most confident detection
+        of each ``find`` class is returned whatever its score. The others still shape the relook
+        density map, so the returned masks are those of a call without it; they only skip the
+        relook pass and the pasting (faster when a caller drops them anyway).
         """
         images = prepare_images(images, self.config)
         found = None if find is None else _check_find(find, len(images), self.config.num_classes)
+        floors = None if min_scores is None else _check_min_scores(min_scores, len(images), self.config.num_classes)
         if self.training:
             if targets is None:
                 raise InvalidArgumentError("targets are required in train mode; call model.eval() to predict")
@@ -113,7 +121,7 @@ class OcclusionMaskRCNN(nn.Module):
         features = self.backbone(batch.tensors)
         proposals, rpn_losses = self.rpn(batch, {"0": features}, internal)
         detections, head_losses = self.roi_heads(features, proposals, batch.image_sizes, internal,
-                                                 None if self.training else found)
+                                                 *((None, None) if self.training else (found, floors)))
         if self.training:
             return {**rpn_losses, **head_losses}
         return [_finish(d, size, original, self.config.occluded_logit_bias)
@@ -194,6 +202,21 @@ def _check_find(find: Sequence[Sequence[int]], num_images: int, num_classes: int
             raise InvalidArgumentError(f"find asks for class ids {bad}; the model's are 1..{num_classes}")
         out.append(ids)
     return out
+
+
+def _check_min_scores(min_scores: Sequence[Tensor], num_images: int, num_classes: int) -> list[Tensor]:
+    """``min_scores`` as a list of float tensors, after checking there is one ``(K + 1,)`` per image."""
+    if isinstance(min_scores, Tensor) or len(min_scores) != num_images:
+        raise InvalidArgumentError(
+            f"min_scores must hold one ({num_classes + 1},) tensor per image ({num_images}), got {type(min_scores).__name__}"
+            f" of length {len(min_scores)}")
+    for k, floor in enumerate(min_scores):
+        if not isinstance(floor, Tensor) or floor.shape != (num_classes + 1,) or not floor.is_floating_point():
+            shape = tuple(floor.shape) if isinstance(floor, Tensor) else type(floor).__name__
+            raise InvalidArgumentError(
+                f"min_scores[{k}] must be a ({num_classes + 1},) float tensor (a score per class id 0..{num_classes}), "
+                f"got {shape}")
+    return list(min_scores)
 
 
 def _internal_target(k: int, target: dict[str, Tensor], image: Tensor, num_classes: int
@@ -309,22 +332,30 @@ def predict_image(model: OcclusionMaskRCNN, rgb: np.ndarray, depth: np.ndarray |
     image = input_tensor(model.config, rgb, depth)
     was_training = model.training
     model.eval()
+    floors = _score_floors(model.config.num_classes, score_threshold, class_thresholds)
+    extra: dict[str, list] = {"find": [list(find)]} if find else {}
+    if isinstance(model, OcclusionMaskRCNN):  # it skips the relook pass of what is dropped below
+        extra["min_scores"] = [floors]
     try:
         with autocast(precision, image.device.type):
-            (det,) = model([image], find=[list(find)]) if find else model([image])
+            (det,) = model([image], **extra)
     finally:
         model.train(was_training)
-    thresholds = torch.full_like(det["scores"], score_threshold)
-    for class_id, threshold in (class_thresholds or {}).items():
-        thresholds[det["labels"] == class_id] = threshold
-    keep = det["scores"] >= thresholds
-    for class_id in find:
-        mine = torch.where(det["labels"] == int(class_id))[0]
-        if len(mine):
-            keep[mine[det["scores"][mine].argmax()]] = True
+    keep = returned_detections(det["scores"], det["labels"], floors, tuple(find))
     return ImagePrediction(
         class_ids=det["labels"][keep].numpy(),
         scores=det["scores"][keep].numpy().astype(np.float64),
         visible=det["visible_masks"][keep].numpy(),
         occluded=det["occluded_masks"][keep].numpy(),
     )
+
+
+def _score_floors(num_classes: int, score_threshold: float, class_thresholds: Mapping[int, float] | None
+                  ) -> Tensor:
+    """``(K + 1,)`` float32: ``score_threshold`` for each class id, or its own from
+    ``class_thresholds`` (ids outside 1..K match no detection and are left out)."""
+    floors = torch.full((num_classes + 1,), float(score_threshold))
+    for class_id, threshold in (class_thresholds or {}).items():
+        if 1 <= int(class_id) <= num_classes:
+            floors[int(class_id)] = float(threshold)
+    return floors
