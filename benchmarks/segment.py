@@ -118,12 +118,12 @@ def _timed(fn, *args, **kwargs) -> float:
 
 
 @torch.no_grad()
-def _full_call(model, rgb: np.ndarray, threshold: float) -> None:
+def _full_call(model, rgb: np.ndarray, threshold: float) -> dict[str, torch.Tensor]:
     """What ``predict_image`` did before it passed its thresholds to the model: every detection
     above the model's own floor gets its relook pass and pasting, then they are filtered."""
     (det,) = model([image_to_tensor(rgb)])
     keep = returned_detections(det["scores"], det["labels"], torch.full((model.config.num_classes + 1,), threshold))
-    [det[key][keep] for key in ("labels", "scores", "visible_masks", "occluded_masks")]
+    return {key: value[keep] for key, value in det.items()}
 
 
 def _step_timer(config, precision: str, samples):  # -> Callable[[int], float]

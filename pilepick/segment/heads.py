@@ -266,9 +266,7 @@ class OcclusionRoIHeads(RoIHeads):
                         for i, (s, lab, floor) in enumerate(zip(scores, labels, min_scores))]
         logits = self.fused_mask_logits(features, boxes, labels, returned)
         if returned is not None:
-            boxes = [b[r] for b, r in zip(boxes, returned)]
-            scores = [s[r] for s, r in zip(scores, returned)]
-            labels = [lab[r] for lab, r in zip(labels, returned)]
+            boxes, scores, labels = ([x[r] for x, r in zip(part, returned)] for part in (boxes, scores, labels))
         counts = [len(b) for b in boxes]
         return [
             {"boxes": b, "scores": s, "labels": lab, "mask_logits": m}
