@@ -41,8 +41,11 @@ def main() -> None:
     parser.add_argument("--weights", default=None, help="weights file (default: the shipped relook weights)")
     parser.add_argument("--piles", type=int, default=20, help="piles to time (default 20)")
     parser.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
-    parser.add_argument("--train-steps", type=int, default=10, help="training steps to time (default 10)")
+    parser.add_argument("--train-steps", type=int, default=10,
+                        help="training steps to time (default 10; 0 times inference only)")
     args = parser.parse_args()
+    if args.piles < 1 or args.train_steps < 0:
+        parser.error(f"--piles must be >= 1 and --train-steps >= 0, got {args.piles} and {args.train_steps}")
     torch.set_num_threads(args.threads)
     perception = LearnedPerception(args.weights)
     model = perception.model
@@ -75,16 +78,8 @@ def main() -> None:
         samples.append((image_to_tensor(rgb), record_to_target(record)))
         renderer.close()
     config = model.config
-    step = {p: _step_timer(config, p, samples) for p in dict.fromkeys(("fp32", precision))}
-    trunk = _trunk_timer(config, samples)
-    times: dict[str, list[float]] = {name: [] for name in [*step, "trunk"]}
-    for k in range(args.train_steps + 2):  # the first two steps warm up
-        for name, timer in [*step.items(), ("trunk", trunk)]:
-            seconds = timer(k)
-            if k >= 2:
-                times[name].append(seconds)
+    times = _step_times(config, precision, samples, args.train_steps) if args.train_steps else {}
     frame = float(np.median(render))
-    trunk_s = float(np.median(times["trunk"]))
     print(f"{config.variant} {config.backbone} width {config.base_width}, {config.rois_per_image} RoIs/img, "
           f"{args.threads} threads, {args.piles} piles of 10 objects\n")
     print("| what | time (ms) | x baseline | baseline |\n|---|---|---|---|")
@@ -102,13 +97,29 @@ def main() -> None:
           f"{1000 * np.median(skipping):.1f} | {np.median(skipping) / frame:.0f} | render |")
     print(f"| the model's full call (relook for every detection), median | {1000 * np.median(full):.1f} | "
           f"{np.median(full) / frame:.0f} | render |")
+    if not times:
+        return
+    trunk_s = float(np.median(times.pop("trunk")))
     print(f"| C4 trunk forward + backward (batch 2) | {1000 * trunk_s:.1f} | 1 | |")
-    for name in step:
-        seconds = float(np.median(times[name]))
-        print(f"| training step, {name}{' (default)' if name == precision else ''} | {1000 * seconds:.0f} | "
-              f"{seconds / trunk_s:.1f} | trunk |")
-    if len(step) == 2:
+    for name, seconds in times.items():
+        print(f"| training step, {name}{' (default)' if name == precision else ''} | "
+              f"{1000 * np.median(seconds):.0f} | {np.median(seconds) / trunk_s:.1f} | trunk |")
+    if len(times) == 2:
         print(f"\n{precision} step: {np.median(times['fp32']) / np.median(times[precision]):.2f}x faster than fp32")
+
+
+def _step_times(config, precision: str, samples, steps: int) -> dict[str, list[float]]:
+    """Seconds of each of ``steps`` training steps in fp32 and at ``precision``, and of the trunk's
+    forward + backward (``"trunk"``), after two warm-up steps each, interleaved."""
+    timers = {p: _step_timer(config, p, samples) for p in dict.fromkeys(("fp32", precision))}
+    timers["trunk"] = _trunk_timer(config, samples)
+    times: dict[str, list[float]] = {name: [] for name in timers}
+    for k in range(steps + 2):  # the first two steps warm up
+        for name, timer in timers.items():
+            seconds = timer(k)
+            if k >= 2:
+                times[name].append(seconds)
+    return times
 
 
 def _timed(fn, *args, **kwargs) -> float:

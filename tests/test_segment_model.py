@@ -528,6 +528,33 @@ def test_min_scores_return_the_full_calls_detections_above_them_and_skip_the_oth
         model([image], min_scores=[torch.zeros(3)])
 
 
+def test_min_scores_without_relook_compute_only_the_returned_masks(trained: Trained) -> None:
+    """A softmax model (the relook model's weights without its stage 2) computes stage 1 for the
+    returned detections only: no density map needs the others."""
+    model = build_model(tiny_config("softmax"), seed=0)
+    missing, unexpected = model.load_state_dict(trained.model.state_dict(), strict=False)
+    assert not missing and unexpected and all("relook" in key for key in unexpected)
+    model.eval()
+    image = trained.scenes[0].image()
+    with torch.no_grad():
+        (full,) = model([image])
+    scores = full["scores"]
+    floors = torch.full((4,), float(scores.median()))
+    expected = scores >= floors[full["labels"]]
+    assert 0 < int(expected.sum()) < len(scores)
+    stage1_rois: list[int] = []
+    hook = model.roi_heads.mask_logits.register_forward_hook(
+        lambda module, args, out: stage1_rois.append(args[0].shape[0]))
+    try:
+        with torch.no_grad():
+            (part,) = model([image], min_scores=[floors])
+    finally:
+        hook.remove()
+    assert stage1_rois == [int(expected.sum())]
+    for key in ("boxes", "scores", "labels", "visible_masks", "occluded_masks"):
+        torch.testing.assert_close(part[key], full[key][expected], rtol=0, atol=0)
+
+
 def test_find_gives_a_weak_class_its_best_detection(trained: Trained) -> None:
     blank = np.full((H, W, 3), 90, np.uint8)  # the background colour: nothing to detect
     # A threshold above every detection on it (the tiny model may still see something there).

@@ -308,7 +308,11 @@ class OcclusionRoIHeads(RoIHeads):
         """Mask logits ``(sum D_i, 3, M, M)`` of per-image boxes ``(D_i, 4)`` with labels
         ``(D_i,)``: stage 1 of each label, plus stage 2 for relook. With ``returned`` (per image a
         ``(D_i,)`` bool), only those detections' logits, ``(sum |returned_i|, 3, M, M)``; the
-        relook density map is still made from every detection's stage 1."""
+        relook density map is still made from every detection's stage 1 (without relook, only the
+        returned detections' stage 1 is computed)."""
+        if returned is not None and self.relook_conv is None:
+            boxes, labels = ([x[r] for x, r in zip(part, returned)] for part in (boxes, labels))
+            returned = None
         m = self.mask_size
         total = sum(len(b) for b in boxes)
         if total == 0:
