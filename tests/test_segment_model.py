@@ -492,6 +492,20 @@ def test_add_found_appends_the_best_roi_of_each_missing_class() -> None:
     assert len(boxes[1]) == len(scores[1]) == len(labels[1]) == 0  # no proposals: nothing to find
 
 
+def call_counting_rois(model: OcclusionMaskRCNN, module: torch.nn.Module, image: torch.Tensor,
+                       floors: torch.Tensor) -> tuple[dict[str, torch.Tensor], list[int]]:
+    """``model([image], min_scores=[floors])``'s detections, and the RoI count of each call of
+    ``module`` in it."""
+    rois: list[int] = []
+    hook = module.register_forward_hook(lambda mod, args, out: rois.append(args[0].shape[0]))
+    try:
+        with torch.no_grad():
+            (part,) = model([image], min_scores=[floors])
+    finally:
+        hook.remove()
+    return part, rois
+
+
 def test_min_scores_return_the_full_calls_detections_above_them_and_skip_the_others_relook(
         trained: Trained) -> None:
     model, image = trained.model, trained.scenes[0].image()
@@ -503,14 +517,7 @@ def test_min_scores_return_the_full_calls_detections_above_them_and_skip_the_oth
     floors[int(labels[scores.argmin()])] = 2.0  # a class of its own: none of its detections come back
     expected = scores >= floors[labels]
     assert 0 < int(expected.sum()) < len(scores)
-    relook_rois: list[int] = []
-    hook = model.roi_heads.relook_logits.register_forward_hook(
-        lambda module, args, out: relook_rois.append(args[0].shape[0]))
-    try:
-        with torch.no_grad():
-            (part,) = model([image], min_scores=[floors])
-    finally:
-        hook.remove()
+    part, relook_rois = call_counting_rois(model, model.roi_heads.relook_logits, image, floors)
     assert relook_rois == [int(expected.sum())]  # the relook pass ran on the returned ones only
     for key in ("boxes", "scores", "labels", "visible_masks", "occluded_masks"):
         torch.testing.assert_close(part[key], full[key][expected], rtol=0, atol=0)
@@ -542,14 +549,7 @@ def test_min_scores_without_relook_compute_only_the_returned_masks(trained: Trai
     floors = torch.full((4,), float(scores.median()))
     expected = scores >= floors[full["labels"]]
     assert 0 < int(expected.sum()) < len(scores)
-    stage1_rois: list[int] = []
-    hook = model.roi_heads.mask_logits.register_forward_hook(
-        lambda module, args, out: stage1_rois.append(args[0].shape[0]))
-    try:
-        with torch.no_grad():
-            (part,) = model([image], min_scores=[floors])
-    finally:
-        hook.remove()
+    part, stage1_rois = call_counting_rois(model, model.roi_heads.mask_logits, image, floors)
     assert stage1_rois == [int(expected.sum())]
     for key in ("boxes", "scores", "labels", "visible_masks", "occluded_masks"):
         torch.testing.assert_close(part[key], full[key][expected], rtol=0, atol=0)
