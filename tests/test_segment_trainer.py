@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -342,3 +343,44 @@ def test_precision_is_checked_and_defaults_to_what_the_device_supports(monkeypat
     assert precision.default_precision("cpu") == "fp32"
     monkeypatch.setattr(precision, "bf16_supported", lambda device="cpu": True)
     assert precision.default_precision("cpu") == "bf16"
+
+
+# --- several datasets ------------------------------------------------------------------------
+
+
+def test_a_source_of_several_datasets_visits_every_image_once_an_epoch(data: Path, tmp_path: Path) -> None:
+    other = write_splits(tmp_path / "other", seed=5, train=3, val=1)
+    parts = [PileDataset(data, split="train"), PileDataset(other, split="train")]
+    source = DatasetSource(parts, seed=0)
+    assert len(source) == 7 and source.categories == parts[0].categories
+    every = sorted(part[k][0].numpy().tobytes() for part in parts for k in range(len(part)))
+    for epoch in (0, 1):
+        seen = sorted(source.sample(7 * epoch + k)[0].numpy().tobytes() for k in range(7))
+        assert seen == every
+    assert [source.sample(k)[0].sum() for k in range(7)] != [source.sample(7 + k)[0].sum() for k in range(7)]
+    again = DatasetSource(parts, seed=0)
+    assert all(torch.equal(again.sample(k)[0], source.sample(k)[0]) for k in range(7))
+    assert source.describe() == {"kind": "dataset", "annotations": [str(p.path) for p in parts], "images": 7}
+    assert DatasetSource(parts[0], seed=0).describe()["annotations"] == str(parts[0].path)
+
+
+def test_datasets_of_other_classes_are_refused_by_name(data: Path, tmp_path: Path) -> None:
+    renamed = tmp_path / "renamed"
+    shutil.copytree(data / "train", renamed)
+    annotations = json.loads((renamed / "annotations.json").read_text())
+    annotations["categories"][0]["name"] = "something_else"
+    (renamed / "annotations.json").write_text(json.dumps(annotations))
+    with pytest.raises(InvalidArgumentError, match="renamed.*name their classes differently.*something_else"):
+        DatasetSource([PileDataset(data, split="train"), PileDataset(renamed)], seed=0)
+    with pytest.raises(InvalidArgumentError, match="at least one dataset"):
+        DatasetSource([], seed=0)
+
+
+def test_train_command_trains_on_several_data_folders(data: Path, tmp_path: Path) -> None:
+    other = write_splits(tmp_path / "other", seed=5, train=3, val=1)
+    assert main(["train", "--data", str(data), str(other), "--out", str(tmp_path / "run"), "--iters", "1",
+                 "--val-every", "1", "--base-width", "8", "--rois-per-image", "16", "--no-progress",
+                 "--precision", "fp32"]) == 0
+    record = json.loads((tmp_path / "run" / "train.json").read_text())
+    assert record["data"]["images"] == 7 and len(record["data"]["annotations"]) == 2
+    assert record["val"]["annotations"] == str(data / "val" / "annotations.json")  # the first folder's val split

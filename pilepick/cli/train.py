@@ -17,8 +17,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="model input: rgb (default, the paper's) or rgbd (RGB + the depth images of a sim dataset, "
                         "metres; needs --data with depth, not --synthetic; --init may be RGB weights)")
     source = p.add_mutually_exclusive_group(required=True)
-    source.add_argument("--data", type=Path, help="dataset folder with a train split (pilepick dataset sim), or "
-                                                  "an annotations.json / image folder (pilepick dataset synth)")
+    source.add_argument("--data", type=Path, nargs="+", metavar="DATA",
+                        help="dataset folder with a train split (pilepick dataset sim), or an annotations.json / "
+                             "image folder (pilepick dataset synth); several are trained on as one (same classes)")
     source.add_argument("--synthetic", action="store_true",
                         help="synthesise piles on the fly from instance images (the paper's 2D synthesis)")
     p.add_argument("--items", type=Path, default=None,
@@ -31,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "class-specific layers (default: the data's classes); with --init, weights for other classes are "
         "fine-tuned with those layers resized; with --synthetic and no --items its items are rendered"))
     p.add_argument("--val", type=Path, default=None,
-                   help="validation data (default: the val split of --data; none for --synthetic)")
+                   help="validation data (default: the val split of the first --data; none for --synthetic)")
     p.add_argument("--out", type=Path, required=True, help="output folder (best.pt, last.pt, checkpoint.pt, ...)")
     p.add_argument("--iters", type=int, default=5000, help="training iterations (default 5000: under 2 h on 2 cores)")
     p.add_argument("--batch-size", type=int, default=2, help="images per iteration (default 2)")
@@ -155,10 +156,11 @@ def _sources(args: argparse.Namespace, catalog=None):  # -> (TrainSource, PileDa
     depth = args.input == "rgbd"
     val = None if args.val is None else PileDataset(args.val, split=split_if_any(args.val, "val"), with_depth=depth)
     if args.data is not None:
-        source = DatasetSource(PileDataset(args.data, split=split_if_any(args.data, "train"), with_depth=depth),
+        source = DatasetSource([PileDataset(d, split=split_if_any(d, "train"), with_depth=depth) for d in args.data],
                                args.seed)
-        if val is None and (args.data / "val" / "annotations.json").is_file():
-            val = PileDataset(args.data, split="val", with_depth=depth)
+        first = args.data[0]
+        if val is None and (first / "val" / "annotations.json").is_file():
+            val = PileDataset(first, split="val", with_depth=depth)
         return source, val
     from pilepick.data.dataset import SyntheticPileDataset
     from pilepick.data.items import read_items, render_items

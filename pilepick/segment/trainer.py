@@ -26,7 +26,7 @@ import json
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, Sequence
 
 import numpy as np
 
@@ -65,24 +65,43 @@ class TrainSource(Protocol):
 
 
 class DatasetSource:
-    """A dataset on disk, visited in a new seeded permutation every epoch."""
+    """One or more datasets on disk, read as one list of images (in the order given), visited in a
+    new seeded permutation every epoch. Several datasets must name their classes alike."""
 
-    def __init__(self, dataset: PileDataset, seed: int) -> None:
-        if len(dataset) == 0:
-            raise InvalidArgumentError(f"training dataset {str(dataset.path)!r} has no images")
-        self.dataset, self.seed = dataset, seed
-        self.categories = dataset.categories
+    def __init__(self, dataset: PileDataset | Sequence[PileDataset], seed: int) -> None:
+        datasets = [dataset] if isinstance(dataset, PileDataset) else list(dataset)
+        if not datasets:
+            raise InvalidArgumentError("DatasetSource needs at least one dataset, got none")
+        for part in datasets:
+            if len(part) == 0:
+                raise InvalidArgumentError(f"training dataset {str(part.path)!r} has no images")
+            first, names = datasets[0].class_names, part.class_names
+            if names != first:
+                differ = {c: (first.get(c), names.get(c)) for c in sorted(first.keys() | names.keys())
+                          if first.get(c) != names.get(c)}
+                raise InvalidArgumentError(
+                    f"training datasets {str(datasets[0].path)!r} and {str(part.path)!r} name their classes "
+                    f"differently (class id: (first name, second name) {differ}); expected the same catalog")
+        self.datasets, self.seed = datasets, seed
+        self.categories = datasets[0].categories
+        self._ends = np.cumsum([len(part) for part in datasets])  # exclusive end index of each dataset
         self._epoch, self._order = -1, np.arange(0)
 
+    def __len__(self) -> int:
+        return int(self._ends[-1])
+
     def sample(self, index: int) -> tuple[Tensor, Target]:
-        epoch, pos = divmod(index, len(self.dataset))
+        epoch, pos = divmod(index, len(self))
         if epoch != self._epoch:
             rng = np.random.default_rng([self.seed, epoch])
-            self._epoch, self._order = epoch, rng.permutation(len(self.dataset))
-        return self.dataset[int(self._order[pos])]
+            self._epoch, self._order = epoch, rng.permutation(len(self))
+        flat = int(self._order[pos])
+        part = int(np.searchsorted(self._ends, flat, side="right"))
+        return self.datasets[part][flat - (int(self._ends[part - 1]) if part else 0)]
 
     def describe(self) -> dict[str, Any]:
-        return {"kind": "dataset", "annotations": str(self.dataset.path), "images": len(self.dataset)}
+        paths = [str(part.path) for part in self.datasets]
+        return {"kind": "dataset", "annotations": paths[0] if len(paths) == 1 else paths, "images": len(self)}
 
 
 @dataclass(frozen=True)
