@@ -32,6 +32,7 @@ import numpy as np
 
 import torch
 from torch import Tensor
+from torch.utils.data import ConcatDataset
 from tqdm import tqdm
 
 from pilepick.core.io import atomic_write_bytes
@@ -72,10 +73,11 @@ class DatasetSource:
         datasets = [dataset] if isinstance(dataset, PileDataset) else list(dataset)
         if not datasets:
             raise InvalidArgumentError("DatasetSource needs at least one dataset, got none")
+        first = datasets[0].class_names
         for part in datasets:
             if len(part) == 0:
                 raise InvalidArgumentError(f"training dataset {str(part.path)!r} has no images")
-            first, names = datasets[0].class_names, part.class_names
+            names = part.class_names
             if names != first:
                 differ = {c: (first.get(c), names.get(c)) for c in sorted(first.keys() | names.keys())
                           if first.get(c) != names.get(c)}
@@ -84,20 +86,18 @@ class DatasetSource:
                     f"differently (class id: (first name, second name) {differ}); expected the same catalog")
         self.datasets, self.seed = datasets, seed
         self.categories = datasets[0].categories
-        self._ends = np.cumsum([len(part) for part in datasets])  # exclusive end index of each dataset
+        self._images = ConcatDataset(datasets)  # one index over the datasets, in the order given
         self._epoch, self._order = -1, np.arange(0)
 
     def __len__(self) -> int:
-        return int(self._ends[-1])
+        return len(self._images)
 
     def sample(self, index: int) -> tuple[Tensor, Target]:
         epoch, pos = divmod(index, len(self))
         if epoch != self._epoch:
             rng = np.random.default_rng([self.seed, epoch])
             self._epoch, self._order = epoch, rng.permutation(len(self))
-        flat = int(self._order[pos])
-        part = int(np.searchsorted(self._ends, flat, side="right"))
-        return self.datasets[part][flat - (int(self._ends[part - 1]) if part else 0)]
+        return self._images[int(self._order[pos])]
 
     def describe(self) -> dict[str, Any]:
         paths = [str(part.path) for part in self.datasets]
