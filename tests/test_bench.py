@@ -125,3 +125,30 @@ def test_a_policy_with_options_is_reported_under_its_spec():
     assert summarise(rows, spec).episodes == 1
     with pytest.raises(InvalidArgumentError, match="no episodes of policy 'greedy'"):
         summarise(rows, "greedy")
+
+
+class _FailingBackend:
+    """Every task fails the same way."""
+
+    name = "failing"
+
+    def run(self, tasks):
+        from pilepick.bench.episode import EpisodeFailure
+
+        for task in tasks:
+            yield task, EpisodeFailure(task, attempts=2, error="ValueError: the same broken setting")
+
+
+def test_many_failed_episodes_are_counted_not_each_repeated():
+    from pilepick.bench.episode import episode_tasks
+    from pilepick.bench.runner import FAILURES_NAMED, run_tasks
+    from pilepick.errors import EpisodeFailedError
+
+    tasks = episode_tasks(BenchConfig(episodes=30, policies=("greedy",), seed=100))
+    with pytest.raises(EpisodeFailedError) as err:
+        run_tasks(tasks, _FailingBackend(), progress=False)
+    message = str(err.value)
+    assert message.startswith("30 of 30 episodes failed twice")
+    assert message.count("the same broken setting") == FAILURES_NAMED
+    assert "seed 100, 2 attempts" in message and f"and {30 - FAILURES_NAMED} more" in message
+    assert "seeds 105, 106" in message and f"{30 - FAILURES_NAMED} of them with the first one's error" in message

@@ -8,7 +8,7 @@ import pytest
 from pilepick.assets.robot import ArmConfig, FloatingCupConfig, SuctionConfig
 from pilepick.errors import InvalidArgumentError
 from pilepick.policies.pixels import highest_mask, pick_pixel
-from pilepick.robot.pick import Failure, PickResult, pick
+from pilepick.robot.pick import Failure, PickConfig, PickResult, pick
 from pilepick.robot.robots import ArmRobot, make_robot
 from pilepick.sim.ground_truth import render_ground_truth
 from pilepick.sim.pile import make_pile
@@ -113,3 +113,40 @@ def test_weak_suction_cannot_lift_a_heavy_object():
     result = pick(robot, pick_pixel(gt.instances[0].visible, gt.depth), gt.depth, gt.camera)
     assert result.failure in (Failure.NOT_LIFTED.value, Failure.DROPPED.value)
     assert not result.success
+
+
+
+def _trace_pick(classes: list[str], destination: str):
+    """Pick the one object of a pile with the arm into ``destination``, recording each tick
+    whether suction is on and the tool position (m)."""
+    pile = make_pile(0, classes=classes, robot=ArmConfig())
+    robot = make_robot(pile.scene)
+    with SceneRenderer(pile.scene) as renderer:
+        gt = render_ground_truth(renderer)
+    trace = []
+    robot.tick_callbacks.append(lambda r: trace.append((r.suction_on, r.tool_pose()[0])))
+    result = pick(robot, pick_pixel(gt.instances[0].visible, gt.depth), gt.depth, gt.camera, destination)
+    return result, trace, robot.control_dt
+
+
+def test_a_held_object_is_carried_at_the_carry_speed():
+    result, trace, dt = _trace_pick(["windex"], "target_box")
+    assert result.success
+    held = [tool[:2] for on, tool in trace if on]  # the carry is the horizontal part (lift and lowering are vertical)
+    speeds = np.linalg.norm(np.diff(np.array(held), axis=0), axis=1) / dt
+    carry = PickConfig().carry_speed
+    # A min-jerk line peaks at 1.875x its mean speed; the transit speed (0.8 m/s) would peak at 1.5 m/s.
+    assert speeds.max() <= 1.875 * carry * 1.1, speeds.max()
+    assert speeds.max() >= 1.875 * carry * 0.7  # it did carry, at about that speed
+
+
+def test_the_cup_rises_straight_up_after_letting_go():
+    _, trace, _ = _trace_pick(["avery_binder"], "obstacle_bin")
+    released = max(k for k, (on, _) in enumerate(trace) if on) + 1
+    start = trace[released][1]
+    for _, tool in trace[released:]:
+        if tool[2] >= start[2] + PickConfig().retreat_distance - 0.005:
+            break
+        assert np.linalg.norm(tool[:2] - start[:2]) < 0.01, "the cup swung sideways before it rose"
+    else:
+        pytest.fail("the cup never rose after letting go")

@@ -55,9 +55,25 @@ def run_tasks(tasks: list[EpisodeTask], backend: Backend, progress: bool = True,
     finally:
         bar.close()
     if failures:
-        raise EpisodeFailedError(f"{len(failures)} of {len(tasks)} episodes failed twice (first run and one "
-                                 "retry): " + "; ".join(f.describe() for f in failures))
+        raise EpisodeFailedError(_failures_message(failures, len(tasks)))
     return [rows[t] for t in tasks]
+
+
+#: Failed episodes :class:`EpisodeFailedError`'s message describes one by one; it counts the rest.
+FAILURES_NAMED = 5
+
+
+def _failures_message(failures: list[EpisodeFailure], total: int) -> str:
+    """The first :data:`FAILURES_NAMED` failures in full, then how many more and with which errors
+    (one broken setting fails every episode the same way: 80 copies of one message help nobody)."""
+    named = "; ".join(f.describe() for f in failures[:FAILURES_NAMED])
+    message = f"{len(failures)} of {total} episodes failed twice (first run and one retry): {named}"
+    rest = failures[FAILURES_NAMED:]
+    if rest:
+        seeds = ", ".join(str(f.task.seed) for f in rest[:20]) + (" ..." if len(rest) > 20 else "")
+        same = sum(f.error == failures[0].error for f in rest)
+        message += (f"; and {len(rest)} more (seeds {seeds}), {same} of them with the first one's error")
+    return message
 
 
 def run_benchmark(config: BenchConfig, progress: bool = True, backend: str = "local",

@@ -2,9 +2,9 @@
 
 Sequence: back-project the pixel with the depth image and the camera model, estimate the surface
 normal from depth, approach along the normal, descend until the cup touches, switch suction on,
-lift, carry to the destination (obstacle bin or target box), release, and go home (out of the
-camera's view). Failures are results (:class:`PickResult.failure`), not exceptions; only an invalid
-pixel raises.
+lift, carry to the destination (obstacle bin or target box), lower, release, rise straight up,
+and go home (out of the camera's view). Failures are results (:class:`PickResult.failure`), not
+exceptions; only an invalid pixel raises.
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ class PickConfig:
 
     approach_distance: float = 0.08
     transit_speed: float = 0.8
+    carry_speed: float = 0.4  # while an object hangs on the cup: faster swings it off (measured in the README)
     descend_speed: float = 0.12
     lift_speed: float = 0.5
     max_overshoot: float = 0.04  # how far past the surface point the cup may descend
@@ -49,14 +50,15 @@ class PickConfig:
     held_reach: float = 0.15  # how far a held object may hang below the cup while it is carried
     release_clearance: float = 0.03  # lowest end of the held object above the destination's floor
     release_wait: float = 0.3
+    retreat_distance: float = 0.05  # straight up after letting go (at least to the carry height)
     settle_wait: float = 0.3
     max_tilt_deg: float = 30.0  # approach directions tilted more than this from vertical are clamped
     normal_window: int = 5  # pixels either side for the normal estimate
 
 
 # The floating cup has no arm dynamics to respect: it moves faster and waits less.
-FLOATING_PICK = PickConfig(transit_speed=1.0, descend_speed=0.3, lift_speed=0.8, suction_wait=0.04,
-                           release_wait=0.16, settle_wait=0.1)
+FLOATING_PICK = PickConfig(transit_speed=1.0, carry_speed=1.0, descend_speed=0.3, lift_speed=0.8,
+                           suction_wait=0.04, release_wait=0.16, settle_wait=0.1)
 
 
 def default_pick_config(robot: SuctionRobot) -> PickConfig:
@@ -288,7 +290,7 @@ def _execute(robot: SuctionRobot, point: np.ndarray, normal: np.ndarray,
     picked = held[0]
     box = container_for(picked)
     drop = np.array([box.center[0], box.center[1], lift_z])
-    move_linear(robot, drop, rotation, config.transit_speed,
+    move_linear(robot, drop, rotation, config.carry_speed,
                 stop=lambda: picked not in robot.touched_instances(max_distance=robot.margin))
     if picked in robot.touched_instances(max_distance=robot.margin):
         reach = max(robot.scene.instances[picked].model.size)  # how far it can hang below the cup
@@ -296,6 +298,11 @@ def _execute(robot: SuctionRobot, point: np.ndarray, normal: np.ndarray,
                     config.lift_speed)
     robot.set_suction(False)
     _wait(robot, config.release_wait)
+    # Rise clear of what was let go before the arm swings home: an object leaning on the cup's
+    # side was dragged out of the destination by the swing.
+    here, _ = robot.tool_pose()
+    move_linear(robot, [here[0], here[1], max(lift_z, here[2] + config.retreat_distance)], rotation,
+                config.lift_speed)
     go_home(robot, config.transit_speed)
     _wait(robot, config.settle_wait)
     return None, picked
