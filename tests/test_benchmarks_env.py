@@ -167,3 +167,12 @@ def test_order_breaks_splits_a_wrong_obstacle_by_why_the_planner_chose_it():
     assert _judge(info, 7, spill, at_b, pick_b) == CAUSES[9]
     # lifting A, a true obstacle, keeps the order
     assert _judge(info, 7, perceived(0.8, 0.5, empty), np.array([3, 15]), types.SimpleNamespace(picked=11)) is None
+
+
+def test_carry_runs_each_pick_config_on_the_same_episodes():
+    proc = _run("carry.py", "--episodes", "1", "--workers", "1", "--variants", "now:",
+                "before:carry_speed=0.8,retreat_distance=none")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "| now | " in proc.stdout and "| before | " in proc.stdout and "/ 1 |" in proc.stdout
+    bad = _run("carry.py", "--episodes", "1", "--variants", "x:carry_sped=0.3")
+    assert bad.returncode == 2 and "carry_sped" in bad.stderr

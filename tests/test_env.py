@@ -124,6 +124,25 @@ def test_picking_the_target_directly_ends_the_episode_with_success():
     assert reward == pytest.approx(env.config.success_reward - env.config.pick_cost)
 
 
+def test_a_pick_config_sets_every_pick_of_the_env():
+    from dataclasses import replace
+
+    from pilepick.robot.pick import FLOATING_PICK
+
+    def first_pick(**kw):
+        env = PilePickEnv(**FAST, **kw)
+        obs, info = env.reset(seed=0, options={"classes": ["tissue_box"], "target": "tissue_box"})
+        _, _, _, _, info = env.step(make_policy("greedy").act(obs, OraclePerception().perceive(obs, info)))
+        return info["pick"]
+
+    default = first_pick()
+    slow = first_pick(pick=replace(FLOATING_PICK, carry_speed=0.2))
+    assert default.success and slow.success
+    assert slow.sim_time > default.sim_time + 0.5  # the carry of about 0.5 m took 5x as long
+    with pytest.raises(InvalidArgumentError, match="PickConfig"):
+        EnvConfig(pick={"carry_speed": 0.2})
+
+
 def test_the_pick_budget_truncates():
     env = PilePickEnv(pick_budget=1, **FAST)
     env.reset(seed=0)

@@ -19,7 +19,7 @@ from pilepick.assets.robot import ArmConfig, FloatingCupConfig
 from pilepick.env.scoring import EpisodeScores, PickJudgement, judge_pick
 from pilepick.errors import (EpisodeEndedError, InvalidArgumentError, NotCopyableError, PileGenerationError,
                              UnknownNameError)
-from pilepick.robot.pick import PickResult, pick
+from pilepick.robot.pick import PickConfig, PickResult, pick
 from pilepick.robot.recording import FrameRecorder
 from pilepick.robot.robots import SuctionRobot, make_robot
 from pilepick.sim.ground_truth import GroundTruth, SupportGraph, render_ground_truth
@@ -72,6 +72,9 @@ class EnvConfig:
         order_penalty: Penalty of the ``shaped`` reward per order-breaking pick.
         render_every: With ``render_mode="rgb_array_list"``: control ticks (of 0.01 s) between
             the frames of the arm's motion that :meth:`PilePickEnv.render` returns.
+        pick: Speeds, distances and waits of every pick (a
+            :class:`~pilepick.robot.pick.PickConfig`); None: the robot's default
+            (:func:`~pilepick.robot.pick.default_pick_config`).
     """
 
     num_objects: int = 10
@@ -90,6 +93,7 @@ class EnvConfig:
     reward: str = "sparse"
     order_penalty: float = 0.1
     render_every: int = 10
+    pick: PickConfig | None = None
 
     def __post_init__(self) -> None:
         if self.difficulty not in DIFFICULTIES:
@@ -105,6 +109,8 @@ class EnvConfig:
         for name in ("width", "height", "render_every"):
             if not _is_int(getattr(self, name)) or getattr(self, name) < 1:
                 raise InvalidArgumentError(f"{name} {getattr(self, name)!r} must be an integer >= 1")
+        if self.pick is not None and not isinstance(self.pick, PickConfig):
+            raise InvalidArgumentError(f"pick must be a PickConfig or None, got {type(self.pick).__name__}")
         if self.pick_budget is not None and (not _is_int(self.pick_budget) or self.pick_budget < 1):
             raise InvalidArgumentError(f"pick_budget {self.pick_budget!r} must be None or an integer >= 1")
 
@@ -330,8 +336,8 @@ class PilePickEnv(gym.Env):
             recorder = FrameRecorder(ep.renderer, "oblique", every=self.config.render_every)
             recorder.attach(ep.robot)
         try:
-            return pick(ep.robot, (row, col), ep.depth, ep.camera,
-                        destination="obstacle_bin", overrides={ep.target: "target_box"})
+            return pick(ep.robot, (row, col), ep.depth, ep.camera, destination="obstacle_bin",
+                        config=self.config.pick, overrides={ep.target: "target_box"})
         finally:
             if recorder is not None:
                 recorder.detach(ep.robot)

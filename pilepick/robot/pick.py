@@ -50,7 +50,8 @@ class PickConfig:
     held_reach: float = 0.15  # how far a held object may hang below the cup while it is carried
     release_clearance: float = 0.03  # lowest end of the held object above the destination's floor
     release_wait: float = 0.3
-    retreat_distance: float = 0.05  # straight up after letting go (at least to the carry height)
+    # Straight up after letting go, at least to the carry height; None: straight home (as before December 20).
+    retreat_distance: float | None = 0.05
     settle_wait: float = 0.3
     max_tilt_deg: float = 30.0  # approach directions tilted more than this from vertical are clamped
     normal_window: int = 5  # pixels either side for the normal estimate
@@ -300,9 +301,10 @@ def _execute(robot: SuctionRobot, point: np.ndarray, normal: np.ndarray,
     _wait(robot, config.release_wait)
     # Rise clear of what was let go before the arm swings home: an object leaning on the cup's
     # side was dragged out of the destination by the swing.
-    here, _ = robot.tool_pose()
-    move_linear(robot, [here[0], here[1], max(lift_z, here[2] + config.retreat_distance)], rotation,
-                config.lift_speed)
+    if config.retreat_distance is not None:
+        here, _ = robot.tool_pose()
+        move_linear(robot, [here[0], here[1], max(lift_z, here[2] + config.retreat_distance)], rotation,
+                    config.lift_speed)
     go_home(robot, config.transit_speed)
     _wait(robot, config.settle_wait)
     return None, picked
