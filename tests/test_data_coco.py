@@ -26,6 +26,7 @@ from pilepick.data.coco import (
     assign_ids,
     decode_rle,
     encode_rle,
+    read_annotation_index,
     read_annotations,
     read_depth,
     read_rgb,
@@ -189,6 +190,19 @@ def test_round_trip(tmp_path: Path) -> None:
     assert inst.occluded_by == [5] and inst.extra == {"instance": 1}
     assert loaded.image_path(loaded.images[0]) == tmp_path.resolve() / "rgb/000000.png"
     assert loaded.depth_path(loaded.images[1]) is None
+
+
+def test_the_index_decodes_each_image_as_the_reader_does(tmp_path: Path) -> None:
+    sample = _sample()
+    path = tmp_path / "annotations.json"
+    write_annotations(path, sample)
+    index = read_annotation_index(path)
+    eager = read_annotations(path)
+    assert len(index) == len(eager.images) == 3 and any(image.instances for image in eager.images)
+    assert all(image.instances == [] for image in index.annotations.images)  # the masks stay RLE
+    assert [index.record(k) for k in range(3)] == eager.images
+    assert index.annotations.root == eager.root and index.annotations.categories == eager.categories
+    assert index.record(0).instances is not index.record(0).instances  # decoded anew on each call
 
 
 def test_round_trip_assigns_ids_and_keeps_scores(tmp_path: Path) -> None:
@@ -410,10 +424,11 @@ def _corrupt(tmp_path: Path, change: object) -> Path:
         (lambda d: d.__setitem__("info", []), "'info'"),
     ],
 )
-def test_reader_rejects_corrupt_files(tmp_path: Path, change: object, match: str) -> None:
+@pytest.mark.parametrize("reader", [read_annotations, read_annotation_index])
+def test_reader_rejects_corrupt_files(tmp_path: Path, change: object, match: str, reader) -> None:
     path = _corrupt(tmp_path, change)
     with pytest.raises(CorruptFileError, match=match) as info:
-        read_annotations(path)
+        reader(path)
     assert "a.json" in str(info.value)
 
 

@@ -70,6 +70,18 @@ def test_samples_have_the_documented_format(root):
     assert ds.class_names == {1: "red", 2: "green"}
 
 
+def test_records_are_decoded_per_sample_and_equal_the_files(root):
+    from pilepick.data.coco import read_annotations
+
+    ds = PileDataset(root, split="train")
+    on_disk = read_annotations(root / "train" / "annotations.json").images
+    assert [ds.record(k) for k in range(len(ds))] == on_disk
+    assert ds.record(-1) == on_disk[-1]
+    assert all(not image.instances for image in ds.annotations.images)  # held as the file's RLE
+    with pytest.raises(IndexError, match="out of range"):
+        ds.record(2)
+
+
 def test_paths_resolve_from_file_folder_or_split(root):
     assert resolve_annotations(root / "train" / "annotations.json") == root / "train" / "annotations.json"
     assert resolve_annotations(root / "test") == root / "test" / "annotations.json"

@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
         threshold = stored_score_threshold(metadata) if args.score_threshold is None else args.score_threshold
         images = predict_dataset(model, dataset, range(count), args.progress, args.precision)
         if args.save_predictions is not None:
-            write_predictions(args.save_predictions, images, [int(dataset.record(k).id) for k in range(count)])
+            write_predictions(args.save_predictions, images, [int(dataset.annotations.images[k].id) for k in range(count)])
         source = {"weights": str(args.weights), "precision": args.precision, "proposals": config.rpn_post_nms_test,
                   "occluded_bias": config.occluded_logit_bias}
         model_name = config.variant

@@ -44,6 +44,7 @@ from pilepick.core.instance import Instance
 from pilepick.core.io import MAX_DEPTH_M, atomic_write_bytes, read_depth, read_rgb, write_depth, write_rgb
 
 __all__ = [
+    "AnnotationIndex",
     "AnnotationSet",
     "Category",
     "ImageRecord",
@@ -54,6 +55,7 @@ __all__ = [
     "assign_ids",
     "decode_rle",
     "encode_rle",
+    "read_annotation_index",
     "read_annotations",
     "read_depth",
     "read_rgb",
@@ -624,6 +626,46 @@ def read_annotations(path: PathLike) -> AnnotationSet:
             unknown image, category or occluder id; the message names the file
             and the offending entry.
     """
+    return _read(path, keep_instances=True).annotations
+
+
+def read_annotation_index(path: PathLike) -> AnnotationIndex:
+    """Read and validate an annotation file as :func:`read_annotations` does, but keep each image's
+    masks as the file's RLE, to be decoded per image by :meth:`AnnotationIndex.record`.
+
+    Raises:
+        AssetFileError, CorruptFileError: as :func:`read_annotations`.
+    """
+    return _read(path, keep_instances=False)
+
+
+@dataclass
+class AnnotationIndex:
+    """An annotation file, validated in full, whose instances are decoded per image on request.
+
+    What a large training set needs: decoded, the masks of a 10-object pile at 320 x 240 take
+    about 1.5 MB, so 10,000 piles need 15 GB; as the file's RLE, a few kilobytes a pile.
+
+    Attributes:
+        annotations: the file's images (their ``instances`` left empty), categories, info and root.
+    """
+
+    annotations: AnnotationSet
+    entries: list[list[tuple[int, dict[str, Any]]]]  # per image: (position in the file's list, entry)
+
+    def __len__(self) -> int:
+        return len(self.annotations.images)
+
+    def record(self, index: int) -> ImageRecord:
+        """Image ``index`` (as in ``annotations.images``) with its instances, masks decoded."""
+        image = self.annotations.images[index]
+        category_ids = {c.id for c in self.annotations.categories}
+        instances = [_instance_from_coco(f"annotations[{k}]", ann, image, category_ids)
+                     for k, ann in self.entries[index]]
+        return replace(image, instances=instances)
+
+
+def _read(path: PathLike, keep_instances: bool) -> AnnotationIndex:
     path = Path(path)
     if not path.is_file():
         raise AssetFileError(f"annotation file {str(path)!r} does not exist (or is not a file)")
@@ -632,11 +674,11 @@ def read_annotations(path: PathLike) -> AnnotationSet:
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise CorruptFileError(f"annotation file {str(path)!r} is not valid JSON: {err}") from None
     try:
-        annotations = annotations_from_coco(data)
+        index = _parse(data, keep_instances)
     except CorruptFileError as err:
         raise CorruptFileError(f"annotation file {str(path)!r}: {err}") from None
-    annotations.root = path.resolve().parent
-    return annotations
+    index.annotations.root = path.resolve().parent
+    return index
 
 
 def annotations_from_coco(data: Any) -> AnnotationSet:
@@ -645,6 +687,12 @@ def annotations_from_coco(data: Any) -> AnnotationSet:
     Raises:
         CorruptFileError: as for :func:`read_annotations`, without the file name.
     """
+    return _parse(data, keep_instances=True).annotations
+
+
+def _parse(data: Any, keep_instances: bool) -> AnnotationIndex:
+    """Validate every entry of ``data``, one image at a time (so that without ``keep_instances``
+    only one image's masks are ever decoded at once)."""
     if not isinstance(data, dict):
         raise CorruptFileError(f"top level is a {type(data).__name__}, expected an object")
     info = data.get("info", {})
@@ -657,23 +705,27 @@ def annotations_from_coco(data: Any) -> AnnotationSet:
     if len(category_ids) != len(categories):
         raise CorruptFileError("categories repeat a category id")
     images = [_image_from_coco(k, im) for k, im in enumerate(_list(data, "images", "top level"))]
-    by_id: dict[int, ImageRecord] = {}
+    position: dict[int, int] = {}
     for k, image in enumerate(images):
-        if image.id in by_id:
+        if image.id in position:
             raise CorruptFileError(f"images[{k}] repeats image id {image.id}")
-        by_id[image.id] = image  # type: ignore[index]
+        position[image.id] = k  # type: ignore[index]
+    entries: list[list[tuple[int, dict[str, Any]]]] = [[] for _ in images]
     seen_ids: set[int] = set()
     for k, ann in enumerate(_list(data, "annotations", "top level")):
         where = f"annotations[{k}]"
-        image = _annotation_image(where, ann, by_id)
-        inst = _instance_from_coco(where, ann, image, category_ids)
-        if inst.id in seen_ids:
-            raise CorruptFileError(f"{where} repeats annotation id {inst.id}")
-        seen_ids.add(inst.id)  # type: ignore[arg-type]
-        image.instances.append(inst)
-    for image in images:
+        image = _annotation_image(where, ann, images, position)
+        ann_id = _get_id(ann, "id", where)
+        if ann_id in seen_ids:
+            raise CorruptFileError(f"{where} repeats annotation id {ann_id}")
+        seen_ids.add(ann_id)
+        entries[position[image.id]].append((k, ann))  # type: ignore[index]
+    for image, mine in zip(images, entries):
+        image.instances = [_instance_from_coco(f"annotations[{k}]", ann, image, category_ids) for k, ann in mine]
         _check_occluders_exist(image)
-    return AnnotationSet(images=images, categories=categories, info=info, root=None)
+        if not keep_instances:
+            image.instances = []
+    return AnnotationIndex(AnnotationSet(images=images, categories=categories, info=info, root=None), entries)
 
 
 def _category_from_coco(k: int, entry: Any) -> Category:
@@ -708,14 +760,14 @@ def _image_from_coco(k: int, entry: Any) -> ImageRecord:
     )
 
 
-def _annotation_image(where: str, ann: Any, by_id: dict[int, ImageRecord]) -> ImageRecord:
+def _annotation_image(where: str, ann: Any, images: list[ImageRecord], position: dict[int, int]) -> ImageRecord:
     _object(where, ann)
     image_id = _get_id(ann, "image_id", where)
-    if image_id not in by_id:
+    if image_id not in position:
         raise CorruptFileError(
             f"{where} has image_id {image_id}, which is not an image of the file"
         )
-    return by_id[image_id]
+    return images[position[image_id]]
 
 
 def _instance_from_coco(

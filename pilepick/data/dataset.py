@@ -31,7 +31,7 @@ import torch
 from torch.utils.data import Dataset, IterableDataset, get_worker_info
 
 from pilepick.core.io import read_json, read_rgb
-from pilepick.data.coco import AnnotationSet, Category, ImageRecord, read_annotations
+from pilepick.data.coco import AnnotationSet, Category, ImageRecord, read_annotation_index
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 __all__ = [
@@ -149,15 +149,20 @@ class PileDataset(Dataset):
         with_depth: samples are ``(4, H, W)`` RGB-D images (:func:`rgbd_to_tensor`); every image
             must have a depth file (a dataset built with ``--no-depth`` raises AssetFileError).
 
-    The annotation file is read (and validated) at construction; images are read per sample.
-    Errors name the offending file: AssetFileError for a missing one, CorruptFileError for one
-    that cannot be parsed or does not match its record.
+    The annotation file is read (and validated) at construction; images are read, and masks
+    decoded from the file's RLE, per sample (:class:`~pilepick.data.coco.AnnotationIndex`), so a
+    dataset costs a few kilobytes of memory a pile, not the 1.5 MB of its decoded masks.
+    ``annotations`` holds the images without their instances (paths, sizes, extras); use
+    :meth:`record` for an image with its instances. Errors name the offending file:
+    AssetFileError for a missing one, CorruptFileError for one that cannot be parsed or does not
+    match its record.
     """
 
     def __init__(self, root_or_annotations_json: Path | str, split: str | None = None,
                  transforms: Transform | None = None, with_depth: bool = False) -> None:
         self.path = resolve_annotations(root_or_annotations_json, split)
-        self.annotations: AnnotationSet = read_annotations(self.path)
+        self._index = read_annotation_index(self.path)
+        self.annotations: AnnotationSet = self._index.annotations  # images without their instances
         if self.annotations.info.get("kind") == "sim":  # a split of `pilepick dataset sim`: only when complete
             from pilepick.data.sim_dataset import check_complete
 
@@ -182,14 +187,22 @@ class PileDataset(Dataset):
         return len(self.annotations.images)
 
     def record(self, index: int) -> ImageRecord:
-        """The :class:`ImageRecord` of sample ``index`` (masks as bool arrays)."""
+        """The :class:`ImageRecord` of sample ``index`` with its instances (masks as bool arrays,
+        decoded on each call)."""
+        return self._index.record(self._position(index))
+
+    def _position(self, index: int) -> int:
         if not -len(self) <= index < len(self):
             raise IndexError(f"sample index {index} out of range for {len(self)} images in {str(self.path)!r}")
-        return self.annotations.images[index]
+        return index % len(self)
+
+    def _header(self, index: int) -> ImageRecord:
+        """Sample ``index``'s record without its instances (file names, size)."""
+        return self.annotations.images[self._position(index)]
 
     def rgb(self, index: int) -> np.ndarray:
         """(H, W, 3) uint8 image of sample ``index``, checked against its record's size."""
-        record = self.record(index)
+        record = self._header(index)
         path = self.annotations.image_path(record)
         rgb = read_rgb(path)
         if rgb.shape[:2] != (record.height, record.width):
@@ -199,7 +212,7 @@ class PileDataset(Dataset):
 
     def depth(self, index: int) -> np.ndarray | None:
         """(H, W) float32 depth (metres) of sample ``index``, checked against its record's size; None without."""
-        return self.annotations.read_depth(self.record(index))
+        return self.annotations.read_depth(self._header(index))
 
     def image(self, index: int, with_depth: bool | None = None) -> torch.Tensor:
         """Sample ``index``'s ``(3, H, W)`` RGB tensor or, ``with_depth`` (default: the dataset's),
@@ -207,7 +220,7 @@ class PileDataset(Dataset):
         rgb = self.rgb(index)
         if not (self.with_depth if with_depth is None else with_depth):
             return image_to_tensor(rgb)
-        self._check_has_depth(self.record(index))
+        self._check_has_depth(self._header(index))
         depth = self.depth(index)
         assert depth is not None
         return rgbd_to_tensor(rgb, depth)
