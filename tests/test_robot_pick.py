@@ -150,3 +150,13 @@ def test_the_cup_rises_straight_up_after_letting_go():
         assert np.linalg.norm(tool[:2] - start[:2]) < 0.01, "the cup swung sideways before it rose"
     else:
         pytest.fail("the cup never rose after letting go")
+
+
+@pytest.mark.parametrize("change", [dict(carry_speed=0.0), dict(transit_speed=-1.0), dict(release_wait=-0.1),
+                                    dict(carry_speed=float("nan")), dict(retreat_distance="up"),
+                                    dict(max_tilt_deg=90.0), dict(normal_window=0), dict(carry_speed=True)])
+def test_a_bad_pick_config_is_refused_by_name(change):
+    name, value = next(iter(change.items()))
+    with pytest.raises(InvalidArgumentError, match=f"PickConfig.{name}"):
+        PickConfig(**change)
+    assert PickConfig(retreat_distance=None).retreat_distance is None  # the old pick: straight home

@@ -9,9 +9,10 @@ exceptions; only an invalid pixel raises.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from enum import Enum
 
 import mujoco
@@ -55,6 +56,22 @@ class PickConfig:
     settle_wait: float = 0.3
     max_tilt_deg: float = 30.0  # approach directions tilted more than this from vertical are clamped
     normal_window: int = 5  # pixels either side for the normal estimate
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value is None and f.name == "retreat_distance":
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise InvalidArgumentError(f"PickConfig.{f.name} {value!r} must be a finite number")
+            if f.name.endswith("_speed") and value <= 0:
+                raise InvalidArgumentError(f"PickConfig.{f.name} {value!r} must be > 0 (m/s)")
+            if value < 0:
+                raise InvalidArgumentError(f"PickConfig.{f.name} {value!r} must be >= 0")
+        if not 0 <= self.max_tilt_deg < 90:
+            raise InvalidArgumentError(f"PickConfig.max_tilt_deg {self.max_tilt_deg!r} must be in [0, 90)")
+        if self.normal_window != int(self.normal_window) or self.normal_window < 1:
+            raise InvalidArgumentError(f"PickConfig.normal_window {self.normal_window!r} must be an integer >= 1")
 
 
 # The floating cup has no arm dynamics to respect: it moves faster and waits less.
