@@ -15,16 +15,13 @@ those of targets, successes, order-correct episodes, and simulated and wall seco
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
 import time
-from dataclasses import dataclass, fields, replace
+from dataclasses import fields, replace
 
 import pilepick  # noqa: F401  (headless default)
-from pilepick.bench.episode import run_episode
-from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
+from pilepick.bench.episode import BenchConfig, EpisodeRow
+from pilepick.bench.runner import run_benchmark
 from pilepick.errors import InvalidArgumentError
-from pilepick.perception import OraclePerception
-from pilepick.policies import make_policy
 from pilepick.robot.pick import PickConfig
 
 DEFAULT_VARIANTS = (
@@ -54,52 +51,24 @@ def parse_variant(spec: str) -> tuple[str, PickConfig]:
     return name, replace(PickConfig(), **changes)
 
 
-@dataclass(frozen=True)
-class Outcome:
-    """One episode's counts."""
-
-    drops: int
-    target_drops: int
-    success: bool
-    order_correct: bool
-    sim_time: float
-    wall_time: float
+def run(variants: list[tuple[str, PickConfig]], seed: int, episodes: int,
+        workers: int) -> list[tuple[str, list[EpisodeRow]]]:
+    """Each variant's episode rows (the bench's own runner and workers)."""
+    return [(name, run_benchmark(BenchConfig(episodes=episodes, policies=("occlusion",), seed=seed,
+                                             workers=workers, pick=config), progress=False))
+            for name, config in variants]
 
 
-_ENVS: dict[PickConfig, PilePickEnv] = {}
-
-
-def _episode(job: tuple[PickConfig, int]) -> Outcome:
-    config, seed = job
-    env = _ENVS.get(config)
-    if env is None:
-        env = _ENVS[config] = PilePickEnv(EnvConfig(difficulty="occluded", pick=config))
-    t0 = time.perf_counter()
-    row = run_episode(env, make_policy("occlusion"), OraclePerception(), seed)
-    dropped = [p for p in row.picks if p["failure"] == "dropped"]
-    return Outcome(len(dropped), sum(p["destination"] == "target_box" for p in dropped), bool(row.scores["success"]),
-                   bool(row.scores["order_correct"]), float(row.scores["sim_time"]), time.perf_counter() - t0)
-
-
-def run(variants: list[tuple[str, PickConfig]], seeds: range, workers: int) -> list[tuple[str, list[Outcome]]]:
-    jobs = [(config, seed) for _, config in variants for seed in seeds]
-    if workers > 1:
-        with mp.get_context("spawn").Pool(workers) as pool:
-            outcomes = pool.map(_episode, jobs, chunksize=4)
-    else:
-        outcomes = [_episode(job) for job in jobs]
-    n = len(seeds)
-    return [(name, outcomes[k * n:(k + 1) * n]) for k, (name, _) in enumerate(variants)]
-
-
-def table(results: list[tuple[str, list[Outcome]]]) -> str:
+def table(results: list[tuple[str, list[EpisodeRow]]]) -> str:
     lines = ["| variant | drops | of them targets | success | order-correct | sim s / episode | wall s / episode |",
              "|---|---|---|---|---|---|---|"]
     for name, rows in results:
         n = len(rows)
-        lines.append(f"| {name} | {sum(r.drops for r in rows)} | {sum(r.target_drops for r in rows)} | "
-                     f"{sum(r.success for r in rows)} / {n} | {sum(r.order_correct for r in rows)} / {n} | "
-                     f"{sum(r.sim_time for r in rows) / n:.1f} | {sum(r.wall_time for r in rows) / n:.2f} |")
+        dropped = [p for r in rows for p in r.picks if p["failure"] == "dropped"]
+        lines.append(f"| {name} | {len(dropped)} | {sum(p['destination'] == 'target_box' for p in dropped)} | "
+                     f"{sum(bool(r.scores['success']) for r in rows)} / {n} | "
+                     f"{sum(bool(r.scores['order_correct']) for r in rows)} / {n} | "
+                     f"{sum(r.scores['sim_time'] for r in rows) / n:.1f} | {sum(r.wall_time for r in rows) / n:.2f} |")
     return "\n".join(lines)
 
 
@@ -117,7 +86,7 @@ def main() -> None:
     except InvalidArgumentError as err:
         parser.error(str(err))
     t0 = time.perf_counter()
-    results = run(variants, range(args.seed, args.seed + args.episodes), args.workers)
+    results = run(variants, args.seed, args.episodes, args.workers)
     print(table(results))
     print(f"\n{args.episodes} episodes per variant (seeds {args.seed}-{args.seed + args.episodes - 1}), oracle, "
           f"occlusion-aware planner, arm; {time.perf_counter() - t0:.0f} s on {args.workers} worker(s)")

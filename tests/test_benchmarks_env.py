@@ -174,5 +174,8 @@ def test_carry_runs_each_pick_config_on_the_same_episodes():
                 "before:carry_speed=0.8,retreat_distance=none")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "| now | " in proc.stdout and "| before | " in proc.stdout and "/ 1 |" in proc.stdout
+    sim = {line.split("|")[1].strip(): float(line.split("|")[6]) for line in proc.stdout.splitlines()
+           if line.startswith(("| now", "| before"))}
+    assert sim["now"] > sim["before"]  # the slower carry reached the episode's picks
     bad = _run("carry.py", "--episodes", "1", "--variants", "x:carry_sped=0.3")
     assert bad.returncode == 2 and "carry_sped" in bad.stderr

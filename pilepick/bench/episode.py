@@ -20,6 +20,7 @@ from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
 from pilepick.perception.registry import PERCEPTIONS, check_perception, make_perception
 from pilepick.policies.base import POLICIES, Policy, check_policy, make_policy
+from pilepick.robot.pick import PickConfig
 
 __all__ = ["BenchConfig", "EpisodeFailure", "EpisodeRecorder", "EpisodeRow", "EpisodeTask", "EpisodeWorker",
            "episode_tasks", "run_episode"]
@@ -55,6 +56,8 @@ class BenchConfig:
         objects: Object set folder (see :class:`~pilepick.env.pilepick_env.EnvConfig`); None: the
             committed catalog.
         allow_duplicates: Whether a class may appear more than once in a pile.
+        pick: The pick primitive's settings (see :class:`~pilepick.env.pilepick_env.EnvConfig`);
+            None: the robot's default.
     """
 
     episodes: int = 40
@@ -74,6 +77,7 @@ class BenchConfig:
     workers: int | None = None
     objects: str | None = None
     allow_duplicates: bool = False
+    pick: PickConfig | None = None
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
@@ -102,7 +106,7 @@ class BenchConfig:
 
     def env_config(self) -> EnvConfig:
         return EnvConfig(num_objects=self.num_objects, difficulty=self.difficulty, robot=self.robot,
-                         objects=self.objects, allow_duplicates=self.allow_duplicates)
+                         objects=self.objects, allow_duplicates=self.allow_duplicates, pick=self.pick)
 
 
 @dataclass(frozen=True)
