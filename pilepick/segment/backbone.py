@@ -3,7 +3,9 @@
 At the standard width (``base_width=64``) the network is ``torchvision.models.resnetXX``
 (``weights=None``) with its norm layers swapped; narrower widths (for tests) are built
 from the same torchvision ``BasicBlock`` / ``Bottleneck`` classes. res5 (``layer4``) runs at
-stride 1, as in the authors' code: 7x7 RoI features in, 7x7 out. conv1 takes 3 input channels
+stride 1, as in the authors' code: 7x7 RoI features in, 7x7 out, with its GroupNorm and
+convolutions swapped for :mod:`pilepick.segment.roi_layers`' (the same parameters; faster in
+bf16 on the channels-last RoI batch). conv1 takes 3 input channels
 (RGB) or 4 (RGB-D, :attr:`~pilepick.segment.config.SegmenterConfig.input_channels`).
 """
 
@@ -18,6 +20,7 @@ from torch import nn
 from torchvision.models.resnet import BasicBlock, Bottleneck
 
 from pilepick.errors import InvalidArgumentError
+from pilepick.segment.roi_layers import use_roi_layers
 
 __all__ = ["ResNetParts", "build_resnet_parts", "count_parameters", "norm_layer_factory"]
 
@@ -73,6 +76,7 @@ def build_resnet_parts(backbone: str, base_width: int = 64, norm: str = "group",
     else:
         net = _narrow_resnet(backbone, base_width, norm_layer, in_channels)
     _set_first_block_stride_1(net.layer4)
+    use_roi_layers(net.layer4)  # faster bf16 kernels for the channels-last RoI batch, same parameters
     block, _ = _LAYERS[backbone]
     expansion = block.expansion  # type: ignore[attr-defined]
     trunk = nn.Sequential(net.conv1, net.bn1, net.relu, net.maxpool, net.layer1, net.layer2, net.layer3)
