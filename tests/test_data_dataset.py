@@ -172,3 +172,29 @@ def test_synthetic_stream_through_a_dataloader():
     loader = DataLoader(stream, batch_size=3, collate_fn=collate_fn)
     images, targets = next(iter(loader))  # endless: take one batch
     assert len(images) == 3 and [t["image_id"] for t in targets] == [1, 2, 3]
+
+
+def test_color_jitter_keeps_hue_and_depth_and_is_seeded():
+    from pilepick.data.dataset import jitter_color
+
+    gen = torch.Generator().manual_seed(0)
+    rgb = torch.rand(3, H, W, generator=gen)
+    depth = torch.rand(1, H, W, generator=gen) + 0.5
+    assert jitter_color(rgb, 0.0, np.random.default_rng(0)) is rgb
+    a = jitter_color(torch.cat([rgb, depth]), 0.4, np.random.default_rng([1, 2]))
+    b = jitter_color(torch.cat([rgb, depth]), 0.4, np.random.default_rng([1, 2]))
+    c = jitter_color(torch.cat([rgb, depth]), 0.4, np.random.default_rng([1, 3]))
+    assert torch.equal(a, b) and not torch.equal(a, c)
+    assert a.shape == (4, H, W) and torch.equal(a[3], depth[0])
+    assert float(a[:3].min()) >= 0.0 and float(a[:3].max()) <= 1.0 and not torch.equal(a[:3], rgb)
+    # the hue of a saturated pixel stays (its brightest channel stays the brightest)
+    pure = torch.zeros(3, H, W)
+    pure[0] = 0.7
+    pure[1] = 0.2
+    out = jitter_color(pure, 0.5, np.random.default_rng(4))
+    assert bool((out[0] > out[1]).all()) and bool((out[1] >= out[2]).all())
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(InvalidArgumentError, match="color jitter strength"):
+            jitter_color(rgb, bad, np.random.default_rng(0))
+    with pytest.raises(InvalidArgumentError, match=r"\(3 or 4, H, W\) float"):
+        jitter_color(rgb[0], 0.2, np.random.default_rng(0))

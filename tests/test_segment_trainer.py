@@ -384,3 +384,27 @@ def test_train_command_trains_on_several_data_folders(data: Path, tmp_path: Path
     record = json.loads((tmp_path / "run" / "train.json").read_text())
     assert record["data"]["images"] == 7 and len(record["data"]["annotations"]) == 2
     assert record["val"]["annotations"] == str(data / "val" / "annotations.json")  # the first folder's val split
+
+
+def test_color_jitter_changes_the_images_not_the_masks_and_resumes_old_runs(data: Path, tmp_path: Path) -> None:
+    from pilepick.segment.trainer import _batch
+
+    source = DatasetSource(PileDataset(data, split="train"), 0)
+    plain_images, plain_targets = _batch(source, quick(), 1)
+    images, targets = _batch(source, quick(color_jitter=0.3), 1)
+    again, _ = _batch(source, quick(color_jitter=0.3), 1)
+    for p, j, k in zip(plain_images, images, again):
+        assert not torch.equal(p, j) and torch.equal(j, k)
+    for p, j in zip(plain_targets, targets):
+        assert p.keys() == j.keys()
+        assert all(torch.equal(p[key], j[key]) if isinstance(p[key], torch.Tensor) else p[key] == j[key] for key in p)
+    for bad in (-0.5, 2.0, float("inf"), True):
+        with pytest.raises(InvalidArgumentError, match="color_jitter"):
+            quick(color_jitter=bad)
+    # a run recorded before the option existed resumes (its train.json lacks the field)
+    out = tmp_path / "old"
+    run(data, out, quick(2, val_every=0))
+    record = json.loads((out / "train.json").read_text())
+    del record["train_config"]["color_jitter"]
+    (out / "train.json").write_text(json.dumps(record))
+    assert run(data, out, quick(2, val_every=0), resume=True).iterations == 2

@@ -65,6 +65,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="give occluded objects more of the positive RoIs: each object's share is proportional to "
                         "its visible fraction to the power -P (0: every object alike; default: torchvision's "
                         "uniform draw over the matching proposals)")
+    p.add_argument("--color-jitter", type=float, default=0.0, metavar="S",
+                   help="change each training image's brightness, contrast and saturation by random factors in "
+                        "[1/(1+S), 1+S] (seeded; the hue is kept); default 0: none")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores)")
     p.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
     p.add_argument("--precision", choices=("bf16", "fp32"), default=None,
@@ -112,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     config = TrainConfig(iters=args.iters, batch_size=args.batch_size, seed=args.seed,
                          sgd=SGDConfig(lr=args.lr, warmup_iters=args.warmup), val_every=args.val_every,
                          val_images=args.val_images, checkpoint_every=args.checkpoint_every,
-                         precision=args.precision)
+                         precision=args.precision, color_jitter=args.color_jitter)
     result = train(args.out, model_config, config, source, val, init=args.init, resume=args.resume,
                    overwrite=args.overwrite, progress=args.progress, device=args.device)
     best = "" if result.best_val is None else (

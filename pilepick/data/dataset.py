@@ -43,6 +43,7 @@ __all__ = [
     "collate_fn",
     "hflip",
     "image_to_tensor",
+    "jitter_color",
     "read_dataset_info",
     "record_to_target",
     "resolve_annotations",
@@ -301,6 +302,28 @@ def hflip(image: torch.Tensor, target: Target) -> tuple[torch.Tensor, Target]:
     for key in ("visible_masks", "occluded_masks"):
         target[key] = target[key].flip(-1)
     return image.flip(-1), target
+
+
+def jitter_color(image: torch.Tensor, strength: float, rng: np.random.Generator) -> torch.Tensor:
+    """Change the brightness, contrast and saturation of a ``(C, H, W)`` float image in [0, 1]
+    (the RGB channels; a depth channel is left as it is), each by a factor drawn log-uniformly
+    from ``[1 / (1 + strength), 1 + strength]`` with ``rng``, in that order (torchvision's
+    ``adjust_*``); the hue is kept, since it tells the objects apart. ``strength`` 0 returns
+    ``image`` itself. The masks and boxes of the sample are not affected."""
+    if not (isinstance(strength, (int, float)) and np.isfinite(strength) and 0.0 <= strength <= 1.0):
+        raise InvalidArgumentError(f"color jitter strength must be in [0, 1], got {strength!r}")
+    if image.ndim != 3 or image.shape[0] not in (3, 4) or not image.is_floating_point():
+        raise InvalidArgumentError(f"image must be a (3 or 4, H, W) float tensor, got {tuple(image.shape)} {image.dtype}")
+    if strength == 0:
+        return image
+    from torchvision.transforms.v2 import functional as TF  # here only: nothing else in data needs torchvision
+
+    span = np.log1p(strength)
+    brightness, contrast, saturation = np.exp(rng.uniform(-span, span, size=3))
+    rgb = TF.adjust_brightness(image[:3], float(brightness))
+    rgb = TF.adjust_contrast(rgb, float(contrast))
+    rgb = TF.adjust_saturation(rgb, float(saturation))
+    return torch.cat([rgb, image[3:]]) if image.shape[0] == 4 else rgb
 
 
 # --- synthesis on the fly --------------------------------------------------------------------

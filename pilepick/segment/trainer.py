@@ -10,9 +10,9 @@ Everything a run writes goes to one output folder (each file atomically)::
 
 Determinism: the model's initial weights depend on ``seed``; iteration ``i`` trains on samples
 ``i * batch_size ...`` of a source whose order depends only on the seed (a new permutation per
-epoch for a dataset on disk; the stream index for synthesis on the fly), flips them with a
-draw seeded by ``(seed, sample index)`` and reseeds torch's RNG (RPN / RoI sampling) with
-``(seed, i)``. So a run resumed from its checkpoint ends with the same weights as one that was
+epoch for a dataset on disk; the stream index for synthesis on the fly), flips them (and
+with ``color_jitter`` changes their colours) with draws seeded by ``(seed, sample index)``
+and reseeds torch's RNG (RPN / RoI sampling) with ``(seed, i)``. So a run resumed from its checkpoint ends with the same weights as one that was
 never interrupted, given the same number of threads.
 
 Schedule (authors' code): linear warm-up, then lr x0.1 at 2/3 and 8/9 of the iterations.
@@ -23,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import math
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -37,7 +38,7 @@ from tqdm import tqdm
 
 from pilepick.core.io import atomic_write_bytes
 from pilepick.data.coco import Category
-from pilepick.data.dataset import PileDataset, Target, hflip
+from pilepick.data.dataset import PileDataset, Target, hflip, jitter_color
 from pilepick.errors import CorruptFileError, InvalidArgumentError
 from pilepick.core.checks import check_positive_int
 from pilepick.segment.config import LOSS_SETTINGS, SAMPLING_SETTINGS, SCALE_SETTINGS, TEST_SETTINGS, SegmenterConfig
@@ -115,6 +116,9 @@ class TrainConfig:
         sgd: optimizer settings (lr, momentum, weight decay, warm-up, clipping).
         lr_steps: fractions of ``iters`` at which lr is multiplied by 0.1 (authors: 2/3, 8/9).
         flip: random horizontal flips (p = 0.5).
+        color_jitter: strength of random brightness, contrast and saturation changes of each
+            training image (:func:`~pilepick.data.dataset.jitter_color`: factors in
+            ``[1 / (1 + s), 1 + s]``, drawn per ``(seed, sample index)``); 0 (default) for none.
         val_every: validate every this many iterations (and at the end); 0 = only at the end.
         val_images: validate on the first this many validation images (None = all).
         score_thresholds: validation scores PQ at each of these thresholds and keeps the best
@@ -132,6 +136,7 @@ class TrainConfig:
     sgd: SGDConfig = field(default_factory=SGDConfig)
     lr_steps: tuple[float, ...] = (2 / 3, 8 / 9)
     flip: bool = True
+    color_jitter: float = 0.0
     val_every: int = 500
     val_images: int | None = None
     score_thresholds: tuple[float, ...] = THRESHOLD_GRID
@@ -154,6 +159,9 @@ class TrainConfig:
             raise InvalidArgumentError(f"lr_steps {self.lr_steps} must be fractions in (0, 1)")
         if self.precision is not None:
             check_precision(self.precision)
+        if not (isinstance(self.color_jitter, (int, float)) and not isinstance(self.color_jitter, bool)
+                and math.isfinite(self.color_jitter) and 0.0 <= self.color_jitter <= 1.0):
+            raise InvalidArgumentError(f"color_jitter must be in [0, 1], got {self.color_jitter!r}")
         if not self.score_thresholds or not all(0.0 <= t <= 1.0 for t in self.score_thresholds):
             raise InvalidArgumentError(f"score_thresholds {self.score_thresholds} must be values in [0, 1]")
 
@@ -210,6 +218,8 @@ def _batch(source: TrainSource, config: TrainConfig, iteration: int) -> tuple[li
         image, target = source.sample(index)
         if config.flip and _flip_drawn(config.seed, index):
             image, target = hflip(image, target)
+        if config.color_jitter:
+            image = jitter_color(image, config.color_jitter, np.random.default_rng([config.seed, index, 11]))
         images.append(image)
         targets.append(target)
     return images, targets
@@ -467,6 +477,8 @@ def _load_checkpoint(out: Path, record: dict[str, Any], model: OcclusionMaskRCNN
         raise CorruptFileError(f"run file {str(saved_path)!r} cannot be read: {err}") from None
     if isinstance(saved, dict):  # a run recorded before a config field existed has that field's default
         saved["model_config"] = _with_config_defaults(saved.get("model_config"))
+        if isinstance(saved.get("train_config"), dict):
+            saved["train_config"] = {"color_jitter": TrainConfig.color_jitter, **saved["train_config"]}
     if saved != json.loads(json.dumps(record)):
         changed = sorted(k for k in record if saved.get(k) != json.loads(json.dumps(record[k])))
         raise InvalidArgumentError(
