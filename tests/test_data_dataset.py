@@ -193,7 +193,7 @@ def test_color_jitter_keeps_hue_and_depth_and_is_seeded():
     pure[1] = 0.2
     out = jitter_color(pure, 0.5, np.random.default_rng(4))
     assert bool((out[0] > out[1]).all()) and bool((out[1] >= out[2]).all())
-    for bad in (-0.1, 1.5, float("nan")):
+    for bad in (-0.1, 1.5, float("nan"), True):
         with pytest.raises(InvalidArgumentError, match="color jitter strength"):
             jitter_color(rgb, bad, np.random.default_rng(0))
     with pytest.raises(InvalidArgumentError, match=r"\(3 or 4, H, W\) float"):

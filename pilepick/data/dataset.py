@@ -310,10 +310,12 @@ def jitter_color(image: torch.Tensor, strength: float, rng: np.random.Generator)
     from ``[1 / (1 + strength), 1 + strength]`` with ``rng``, in that order (torchvision's
     ``adjust_*``); the hue is kept, since it tells the objects apart. ``strength`` 0 returns
     ``image`` itself. The masks and boxes of the sample are not affected."""
-    if not (isinstance(strength, (int, float)) and np.isfinite(strength) and 0.0 <= strength <= 1.0):
+    if isinstance(strength, bool) or not (isinstance(strength, (int, float)) and np.isfinite(strength)
+                                          and 0.0 <= strength <= 1.0):
         raise InvalidArgumentError(f"color jitter strength must be in [0, 1], got {strength!r}")
     if image.ndim != 3 or image.shape[0] not in (3, 4) or not image.is_floating_point():
-        raise InvalidArgumentError(f"image must be a (3 or 4, H, W) float tensor, got {tuple(image.shape)} {image.dtype}")
+        raise InvalidArgumentError(
+            f"image must be a (3 or 4, H, W) float tensor, got {tuple(image.shape)} {image.dtype}")
     if strength == 0:
         return image
     from torchvision.transforms.v2 import functional as TF  # here only: nothing else in data needs torchvision

@@ -11,13 +11,15 @@ development machine's AVX-512 / AMX CPU; ``torch.profiler`` of the training step
 * oneDNN's weight gradient of a 3x3 convolution: 12.2 ms, where the forward takes 3.2 ms and
   the input gradient 3.4 ms for the same arithmetic. :class:`RoIConv2d` computes it as one
   matrix product of the output gradient with the input's 3x3 patches (im2col): 7.5 ms with
-  the copies that gather the patches and lay out the gradient. Forward and input gradient stay oneDNN's.
+  the copies that gather the patches and lay out the gradient. Forward and input gradient stay
+  oneDNN's.
 
-Both take their fast path only for a channels-last 4-D input in bf16 (or under bf16 autocast
-for the convolution); any other input gets the ``nn.GroupNorm`` / ``nn.Conv2d`` they subclass,
-bit for bit, so float32 training and inference are unchanged. The values are those of the
-stock layers up to bf16 rounding (tested). The parameters and their names are the stock
-layers', so weight files do not change; :func:`use_roi_layers` swaps them into a module.
+Both take their fast path only for a channels-last 4-D CPU input in bf16 (or under bf16
+autocast for the convolution; only the CPU's kernels were measured); any other input gets the
+``nn.GroupNorm`` / ``nn.Conv2d`` they subclass, bit for bit, so float32 training and inference
+(and anything on a GPU) are unchanged. The values are those of the stock layers up to bf16
+rounding (tested). The parameters and their names are the stock layers', so weight files do not
+change; :func:`use_roi_layers` swaps them into a module.
 """
 
 from __future__ import annotations
@@ -37,11 +39,11 @@ def _channels_last_only(x: Tensor) -> bool:
 
 
 class RoIGroupNorm(nn.GroupNorm):
-    """``nn.GroupNorm`` that normalises a channels-last bf16 / fp16 ``(R, C, H, W)`` input in
+    """``nn.GroupNorm`` that normalises a channels-last bf16 / fp16 ``(R, C, H, W)`` CPU input in
     NCHW memory and returns it channels-last (see the module docstring)."""
 
     def forward(self, x: Tensor) -> Tensor:  # noqa: D102
-        if x.dtype in _LOW_PRECISION and _channels_last_only(x):
+        if x.device.type == "cpu" and x.dtype in _LOW_PRECISION and _channels_last_only(x):
             y = F.group_norm(x.contiguous(), self.num_groups, self.weight, self.bias, self.eps)
             return y.contiguous(memory_format=torch.channels_last)
         return super().forward(x)
@@ -111,9 +113,9 @@ def use_roi_layers(module: nn.Module) -> nn.Module:
             new: nn.Module = RoIGroupNorm(child.num_groups, child.num_channels, child.eps, child.affine,
                                           device="meta")
         elif type(child) is nn.Conv2d:
-            new = RoIConv2d(child.in_channels, child.out_channels, child.kernel_size, child.stride,  # type: ignore[arg-type]
-                            child.padding, child.dilation, child.groups, child.bias is not None,  # type: ignore[arg-type]
-                            child.padding_mode, device="meta")
+            new = RoIConv2d(child.in_channels, child.out_channels, child.kernel_size,  # type: ignore[arg-type]
+                            child.stride, child.padding, child.dilation,  # type: ignore[arg-type]
+                            child.groups, child.bias is not None, child.padding_mode, device="meta")
         else:
             use_roi_layers(child)
             continue

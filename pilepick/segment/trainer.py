@@ -12,8 +12,9 @@ Determinism: the model's initial weights depend on ``seed``; iteration ``i`` tra
 ``i * batch_size ...`` of a source whose order depends only on the seed (a new permutation per
 epoch for a dataset on disk; the stream index for synthesis on the fly), flips them (and
 with ``color_jitter`` changes their colours) with draws seeded by ``(seed, sample index)``
-and reseeds torch's RNG (RPN / RoI sampling) with ``(seed, i)``. So a run resumed from its checkpoint ends with the same weights as one that was
-never interrupted, given the same number of threads.
+and reseeds torch's RNG (RPN / RoI sampling) with ``(seed, i)``. So a run resumed from its
+checkpoint ends with the same weights as one that was never interrupted, given the same number
+of threads.
 
 Schedule (authors' code): linear warm-up, then lr x0.1 at 2/3 and 8/9 of the iterations.
 """
