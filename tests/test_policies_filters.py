@@ -171,3 +171,57 @@ def test_the_auto_surface_picks_a_spilled_predicted_mask_on_the_object_and_exact
     assert make_policy("greedy:surface=piece").surface_for(exact) == "piece"
     with pytest.raises(InvalidArgumentError, match="surface"):
         make_policy("greedy:surface=highest")
+
+
+def test_unseen_clears_a_higher_thing_no_instance_explains_beside_a_low_scoring_target():
+    """A target detected with a low score beside something the segmenter did not report, standing
+    3 cm higher along their border (and a perceived neighbour lower on the other side): unseen picks
+    that region first; off, confident, exact, or with the thing lower, the target."""
+    empty = np.zeros((H, W), bool)
+    target, lower, missed = _rect(10, 20, 12, 22), _rect(10, 20, 22, 32), _rect(8, 22, 0, 12)
+    depth = np.full((H, W), 1.0, np.float32)
+    depth[target], depth[lower], depth[missed] = 0.95, 0.97, 0.92
+    obs = {"target": 1, "depth": depth[..., None], "bin_mask": np.ones((H, W), np.uint8)}
+
+    def perceived(score: float, exact: bool = False):
+        return perceived_from_masks(np.array([1, 3]), np.array([score, 0.9]), np.array([target, lower]),
+                                    np.array([empty, empty]), exact=exact)
+
+    doubtful = perceived(0.5)
+    assert OcclusionPolicy(doubt=None).choose(obs, doubtful) == 0            # the default: the target
+    region = OcclusionPolicy(doubt=None, unseen=0.7).choose(obs, doubtful)
+    assert isinstance(region, np.ndarray) and region.shape == (H, W)
+    assert not (region & (target | lower)).any() and (region & missed).sum() >= 0.8 * region.sum()
+    row, col = OcclusionPolicy(doubt=None, unseen=0.7).act(obs, doubtful)
+    assert missed[row, col]                                                   # the pick lands on it
+    assert OcclusionPolicy(doubt=None, unseen=0.4).choose(obs, doubtful) == 0  # 0.5 >= 0.4
+    assert OcclusionPolicy(doubt=None, unseen=0.7).choose(obs, perceived(0.9)) == 0
+    assert OcclusionPolicy(doubt=None, unseen=0.7).choose(obs, perceived(0.5, exact=True)) == 0
+    low = depth.copy()
+    low[missed] = 0.97                                                        # now it lies lower
+    assert OcclusionPolicy(doubt=None, unseen=0.7).choose({**obs, "depth": low[..., None]}, doubtful) == 0
+    no_bin = {k: v for k, v in obs.items() if k != "bin_mask"}
+    assert OcclusionPolicy(doubt=None, unseen=0.7).choose(no_bin, doubtful) == 0
+    assert make_policy("occlusion:unseen=0.7").unseen == 0.7
+    assert make_policy("occlusion:unseen=none").unseen is None
+    with pytest.raises(InvalidArgumentError, match="unseen"):
+        OcclusionPolicy(unseen=-0.1)
+
+
+def test_unseen_and_doubt_name_the_higher_of_their_covers():
+    """Beside a low-scoring target stand a perceived neighbour and a thing nobody reported, both
+    higher along its border: the higher of the two is cleared first."""
+    empty = np.zeros((H, W), bool)
+    target, seen, missed = _rect(10, 20, 12, 22), _rect(10, 20, 22, 32), _rect(8, 22, 0, 12)
+    obs = {"target": 1, "bin_mask": np.ones((H, W), np.uint8)}
+    perceived = perceived_from_masks(np.array([1, 3]), np.array([0.5, 0.9]), np.array([target, seen]),
+                                     np.array([empty, empty]))
+    for seen_depth, missed_depth, expected in ((0.93, 0.90, "missed"), (0.90, 0.93, "seen")):
+        depth = np.full((H, W), 1.0, np.float32)
+        depth[target], depth[seen], depth[missed] = 0.95, seen_depth, missed_depth
+        choice = OcclusionPolicy(unseen=0.7).choose({**obs, "depth": depth[..., None]}, perceived)
+        if expected == "missed":
+            assert isinstance(choice, np.ndarray) and (choice & missed).sum() >= 0.8 * choice.sum()
+        else:
+            assert choice == 1                                                # the perceived neighbour
+        assert OcclusionPolicy().choose({**obs, "depth": depth[..., None]}, perceived) == 1  # unseen off
