@@ -45,17 +45,15 @@ def matched_object(mask: np.ndarray, truth_visible: np.ndarray) -> int:
     return int(np.argmax(votes)) if votes.size and votes.max() > 0 else -1
 
 
-def judge(choice: int | np.ndarray | None, target: int, perceived: Perceived, truth, truth_target: int
-          ) -> str | None:
-    """The outcome (one of :data:`OUTCOMES`) of the option's choice at a state (an instance index,
-    or a region no instance explains), or None when a truly free target is picked (nothing breaks)."""
+def judge(choice: int | None, target: int, perceived: Perceived, truth, truth_target: int) -> str | None:
+    """The outcome (one of :data:`OUTCOMES`) of the option's choice at a state, or None when a truly
+    free target is picked (nothing breaks)."""
     occluded = bool(truth.occlusion.occluders(truth_target))
-    region = isinstance(choice, np.ndarray)
-    if choice is None or (not region and choice == target):
+    if choice is None or choice == target:
         return "missed" if occluded else None
     if not occluded:
         return "false"
-    obj = matched_object(choice if region else perceived.instances[choice].visible, truth.visible)
+    obj = matched_object(perceived.instances[choice].visible, truth.visible)
     return "cleared" if obj in truth.occlusion.ancestors(truth_target) else "wrong"
 
 

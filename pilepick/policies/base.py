@@ -13,8 +13,8 @@ import numpy as np
 from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perceived
 from pilepick.policies.filters import authors_filter
-from pilepick.policies.pixels import (SURFACES, depth_image, highest_mask, pick_pixel, top_depth,
-                                      touching_higher, unexplained_regions)
+from pilepick.policies.pixels import (SURFACES, depth_image, highest_mask, pick_pixel, touching_higher,
+                                      unexplained_regions)
 
 #: Where a policy may pick on a mask: a :data:`~pilepick.policies.pixels.SURFACES` name, or
 #: ``"auto"``: ``"piece"`` on predicted masks (``Perceived.exact`` False), where the top of the
@@ -83,9 +83,8 @@ class Policy(ABC):
         self._last: tuple[tuple[int, int], float] | None = None  # last pick pixel and its depth
 
     @abstractmethod
-    def choose(self, observation: dict, perceived: Perceived) -> int | np.ndarray | None:
-        """Index into ``perceived.instances`` of the object to pick, or an ``(H, W) bool`` region
-        of the image that no instance explains (``OcclusionPolicy(unseen=...)``), or None."""
+    def choose(self, observation: dict, perceived: Perceived) -> int | None:
+        """Index into ``perceived.instances`` of the object to pick."""
 
     def act(self, observation: dict, perceived: Perceived) -> np.ndarray:
         """(2,) int64 action: the (row, col) to pick.
@@ -129,16 +128,12 @@ class Policy(ABC):
         set_aside = self._set_aside(observation, perceived)
         keep = [k for k in range(len(perceived.instances)) if k not in set_aside]
         choice = self.choose(observation, perceived.subset(keep) if set_aside else perceived)
-        if isinstance(choice, np.ndarray):
-            return choice
         if choice is not None:
             return perceived.instances[keep[choice]].visible
         region = self._unexplained(observation, perceived)
         if region is not None or not set_aside:
             return region
         choice = self.choose(observation, perceived)
-        if isinstance(choice, np.ndarray):
-            return choice
         return None if choice is None else perceived.instances[choice].visible
 
     def _set_aside(self, observation: dict, perceived: Perceived) -> set[int]:
@@ -156,7 +151,10 @@ class Policy(ABC):
         if "bin_mask" not in observation:
             return None
         depth = depth_image(observation)
-        regions = unexplained(observation, perceived)
+        explained = np.zeros(depth.shape, bool)
+        for inst in perceived.instances:
+            explained |= inst.visible
+        regions = unexplained_regions(depth, observation["bin_mask"], explained)
         best = highest_mask(regions, depth)
         return None if best is None else regions[best]
 
@@ -170,19 +168,6 @@ class Policy(ABC):
         for r, c in self.tried:
             keep &= (rows - r) ** 2 + (cols - c) ** 2 > self.retry_radius ** 2
         return keep if keep.any() else visible
-
-
-def unexplained(observation: dict, perceived: Perceived) -> list[np.ndarray]:
-    """The regions in the bin that stand above its floor and that no perceived instance's visible
-    mask covers (:func:`~pilepick.policies.pixels.unexplained_regions`), ``(H, W) bool``, largest
-    first; [] when the observation has no ``bin_mask``."""
-    if "bin_mask" not in observation:
-        return []
-    depth = depth_image(observation)
-    explained = np.zeros(depth.shape, bool)
-    for inst in perceived.instances:
-        explained |= inst.visible
-    return unexplained_regions(depth, observation["bin_mask"], explained)
 
 
 def visible_instances(perceived: Perceived) -> list[int]:
@@ -281,11 +266,6 @@ class OcclusionPolicy(Policy):
             and stands higher along their border (:meth:`doubted`), and that one's ancestors: a
             partly hidden target is detected with a low score while its predicted occluded mask
             is often empty. Default :data:`DEFAULT_DOUBT`; None turns it off.
-        unseen: for predicted masks, a target without obstacles in the graph or by the occluded
-            share whose score is below this may also lie under a thing the segmenter did not
-            report, one that touches it and stands higher along their border
-            (:meth:`unseen_cover`): when that thing stands higher than the cover ``doubt`` names
-            (or there is none), that region of the image is picked first. Default None (off).
         surface, filters: as :class:`Policy`.
     """
 
@@ -293,7 +273,7 @@ class OcclusionPolicy(Policy):
 
     def __init__(self, max_depth: int = 3, target_gate: float | None = None, dig: str = DEFAULT_DIG,
                  occluded_share: float | None = DEFAULT_OCCLUDED_SHARE, doubt: float | None = DEFAULT_DOUBT,
-                 unseen: float | None = None, **options: object) -> None:
+                 **options: object) -> None:
         super().__init__(**options)  # type: ignore[arg-type]
         if dig not in DIG_RULES:
             raise InvalidArgumentError(f"dig must be one of {DIG_RULES}, got {dig!r}")
@@ -305,10 +285,8 @@ class OcclusionPolicy(Policy):
             raise InvalidArgumentError(f"occluded_share {occluded_share!r} must be in [0, 1] or None")
         if doubt is not None and not 0.0 <= doubt <= 1.0:
             raise InvalidArgumentError(f"doubt {doubt!r} must be in [0, 1] or None")
-        if unseen is not None and not 0.0 <= unseen <= 1.0:
-            raise InvalidArgumentError(f"unseen {unseen!r} must be in [0, 1] or None")
         self.max_depth, self.target_gate, self.dig = max_depth, target_gate, dig
-        self.occluded_share, self.doubt, self.unseen = occluded_share, doubt, unseen
+        self.occluded_share, self.doubt = occluded_share, doubt
 
     def covering(self, perceived: Perceived, target: int) -> list[int]:
         """Obstacles of a target the graph gives none: ``[j, j's ancestors...]`` with ``j`` the
@@ -335,23 +313,6 @@ class OcclusionPolicy(Policy):
         cover = highest(perceived, depth, among=[others[i] for i in touching]) if touching else None
         return [] if cover is None else self._cover_first(perceived, cover, target)
 
-    def unseen_cover(self, observation: dict, perceived: Perceived, target: int) -> np.ndarray | None:
-        """The ``(H, W) bool`` region to clear first over a target that has no perceived obstacle:
-        the highest region no instance explains (:func:`unexplained`) that touches the target and
-        stands more than 5 mm above it along their border (:func:`~pilepick.policies.pixels.
-        touching_higher`), when the masks are predicted and the target's score is below
-        ``unseen``; else None. An occluder the segmenter missed shows so in depth."""
-        score = perceived.instances[target].score
-        if self.unseen is None or perceived.exact or score is None or score >= self.unseen:
-            return None
-        regions = unexplained(observation, perceived)
-        if not regions:
-            return None
-        depth = depth_image(observation)
-        touching = touching_higher(perceived.instances[target].visible, regions, depth)
-        best = highest_mask([regions[k] for k in touching], depth)
-        return None if best is None else regions[touching[best]]
-
     def _cover_first(self, perceived: Perceived, cover: int, target: int) -> list[int]:
         """``[cover, cover's ancestors (up to max_depth - 1 levels)...]``, the target left out: the
         obstacles of a target whose cover a rule named."""
@@ -361,26 +322,16 @@ class OcclusionPolicy(Policy):
     def _dig(self, perceived: Perceived, depth: np.ndarray) -> int | None:
         return highest(perceived, depth) if self.dig == "highest" else largest_free(perceived)
 
-    def choose(self, observation: dict, perceived: Perceived) -> int | np.ndarray | None:
+    def choose(self, observation: dict, perceived: Perceived) -> int | None:
         depth = depth_image(observation)
         target = target_instance(observation, perceived, visible_only=False)
         if target is None:
             return self._dig(perceived, depth)
         status = perceived.status
-        ancestors = status.ancestors(target, max_depth=self.max_depth) or self.covering(perceived, target)
-        region = None
-        if not ancestors:  # a doubtful target: under the highest thing that touches it, seen or not
-            ancestors = self.doubted(perceived, target, depth)
-            region = self.unseen_cover(observation, perceived, target)
-            if region is not None and ancestors and (
-                    top_depth(perceived.instances[ancestors[0]].visible, depth) <= top_depth(region, depth)):
-                region = None
-            if region is not None:
-                ancestors = []
+        ancestors = (status.ancestors(target, max_depth=self.max_depth) or self.covering(perceived, target)
+                     or self.doubted(perceived, target, depth))
         if self.target_gate is not None and perceived.instances[target].occlusion_ratio < self.target_gate:
-            ancestors, region = [], None
-        if region is not None:
-            return region
+            ancestors = []
         if not ancestors:
             return target if perceived.instances[target].visible.any() else self._dig(perceived, depth)
         free = [k for k in ancestors if not status.occluders(k)]
@@ -397,7 +348,7 @@ def _optional_float(value: str) -> float | None:
 #: Options a policy spec may set, with their parsers (see :func:`make_policy`).
 POLICY_OPTIONS = {"surface": str, "filters": lambda v: v.lower() in ("1", "true", "yes", "on"),
                   "max_depth": int, "target_gate": float, "dig": str,
-                  "occluded_share": _optional_float, "doubt": _optional_float, "unseen": _optional_float}
+                  "occluded_share": _optional_float, "doubt": _optional_float}
 
 
 def parse_policy_spec(spec: str) -> tuple[str, dict[str, object]]:
