@@ -30,6 +30,7 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset, IterableDataset, get_worker_info
 
+from pilepick.core.checks import check_threshold
 from pilepick.core.io import read_json, read_rgb
 from pilepick.data.coco import AnnotationSet, Category, ImageRecord, read_annotation_index
 from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
@@ -310,9 +311,7 @@ def jitter_color(image: torch.Tensor, strength: float, rng: np.random.Generator)
     from ``[1 / (1 + strength), 1 + strength]`` with ``rng``, in that order (torchvision's
     ``adjust_*``); the hue is kept, since it tells the objects apart. ``strength`` 0 returns
     ``image`` itself. The masks and boxes of the sample are not affected."""
-    if isinstance(strength, bool) or not (isinstance(strength, (int, float)) and np.isfinite(strength)
-                                          and 0.0 <= strength <= 1.0):
-        raise InvalidArgumentError(f"color jitter strength must be in [0, 1], got {strength!r}")
+    strength = check_threshold("color jitter strength", strength)
     if image.ndim != 3 or image.shape[0] not in (3, 4) or not image.is_floating_point():
         raise InvalidArgumentError(
             f"image must be a (3 or 4, H, W) float tensor, got {tuple(image.shape)} {image.dtype}")

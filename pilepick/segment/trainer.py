@@ -24,7 +24,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import math
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -41,7 +40,7 @@ from pilepick.core.io import atomic_write_bytes
 from pilepick.data.coco import Category
 from pilepick.data.dataset import PileDataset, Target, hflip, jitter_color
 from pilepick.errors import CorruptFileError, InvalidArgumentError
-from pilepick.core.checks import check_positive_int
+from pilepick.core.checks import check_positive_int, check_threshold
 from pilepick.segment.config import LOSS_SETTINGS, SAMPLING_SETTINGS, SCALE_SETTINGS, TEST_SETTINGS, SegmenterConfig
 from pilepick.segment.evaluation import THRESHOLD_GRID, choose_score_threshold, predict_dataset, score_predictions
 from pilepick.segment.factory import build_segmenter
@@ -160,9 +159,7 @@ class TrainConfig:
             raise InvalidArgumentError(f"lr_steps {self.lr_steps} must be fractions in (0, 1)")
         if self.precision is not None:
             check_precision(self.precision)
-        if not (isinstance(self.color_jitter, (int, float)) and not isinstance(self.color_jitter, bool)
-                and math.isfinite(self.color_jitter) and 0.0 <= self.color_jitter <= 1.0):
-            raise InvalidArgumentError(f"color_jitter must be in [0, 1], got {self.color_jitter!r}")
+        check_threshold("color_jitter", self.color_jitter)
         if not self.score_thresholds or not all(0.0 <= t <= 1.0 for t in self.score_thresholds):
             raise InvalidArgumentError(f"score_thresholds {self.score_thresholds} must be values in [0, 1]")
 
@@ -479,7 +476,7 @@ def _load_checkpoint(out: Path, record: dict[str, Any], model: OcclusionMaskRCNN
     if isinstance(saved, dict):  # a run recorded before a config field existed has that field's default
         saved["model_config"] = _with_config_defaults(saved.get("model_config"))
         if isinstance(saved.get("train_config"), dict):
-            saved["train_config"] = {"color_jitter": TrainConfig.color_jitter, **saved["train_config"]}
+            saved["train_config"] = {**TrainConfig().to_dict(), **saved["train_config"]}
     if saved != json.loads(json.dumps(record)):
         changed = sorted(k for k in record if saved.get(k) != json.loads(json.dumps(record[k])))
         raise InvalidArgumentError(
