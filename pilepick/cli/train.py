@@ -46,6 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="model size: cpu (ResNet-18 C4, 320x240; default) or paper (ResNet-50 C4, 600 px)")
     p.add_argument("--backbone", choices=BACKBONES, default=None, help="override the preset's backbone")
     p.add_argument("--base-width", type=int, default=None, help="override the preset's conv1 width")
+    p.add_argument("--res5-channels", type=int, default=None, metavar="C",
+                   help="override res5's output channels (default: the trunk's width, 256 for the CPU preset); "
+                        "--init weights with an integer fraction of C start the wider model computing their function")
     p.add_argument("--rois-per-image", type=int, default=None,
                    help="override the preset's RoIs an image the box head trains on (CPU 64); weights trained with "
                         "another count may start the run (--init)")
@@ -104,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
     catalog = None if args.objects is None else load_objects_arg(args)
     source, val = _sources(args, catalog)
     overrides = {k: v for k, v in (("backbone", args.backbone), ("base_width", args.base_width),
+                                   ("res5_channels", args.res5_channels),
                                    ("rois_per_image", args.rois_per_image),
                                    ("roi_positive_fraction", args.roi_positive_fraction), ("min_size", args.min_size),
                                    ("max_size", args.max_size), ("anchor_sizes", args.anchor_sizes),

@@ -59,15 +59,21 @@ def norm_layer_factory(norm: str) -> Callable[[int], nn.Module]:
     raise InvalidArgumentError(f"norm must be 'group' or 'batch', got {norm!r}")
 
 
-def build_resnet_parts(backbone: str, base_width: int = 64, norm: str = "group", in_channels: int = 3
-                       ) -> ResNetParts:
+def build_resnet_parts(backbone: str, base_width: int = 64, norm: str = "group", in_channels: int = 3,
+                       res5_channels: int | None = None) -> ResNetParts:
     """Build the C4 trunk (conv1 taking ``in_channels``) and the stride-1 res5 of ``backbone``
-    (random init)."""
+    (random init), res5 with ``res5_channels`` output channels (None: the trunk's width,
+    ``8 x base_width x expansion``)."""
     if backbone not in _LAYERS:
         raise InvalidArgumentError(f"backbone must be one of {tuple(_LAYERS)}, got {backbone!r}")
     if in_channels not in (3, 4):
         raise InvalidArgumentError(f"in_channels must be 3 (RGB) or 4 (RGB-D), got {in_channels!r}")
     norm_layer = norm_layer_factory(norm)
+    block, layers = _LAYERS[backbone]
+    expansion = block.expansion  # type: ignore[attr-defined]
+    c4_channels = 4 * base_width * expansion
+    standard = 8 * base_width * expansion
+    res5_channels = standard if res5_channels is None else res5_channels
     if base_width == 64:
         net = getattr(torchvision.models, backbone)(weights=None, norm_layer=norm_layer)
         if in_channels != 3:
@@ -75,16 +81,17 @@ def build_resnet_parts(backbone: str, base_width: int = 64, norm: str = "group",
             nn.init.kaiming_normal_(net.conv1.weight, mode="fan_out", nonlinearity="relu")
     else:
         net = _narrow_resnet(backbone, base_width, norm_layer, in_channels)
+    if res5_channels != standard:  # drawn after the standard net, so the default's init is unchanged
+        net.layer4, _ = _stage(block, c4_channels, res5_channels // expansion, layers[3], 2, norm_layer)
+        _kaiming_init(net.layer4)
     _set_first_block_stride_1(net.layer4)
     use_roi_layers(net.layer4)  # faster bf16 kernels for the channels-last RoI batch, same parameters
-    block, _ = _LAYERS[backbone]
-    expansion = block.expansion  # type: ignore[attr-defined]
     trunk = nn.Sequential(net.conv1, net.bn1, net.relu, net.maxpool, net.layer1, net.layer2, net.layer3)
     return ResNetParts(
         trunk=trunk,
         res5=net.layer4,
-        c4_channels=4 * base_width * expansion,
-        res5_channels=8 * base_width * expansion,
+        c4_channels=c4_channels,
+        res5_channels=res5_channels,
     )
 
 
@@ -111,10 +118,15 @@ def _narrow_resnet(backbone: str, width: int, norm_layer: Callable[[int], nn.Mod
     for k, (blocks, stride) in enumerate(zip(layers, (1, 2, 2, 2))):
         stage, inplanes = _stage(block, inplanes, width * 2**k, blocks, stride, norm_layer)
         setattr(net, f"layer{k + 1}", stage)
-    for m in net.modules():  # torchvision ResNet's initialisation
+    _kaiming_init(net)
+    return net
+
+
+def _kaiming_init(module: nn.Module) -> None:
+    """torchvision ResNet's initialisation of the convolutions (norm layers start at 1 / 0)."""
+    for m in module.modules():
         if isinstance(m, nn.Conv2d):
             nn.init.kaiming_normal_(m.weight, mode="fan_out", nonlinearity="relu")
-    return net
 
 
 def _stage(

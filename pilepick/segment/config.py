@@ -77,6 +77,11 @@ class SegmenterConfig:
         backbone: ResNet depth of the C4 trunk (conv1..res4) and of the res5 head.
         base_width: channels of conv1/res2 (64 = the standard ResNet); smaller values
             narrow every stage proportionally (CPU default 32; tests use less).
+        res5_channels: output channels of the res5 RoI head (None, the default: the trunk's
+            width, ``8 x base_width x expansion``; 256 for the CPU preset). A wider res5 gives
+            the box, class and mask heads more capacity at the RoIs' cost; weights with an
+            integer fraction of it start such a model unchanged in function
+            (:mod:`pilepick.segment.widen`). A multiple of 4 for ResNet-50/101 (bottlenecks).
         norm: ``"group"`` (GroupNorm, gcd(32, channels) groups) or ``"batch"``. The authors
             froze ImageNet BatchNorm; we train from scratch, so it is trainable here.
         min_size, max_size: images are resized so the short side is ``min_size`` unless the
@@ -130,6 +135,7 @@ class SegmenterConfig:
     variant: str = "relook"
     backbone: str = "resnet18"
     base_width: int = 32
+    res5_channels: int | None = None
     norm: str = "group"
     min_size: int = 240
     max_size: int = 320
@@ -180,6 +186,7 @@ class SegmenterConfig:
                      "rpn_post_nms_test", "rpn_batch_per_image", "rois_per_image", "roi_size",
                      "roi_sampling_ratio", "mask_channels", "detections_per_img"):
             check_positive_int(name, getattr(self, name))
+        _check_res5_channels(self.res5_channels, self.backbone)
         if not isinstance(self.relook_stage1_loss, bool):
             raise InvalidArgumentError(
                 f"relook_stage1_loss must be a bool, got {self.relook_stage1_loss!r}")
@@ -286,6 +293,16 @@ class SegmenterConfig:
 def _is_positive_number(value: Any) -> bool:
     """A finite int or float > 0 (not a bool)."""
     return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value) and value > 0
+
+
+def _check_res5_channels(channels: Any, backbone: str) -> None:
+    """None, or a positive int that a bottleneck stage can make (a multiple of its expansion, 4)."""
+    if channels is None:
+        return
+    check_positive_int("res5_channels", channels)
+    if backbone in ("resnet50", "resnet101") and channels % 4:
+        raise InvalidArgumentError(f"res5_channels of a {backbone} must be a multiple of 4 (its bottleneck "
+                                   f"expansion), got {channels}")
 
 
 def _check_occluded_logit_bias(bias: Any, variant: str) -> None:

@@ -68,7 +68,8 @@ class OcclusionMaskRCNN(nn.Module):
         if not isinstance(config, SegmenterConfig):
             raise InvalidArgumentError(f"config must be a SegmenterConfig, got {type(config).__name__}")
         self.config = config
-        parts = build_resnet_parts(config.backbone, config.base_width, config.norm, config.input_channels)
+        parts = build_resnet_parts(config.backbone, config.base_width, config.norm, config.input_channels,
+                                   config.res5_channels)
         self.transform = GeneralizedRCNNTransform(
             config.min_size, config.max_size, list(config.channel_mean), list(config.channel_std),
             size_divisible=32,

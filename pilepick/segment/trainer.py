@@ -48,6 +48,7 @@ from pilepick.segment.model import OcclusionMaskRCNN
 from pilepick.segment.precision import check_precision, default_precision
 from pilepick.segment.training import SGDConfig, make_sgd, train_step, warmup_factor
 from pilepick.segment.weights import load_weights, save_weights
+from pilepick.segment.widen import widen_res5
 
 __all__ = ["DatasetSource", "TrainConfig", "TrainResult", "TrainSource", "add_zero_depth_column", "lr_at", "train"]
 
@@ -237,7 +238,8 @@ def record_classes(record: dict[str, Any]) -> dict[int, str]:
     return {int(k): v for k, v in record["classes"].items()}
 
 
-def _load_init(model: OcclusionMaskRCNN, model_config: SegmenterConfig, path: Path) -> dict[str, Any]:
+def _load_init(model: OcclusionMaskRCNN, model_config: SegmenterConfig, path: Path, seed: int = 0
+               ) -> dict[str, Any]:
     """Copy the weights in ``path`` into ``model``; their description for the run record: path,
     sha256, the run they came from and the class-specific tensors left at the seeded initialisation.
 
@@ -246,26 +248,33 @@ def _load_init(model: OcclusionMaskRCNN, model_config: SegmenterConfig, path: Pa
     and the input scale (:data:`SCALE_SETTINGS`, with as many anchor sizes): fine-tuning to another
     object set resizes the class-specific layers (see :func:`load_matching_state`). RGB weights also
     start an RGB-D model (``input`` ``"rgb"`` -> ``"rgbd"``): conv1 gets a zero depth column
-    (:func:`add_zero_depth_column`), so the initial model computes the RGB model's function."""
+    (:func:`add_zero_depth_column`), so the initial model computes the RGB model's function. Weights
+    whose res5 is an integer fraction of the model's ``res5_channels`` start it the same way
+    (:func:`~pilepick.segment.widen.widen_res5`, its noise seeded by ``seed``)."""
     initial, config, metadata = load_weights(path)
     changed = sorted(k for k, v in model_config.to_dict().items() if config.to_dict().get(k) != v)
     allowed = {"num_classes", *LOSS_SETTINGS, *SAMPLING_SETTINGS, *TEST_SETTINGS} | (
         {"input"} if (config.input, model_config.input) == ("rgb", "rgbd") else set()) | (
-        set(SCALE_SETTINGS) if len(config.anchor_sizes) == len(model_config.anchor_sizes) else set())
+        set(SCALE_SETTINGS) if len(config.anchor_sizes) == len(model_config.anchor_sizes) else set()) | {
+        "res5_channels"}
     if set(changed) - allowed:
         raise InvalidArgumentError(
             f"initial weights {str(path)!r} differ from the model to train in {changed}; "
             "train with the same --model, --preset and overrides as they were (only the classes, the loss "
             f"settings {list(LOSS_SETTINGS)}, the sampling {list(SAMPLING_SETTINGS)}, the test-time settings "
             f"{list(TEST_SETTINGS)} and the scale {list(SCALE_SETTINGS)} with "
-            f"{len(config.anchor_sizes)} anchor sizes may differ, and RGB weights may start an --input rgbd model)")
+            f"{len(config.anchor_sizes)} anchor sizes may differ, res5 may be widened by an integer factor, "
+            "and RGB weights may start an --input rgbd model)")
     state = initial.state_dict()
     widened = add_zero_depth_column(model, state) if "input" in changed else None
+    res5_factor = widen_res5(model, state, torch.Generator().manual_seed(seed)) if "res5_channels" in changed else 1
     reinitialised = load_matching_state(model, state)
     described = {"weights": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
                  "iteration": metadata.get("iteration"), "data": metadata.get("data"),
                  "train_config": metadata.get("train_config"), "num_classes": config.num_classes,
                  "reinitialised": reinitialised}
+    if res5_factor != 1:
+        described["res5_widened"] = res5_factor
     return described if widened is None else {**described, "zero_depth_column": widened}
 
 
@@ -347,7 +356,7 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
             f"the training data has class id {max_id}, but the model has {model_config.num_classes} classes")
     model = build_segmenter(model_config, seed=config.seed)  # OcclusionMaskRCNN, or the stock peer
     _check_input(source, model_config)
-    init_record = None if init is None else _load_init(model, model_config, Path(init))
+    init_record = None if init is None else _load_init(model, model_config, Path(init), config.seed)
     record = _run_record(config, model_config, source, val, init_record)
     model = model.to(device)
     optimizer = make_sgd(model, config.sgd)
