@@ -138,8 +138,8 @@ def test_init_starts_from_given_weights_and_records_them(data: Path, tmp_path: P
 def test_init_with_other_model_settings_or_a_missing_file_names_it(data: Path, tmp_path: Path) -> None:
     first = run(data, tmp_path / "first", quick(1, val_every=0))
     source = DatasetSource(PileDataset(data, split="train"), 0)
-    other = dataclasses.replace(tiny_config(), base_width=16)
-    with pytest.raises(InvalidArgumentError, match="base_width"):
+    other = dataclasses.replace(tiny_config(), rpn_hidden_channels=16)
+    with pytest.raises(InvalidArgumentError, match="rpn_hidden_channels"):
         train(tmp_path / "other", other, quick(1, val_every=0), source, init=first.last_path, progress=False)
     with pytest.raises(AssetFileError, match="nothing.pt"):
         run(data, tmp_path / "missing", quick(1, val_every=0), init=tmp_path / "nothing.pt")

@@ -10,7 +10,9 @@ from pilepick.core.classes import class_fingerprint, class_mismatches
 from pilepick.errors import CatalogMismatchError, CorruptFileError, InvalidArgumentError
 from pilepick.perception.learned import LearnedPerception
 from pilepick.segment.model import build_model
-from pilepick.segment.weights import FORMAT_VERSION, load_weights, save_weights, state_sha256, weights_classes
+from pilepick.cli import main
+from pilepick.segment.weights import (FORMAT_VERSION, half_copy, load_weights, save_weights, state_sha256,
+                                      weights_classes)
 
 from segment_helpers import tiny_config
 
@@ -64,6 +66,38 @@ def test_a_flipped_block_is_caught_by_the_checksum(saved, tmp_path) -> None:
     with pytest.raises(CorruptFileError, match="sha256") as err:
         load_weights(bad)
     assert "flipped.pt" in str(err.value)
+
+
+def test_a_half_copy_is_half_the_size_keeps_the_metadata_and_is_checked(saved, tmp_path) -> None:
+    path, model = saved
+    half = half_copy(path, tmp_path / "half.pt")
+    assert half.stat().st_size < 0.6 * path.stat().st_size
+    stored = torch.load(half, weights_only=True)["state_dict"]
+    assert all(t.dtype == torch.float16 for t in stored.values() if t.is_floating_point())
+    loaded, config, metadata = load_weights(half)
+    assert config == model.config and weights_classes(metadata) == CLASSES and metadata["note"] == "untrained"
+    assert metadata["half_of"]["weights"] == "tiny.pt"
+    for name, tensor in model.state_dict().items():  # float32 again, rounded to float16
+        assert loaded.state_dict()[name].dtype == tensor.dtype
+        torch.testing.assert_close(loaded.state_dict()[name], tensor, rtol=1e-3, atol=1e-4)
+    images = [torch.rand(3, 64, 64, generator=torch.Generator().manual_seed(0))]
+    with torch.no_grad():
+        a, b = model.eval()(images)[0], loaded(images)[0]
+    torch.testing.assert_close(b["scores"][:5], a["scores"][:5], rtol=0, atol=1e-3)
+    bad = tmp_path / "half_flipped.pt"
+    bad.write_bytes(_flip_middle(half.read_bytes(), 512))
+    with pytest.raises(CorruptFileError, match="sha256"):
+        load_weights(bad)
+
+
+def test_weights_command_describes_a_file_and_writes_its_half_copy(saved, tmp_path, capsys) -> None:
+    path, _ = saved
+    assert main(["weights", str(path), "--half", str(tmp_path / "h.pt")]) == 0
+    out = capsys.readouterr().out
+    assert "3 classes" in out and class_fingerprint(CLASSES) in out and "float16" in out
+    assert load_weights(tmp_path / "h.pt")[2]["half_of"]["sha256"]
+    assert main(["weights", str(tmp_path / "missing.pt")]) == 2
+    assert "missing.pt" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("make, expected", [

@@ -1,4 +1,4 @@
-"""Tests for pilepick.segment.widen: a wider res5 started from narrower weights."""
+"""Tests for pilepick.segment.widen: a wider trunk or res5 started from narrower weights."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from pilepick.errors import InvalidArgumentError
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.model import OcclusionMaskRCNN
 from pilepick.segment.weights import load_weights
-from pilepick.segment.widen import widen_res5
+from pilepick.segment.widen import widen_state
 
 torch.set_num_threads(2)
 
@@ -33,20 +33,24 @@ def trained_like(config: SegmenterConfig, seed: int = 0) -> OcclusionMaskRCNN:
     return model
 
 
-def widened(model: OcclusionMaskRCNN, factor: int, seed: int = 1) -> tuple[OcclusionMaskRCNN, dict]:
-    config = model.config.replace(res5_channels=factor * model.roi_heads.res5[-1].bn2.num_channels)
-    wide = OcclusionMaskRCNN(config).eval()
+def widened(model: OcclusionMaskRCNN, seed: int = 1, **wider: int) -> tuple[OcclusionMaskRCNN, dict]:
+    wide = OcclusionMaskRCNN(model.config.replace(**wider)).eval()
     state = {k: v.clone() for k, v in model.state_dict().items()}
-    assert widen_res5(wide, state, torch.Generator().manual_seed(seed)) == factor
+    assert widen_state(wide, state, torch.Generator().manual_seed(seed))
     wide.load_state_dict(state)
     return wide, state
 
 
-@pytest.mark.parametrize("factor", [2, 3])
-def test_the_wider_model_computes_the_narrow_ones_detections(factor: int) -> None:
-    narrow = trained_like(tiny_config())
-    wide, _ = widened(narrow, factor)
-    assert wide.roi_heads.res5[-1].bn2.num_channels == factor * narrow.roi_heads.res5[-1].bn2.num_channels
+def res5_width(model: OcclusionMaskRCNN) -> int:
+    return model.roi_heads.res5[-1].bn2.num_channels
+
+
+@pytest.mark.parametrize("wider", [dict(res5_channels=128), dict(res5_channels=192), dict(base_width=16),
+                                   dict(base_width=16, res5_channels=64), dict(base_width=32, res5_channels=256)])
+def test_the_wider_model_computes_the_narrow_ones_detections(wider: dict) -> None:
+    narrow = trained_like(tiny_config())  # base width 8, res5 64 channels
+    wide, _ = widened(narrow, **wider)
+    assert res5_width(wide) == wider.get("res5_channels", 8 * wider.get("base_width", 8))
     images = [torch.rand(3, 64, 64, generator=torch.Generator().manual_seed(4))]
     with torch.no_grad():
         a, b = narrow(images)[0], wide(images)[0]
@@ -59,17 +63,20 @@ def test_the_wider_model_computes_the_narrow_ones_detections(factor: int) -> Non
 
 def test_the_copies_differ_only_in_their_outgoing_weights_and_the_seed_fixes_them() -> None:
     narrow = trained_like(tiny_config())
-    _, state = widened(narrow, 2, seed=1)
+    _, state = widened(narrow, seed=1, base_width=16)
     old = narrow.state_dict()
     cls = state["roi_heads.box_predictor.cls_score.weight"]  # (K + 1, 2 C): reads res5's channels
     assert not torch.equal(cls[:, 0::2], cls[:, 1::2])
     torch.testing.assert_close(cls[:, 0::2] + cls[:, 1::2], old["roi_heads.box_predictor.cls_score.weight"])
     norm = state["roi_heads.res5.1.bn2.weight"]
     assert torch.equal(norm[0::2], norm[1::2]) and torch.equal(norm[0::2], old["roi_heads.res5.1.bn2.weight"])
-    conv1 = state["roi_heads.res5.0.conv1.weight"]  # reads the C4 map, which is not widened
-    assert torch.equal(conv1[0::2], old["roi_heads.res5.0.conv1.weight"])
-    again = widened(narrow, 2, seed=1)[1]
-    other = widened(narrow, 2, seed=2)[1]
+    conv1 = state["backbone.0.weight"]  # reads the RGB image, which is not widened
+    assert torch.equal(conv1[0::2], old["backbone.0.weight"])
+    relook = state["roi_heads.relook_conv.weight"]  # the density map's 3 channels, then the C4 features
+    assert torch.equal(relook[0::2, :3], old["roi_heads.relook_conv.weight"][:, :3])
+    torch.testing.assert_close(relook[0::2, 3::2] + relook[0::2, 4::2], old["roi_heads.relook_conv.weight"][:, 3:])
+    again = widened(narrow, seed=1, base_width=16)[1]
+    other = widened(narrow, seed=2, base_width=16)[1]
     assert all(torch.equal(state[k], again[k]) for k in state)
     assert not torch.equal(state["roi_heads.mask_deconv.weight"], other["roi_heads.mask_deconv.weight"])
 
@@ -79,13 +86,13 @@ def test_a_width_that_is_no_multiple_or_changes_the_groups_is_refused() -> None:
     state = narrow.state_dict()
     odd = OcclusionMaskRCNN(tiny_config(res5_channels=96))
     with pytest.raises(InvalidArgumentError, match="integer factor.*64.*96"):
-        widen_res5(odd, dict(state), torch.Generator())
-    small = OcclusionMaskRCNN(tiny_config(base_width=2))  # res5: 16 channels, 16 groups
-    doubled = OcclusionMaskRCNN(tiny_config(base_width=2, res5_channels=32))  # 32 groups
-    with pytest.raises(InvalidArgumentError, match="16 GroupNorm groups to 32"):
-        widen_res5(doubled, dict(small.state_dict()), torch.Generator())
+        widen_state(odd, dict(state), torch.Generator())
+    mixed = OcclusionMaskRCNN(tiny_config(res5_channels=48))  # 16 groups of 3
+    doubled = OcclusionMaskRCNN(tiny_config(res5_channels=96))  # 32 groups of 3: two old groups each
+    with pytest.raises(InvalidArgumentError, match="16 GroupNorm groups of 3 channels to 32 of 3"):
+        widen_state(doubled, dict(mixed.state_dict()), torch.Generator())
     same = {k: v.clone() for k, v in state.items()}
-    assert widen_res5(narrow, same, torch.Generator()) == 1
+    assert widen_state(narrow, same, torch.Generator()) == []
     assert all(torch.equal(same[k], state[k]) for k in state)
 
 
@@ -102,7 +109,7 @@ def test_the_default_width_is_the_trunks_and_keeps_the_seeded_initialisation() -
     default = OcclusionMaskRCNN(tiny_config())
     torch.manual_seed(0)
     explicit = OcclusionMaskRCNN(tiny_config(res5_channels=64))
-    assert default.roi_heads.res5[-1].bn2.num_channels == 64
+    assert res5_width(default) == 64
     assert all(torch.equal(a, b) for a, b in zip(default.state_dict().values(), explicit.state_dict().values()))
 
 
@@ -114,6 +121,6 @@ def test_train_init_from_narrower_weights_trains_the_wider_model_and_records_it(
     assert main([*args, "--init", str(tmp_path / "narrow" / "last.pt"), "--res5-channels", "128",
                  "--out", str(tmp_path / "wide")]) == 0
     record = json.loads((tmp_path / "wide" / "train.json").read_text())
-    assert record["init"]["res5_widened"] == 2 and record["init"]["reinitialised"] == []
+    assert record["init"]["widened_from"] == {"res5_channels": None} and record["init"]["reinitialised"] == []
     model, saved, _ = load_weights(tmp_path / "wide" / "last.pt")
     assert saved.res5_channels == 128 and model.roi_heads.box_predictor.cls_score.in_features == 128

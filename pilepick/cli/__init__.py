@@ -9,6 +9,7 @@ Subcommands:
     show       draw one image of a dataset with its visible and occluded masks.
     train      train the relook (or softmax) segmenter on annotated or synthetic piles.
     eval       score trained segmenter weights on a dataset split (mPQ, mSQ, mDQ, mAP).
+    weights    describe a weights file; write a float16 copy of it (--half).
 """
 
 from __future__ import annotations
@@ -18,10 +19,10 @@ import sys
 from collections.abc import Sequence
 
 import pilepick  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
-from pilepick.cli import bench, dataset, eval, pick_demo, pile, show, sweep, train
+from pilepick.cli import bench, dataset, eval, pick_demo, pile, show, sweep, train, weights
 from pilepick.errors import PilepickError
 
-COMMANDS = (pile, pick_demo, bench, sweep, dataset, show, train, eval)
+COMMANDS = (pile, pick_demo, bench, sweep, dataset, show, train, eval, weights)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -45,10 +45,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--preset", choices=("cpu", "paper"), default="cpu",
                    help="model size: cpu (ResNet-18 C4, 320x240; default) or paper (ResNet-50 C4, 600 px)")
     p.add_argument("--backbone", choices=BACKBONES, default=None, help="override the preset's backbone")
-    p.add_argument("--base-width", type=int, default=None, help="override the preset's conv1 width")
+    p.add_argument("--base-width", type=int, default=None,
+                   help="override the preset's conv1 width (CPU 32); --init weights an integer factor narrower start "
+                        "the wider model computing their function")
     p.add_argument("--res5-channels", type=int, default=None, metavar="C",
                    help="override res5's output channels (default: the trunk's width, 256 for the CPU preset); "
-                        "--init weights with an integer fraction of C start the wider model computing their function")
+                        "--init weights an integer factor narrower start the wider model computing their function")
     p.add_argument("--rois-per-image", type=int, default=None,
                    help="override the preset's RoIs an image the box head trains on (CPU 64); weights trained with "
                         "another count may start the run (--init)")

@@ -26,7 +26,7 @@ from pilepick.core.checks import check_finite, check_positive_int  # check_posit
 from pilepick.errors import InvalidArgumentError
 
 __all__ = ["BACKBONES", "DEPTH_MEAN_M", "DEPTH_STD_M", "INPUTS", "LOSS_SETTINGS", "NORMS", "SAMPLING_SETTINGS",
-           "SCALE_SETTINGS", "TEST_SETTINGS", "VARIANTS", "SegmenterConfig"]
+           "SCALE_SETTINGS", "TEST_SETTINGS", "VARIANTS", "WIDTH_SETTINGS", "SegmenterConfig"]
 
 #: Model variants: stage-1 softmax masks, the same with the mask loss doubled, relook, and the
 #: peer "maskrcnn": torchvision's stock Mask R-CNN, binary visible masks (pilepick.segment.stock).
@@ -48,6 +48,9 @@ SCALE_SETTINGS = ("min_size", "max_size", "anchor_sizes")
 #: Fields that act only on a trained model's outputs, at test time: weights made with other values
 #: may start a run with ``--init``.
 TEST_SETTINGS = ("rpn_post_nms_test", "occluded_logit_bias")
+#: Fields that set layer widths: weights an integer factor narrower may start a run with ``--init``,
+#: computing their function (:mod:`pilepick.segment.widen`).
+WIDTH_SETTINGS = ("base_width", "res5_channels")
 #: Model inputs: RGB (3 channels), or RGB and depth (4 channels).
 INPUTS = ("rgb", "rgbd")
 
@@ -79,8 +82,8 @@ class SegmenterConfig:
             narrow every stage proportionally (CPU default 32; tests use less).
         res5_channels: output channels of the res5 RoI head (None, the default: the trunk's
             width, ``8 x base_width x expansion``; 256 for the CPU preset). A wider res5 gives
-            the box, class and mask heads more capacity at the RoIs' cost; weights with an
-            integer fraction of it start such a model unchanged in function
+            the box, class and mask heads more capacity at the RoIs' cost. Weights an integer
+            factor narrower in it or in ``base_width`` start such a model unchanged in function
             (:mod:`pilepick.segment.widen`). A multiple of 4 for ResNet-50/101 (bottlenecks).
         norm: ``"group"`` (GroupNorm, gcd(32, channels) groups) or ``"batch"``. The authors
             froze ImageNet BatchNorm; we train from scratch, so it is trainable here.

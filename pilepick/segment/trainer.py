@@ -41,14 +41,15 @@ from pilepick.data.coco import Category
 from pilepick.data.dataset import PileDataset, Target, hflip, jitter_color
 from pilepick.errors import CorruptFileError, InvalidArgumentError
 from pilepick.core.checks import check_positive_int, check_threshold
-from pilepick.segment.config import LOSS_SETTINGS, SAMPLING_SETTINGS, SCALE_SETTINGS, TEST_SETTINGS, SegmenterConfig
+from pilepick.segment.config import (LOSS_SETTINGS, SAMPLING_SETTINGS, SCALE_SETTINGS, TEST_SETTINGS, WIDTH_SETTINGS,
+                                     SegmenterConfig)
 from pilepick.segment.evaluation import THRESHOLD_GRID, choose_score_threshold, predict_dataset, score_predictions
 from pilepick.segment.factory import build_segmenter
 from pilepick.segment.model import OcclusionMaskRCNN
 from pilepick.segment.precision import check_precision, default_precision
 from pilepick.segment.training import SGDConfig, make_sgd, train_step, warmup_factor
 from pilepick.segment.weights import load_weights, save_weights
-from pilepick.segment.widen import widen_res5
+from pilepick.segment.widen import widen_state
 
 __all__ = ["DatasetSource", "TrainConfig", "TrainResult", "TrainSource", "add_zero_depth_column", "lr_at", "train"]
 
@@ -249,32 +250,34 @@ def _load_init(model: OcclusionMaskRCNN, model_config: SegmenterConfig, path: Pa
     object set resizes the class-specific layers (see :func:`load_matching_state`). RGB weights also
     start an RGB-D model (``input`` ``"rgb"`` -> ``"rgbd"``): conv1 gets a zero depth column
     (:func:`add_zero_depth_column`), so the initial model computes the RGB model's function. Weights
-    whose res5 is an integer fraction of the model's ``res5_channels`` start it the same way
-    (:func:`~pilepick.segment.widen.widen_res5`, its noise seeded by ``seed``)."""
+    an integer factor narrower (:data:`WIDTH_SETTINGS`) start the wider model the same way
+    (:func:`~pilepick.segment.widen.widen_state`, its noise seeded by ``seed``)."""
     initial, config, metadata = load_weights(path)
     changed = sorted(k for k, v in model_config.to_dict().items() if config.to_dict().get(k) != v)
     allowed = {"num_classes", *LOSS_SETTINGS, *SAMPLING_SETTINGS, *TEST_SETTINGS} | (
         {"input"} if (config.input, model_config.input) == ("rgb", "rgbd") else set()) | (
-        set(SCALE_SETTINGS) if len(config.anchor_sizes) == len(model_config.anchor_sizes) else set()) | {
-        "res5_channels"}
+        set(SCALE_SETTINGS) if len(config.anchor_sizes) == len(model_config.anchor_sizes) else set()) | set(
+        WIDTH_SETTINGS)
     if set(changed) - allowed:
         raise InvalidArgumentError(
             f"initial weights {str(path)!r} differ from the model to train in {changed}; "
             "train with the same --model, --preset and overrides as they were (only the classes, the loss "
             f"settings {list(LOSS_SETTINGS)}, the sampling {list(SAMPLING_SETTINGS)}, the test-time settings "
             f"{list(TEST_SETTINGS)} and the scale {list(SCALE_SETTINGS)} with "
-            f"{len(config.anchor_sizes)} anchor sizes may differ, res5 may be widened by an integer factor, "
-            "and RGB weights may start an --input rgbd model)")
+            f"{len(config.anchor_sizes)} anchor sizes may differ, the widths {list(WIDTH_SETTINGS)} may grow by "
+            "integer factors, and RGB weights may start an --input rgbd model)")
     state = initial.state_dict()
     widened = add_zero_depth_column(model, state) if "input" in changed else None
-    res5_factor = widen_res5(model, state, torch.Generator().manual_seed(seed)) if "res5_channels" in changed else 1
+    wider = set(changed) & set(WIDTH_SETTINGS)
+    if wider:
+        widen_state(model, state, torch.Generator().manual_seed(seed))
     reinitialised = load_matching_state(model, state)
     described = {"weights": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
                  "iteration": metadata.get("iteration"), "data": metadata.get("data"),
                  "train_config": metadata.get("train_config"), "num_classes": config.num_classes,
                  "reinitialised": reinitialised}
-    if res5_factor != 1:
-        described["res5_widened"] = res5_factor
+    if wider:
+        described["widened_from"] = {name: config.to_dict()[name] for name in sorted(wider)}
     return described if widened is None else {**described, "zero_depth_column": widened}
 
 

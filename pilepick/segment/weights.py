@@ -13,6 +13,9 @@ It loads with ``torch.load(..., weights_only=True)``: no pickled code runs on lo
 * ``metadata["classes"]`` (``{"id": name}``) and ``metadata["class_fingerprint"]``
   (:func:`~pilepick.core.classes.class_fingerprint`), when the model was saved with its classes
   (``pilepick train`` always does): what a learned perception checks against the env's catalog.
+* ``save_weights(..., half=True)`` stores the floating-point tensors in float16 (half the file;
+  :func:`half_copy` makes such a copy of a file): they load into the float32 model, rounded to
+  float16's 11 significant bits.
 * Version-1 files (no checksum) still load. A config without a field added since (``input``,
   ``depth_mean``, ``depth_std``) loads with its default: older files are RGB models.
 """
@@ -36,8 +39,8 @@ from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.factory import SEGMENTER_TYPES, segmenter_class
 from pilepick.segment.model import OcclusionMaskRCNN
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "check_weights_exist", "load_weights", "read_weights_metadata", "save_weights",
-           "state_sha256", "weights_classes"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "check_weights_exist", "half_copy", "load_weights", "read_weights_metadata",
+           "save_weights", "state_sha256", "weights_classes"]
 
 FORMAT = "pilepick-segmenter"
 FORMAT_VERSION = 2
@@ -49,7 +52,7 @@ PathLike = str | os.PathLike[str]
 
 def save_weights(path: PathLike, model: OcclusionMaskRCNN, config: SegmenterConfig | None = None,
                  metadata: dict[str, Any] | None = None, *,
-                 classes: Mapping[int, str] | None = None) -> Path:
+                 classes: Mapping[int, str] | None = None, half: bool = False) -> Path:
     """Atomically write ``model``'s weights, its config and ``metadata`` to ``path``.
 
     The file is written to a temporary file in the destination folder, then renamed over
@@ -62,6 +65,7 @@ def save_weights(path: PathLike, model: OcclusionMaskRCNN, config: SegmenterConf
         metadata: JSON-serialisable extras (training steps, dataset, scores, ...).
         classes: ``{class id: name}`` of the model's labels (ids in 1..``num_classes``), stored
             as ``metadata["classes"]`` with their fingerprint.
+        half: store the floating-point tensors as float16 (the checksum is of what is stored).
 
     Returns:
         ``path`` as a :class:`~pathlib.Path`.
@@ -83,6 +87,8 @@ def save_weights(path: PathLike, model: OcclusionMaskRCNN, config: SegmenterConf
     if classes is not None:
         metadata.update(_class_metadata(classes, config.num_classes))
     state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
+    if half:
+        state = {k: v.half() if v.is_floating_point() else v for k, v in state.items()}
     payload = {
         "format": FORMAT,
         "version": FORMAT_VERSION,
@@ -96,6 +102,16 @@ def save_weights(path: PathLike, model: OcclusionMaskRCNN, config: SegmenterConf
     torch.save(payload, buffer)
     atomic_write_bytes(path, buffer.getvalue())
     return path
+
+
+def half_copy(source: PathLike, destination: PathLike) -> Path:
+    """Write ``source``'s weights to ``destination`` with float16 tensors (config, classes and
+    metadata kept; ``metadata["half_of"]`` records the source's file name and sha256)."""
+    source = check_weights_exist(source)
+    model, config, metadata = load_weights(source)
+    metadata = {**metadata, "half_of": {"weights": source.name,
+                                         "sha256": hashlib.sha256(source.read_bytes()).hexdigest()}}
+    return save_weights(destination, model, config, metadata, half=True)
 
 
 def state_sha256(state: Mapping[str, torch.Tensor]) -> str:
@@ -149,6 +165,7 @@ def load_weights(path: PathLike) -> tuple[OcclusionMaskRCNN, SegmenterConfig, di
     path = check_weights_exist(path)
     payload = _read_payload(path)
     config, metadata, state = _unpack(path, payload)
+    state = {k: v.float() if v.is_floating_point() else v for k, v in state.items()}  # float16 files
     with torch.random.fork_rng(devices=[]):  # the random init is overwritten: keep the RNG
         model = segmenter_class(config)(config)
     try:

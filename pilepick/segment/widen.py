@@ -1,20 +1,24 @@
-"""Start a model with a wider res5 head from trained weights, computing the same function.
+"""Start a wider model from trained weights, computing the same function.
 
-A res5 of ``k x C`` channels (:attr:`~pilepick.segment.config.SegmenterConfig.res5_channels`)
-is started from weights whose res5 has ``C``, by replicating units (the "Net2WiderNet" idea):
+A model whose trunk (:attr:`~pilepick.segment.config.SegmenterConfig.base_width`) or res5 head
+(:attr:`~pilepick.segment.config.SegmenterConfig.res5_channels`) is an integer factor ``k``
+wider than the weights' is started from them by replicating units (the "Net2WiderNet" idea):
 
-* every res5 tensor that makes channels (a convolution's output rows, a GroupNorm's weight and
-  bias) repeats each old channel ``k`` times, in place (``c -> k c .. k c + k - 1``), so every new
-  channel is a copy of an old one;
-* every tensor that reads such channels (a res5 convolution's input columns, the box predictor's
-  inputs, the mask deconvolution's inputs) splits each old weight over its ``k`` copies: ``w / k``
+* every tensor that makes widened channels (a convolution's output rows and bias, a norm
+  layer's per-channel tensors) repeats each old channel ``k`` times, in place
+  (``c -> k c .. k c + k - 1``), so every new channel is a copy of an old one;
+* every tensor that reads widened channels (a convolution's or linear layer's input columns, a
+  transposed convolution's input rows) splits each old weight over its ``k`` copies: ``w / k``
   plus zero-sum noise, so the sum over the copies, and so the function, stays the old one;
-* GroupNorm keeps its number of groups, and each new group holds the copies of one old group's
-  channels: its mean and variance are the old group's (BatchNorm's running statistics repeat).
+* each new GroupNorm group holds the copies of one old group's channels (or of one channel that
+  was a group alone), so its mean and variance are the old group's; a width that would mix groups
+  is refused (BatchNorm's running statistics repeat).
 
-The noise makes the copies' outgoing weights differ, so their gradients differ and the copies
-grow apart in training; without it they would stay equal forever. The same generator seed gives
-the same weights.
+Which dimension of which tensor is widened is read from the two shapes (the old one and the
+model's), so the trunk, the RPN, res5 and the heads need no list; the relook convolution reads the
+density map's 3 channels (kept) before the C4 features (widened). The noise makes the copies'
+outgoing weights differ, so their gradients differ and the copies grow apart in training; without
+it they would stay equal forever. The same generator seed gives the same weights.
 """
 
 from __future__ import annotations
@@ -25,91 +29,99 @@ import torch
 from torch import Tensor, nn
 
 from pilepick.errors import InvalidArgumentError
+from pilepick.segment.masks import NUM_MASK_CLASSES
 
-__all__ = ["RES5_PREFIX", "widen_res5"]
+__all__ = ["widen_state"]
 
-#: Name prefix of the res5 head's tensors in a segmenter's state dict.
-RES5_PREFIX = "roi_heads.res5."
-#: The modules after res5 that read its channels: (name, dim of the input channels in the weight).
-_READERS = (("roi_heads.box_predictor.cls_score", 1), ("roi_heads.box_predictor.bbox_pred", 1),
-            ("roi_heads.mask_deconv", 0))
+#: Input channels at the start of a module's input that are not widened: the relook convolution
+#: reads the density map's channels, then the C4 features.
+_LEADING_KEPT = {"roi_heads.relook_conv": NUM_MASK_CLASSES}
 
 
-def widen_res5(model: nn.Module, state: dict[str, Tensor], generator: torch.Generator,
-               noise: float = 0.1) -> int:
-    """Widen the res5 tensors of ``state`` (in place) to ``model``'s res5, an integer multiple wider.
+def widen_state(model: nn.Module, state: dict[str, Tensor], generator: torch.Generator,
+                noise: float = 0.1) -> list[str]:
+    """Widen the tensors of ``state`` (in place) to ``model``'s shapes, integer multiples wider.
 
     Args:
-        model: the segmenter to load into (``roi_heads.res5`` and the readers named in this module).
-        state: its state dict as trained with the narrower res5; changed in place.
+        model: the wider segmenter to load into.
+        state: a state dict of the same architecture at a narrower width; changed in place.
         generator: the noise's random numbers (a seeded ``torch.Generator``).
         noise: standard deviation of the zero-sum noise on the split weights, as a fraction of
             each split weight's standard deviation.
 
     Returns:
-        The factor ``k`` (1: the widths are equal and nothing was changed).
+        The names of the tensors changed (empty: the widths are equal).
 
     Raises:
-        InvalidArgumentError: the new width is not a multiple of the old, a tensor does not fit,
-            or a GroupNorm's groups would change (then the function could not be kept).
+        InvalidArgumentError: a width is not an integer multiple of the old one, a module cannot
+            be widened, or a GroupNorm's groups would change (then the function could not be kept).
     """
     own = model.state_dict()
-    k = _factor(own, state)
-    if k == 1:
-        return 1
-    modules = dict(model.named_modules())
-    for name, module in modules.items():
-        if not name.startswith(RES5_PREFIX[:-1]) or not list(module.parameters(recurse=False)):
+    before = {k: v.shape for k, v in state.items()}
+    for name, module in model.named_modules():
+        if not list(module.parameters(recurse=False)) or f"{name}.weight" not in state:
             continue
-        if isinstance(module, nn.GroupNorm):
-            _check_groups(name, module, state[f"{name}.weight"].shape[0])
-            _repeat(state, name, ("weight", "bias"), k)
-        elif isinstance(module, nn.BatchNorm2d):
-            _repeat(state, name, ("weight", "bias", "running_mean", "running_var"), k)
-        elif isinstance(module, nn.Conv2d):
-            key = f"{name}.weight"
-            weight = state[key]
-            if module.in_channels == k * weight.shape[1]:
-                weight = _split(weight, 1, k, generator, noise)
-            state[key] = weight.repeat_interleave(k, dim=0)
-        else:
-            raise InvalidArgumentError(f"cannot widen res5's {type(module).__name__} {name!r}")
-    for name, dim in _READERS:
-        key = f"{name}.weight"
-        state[key] = _split(state[key], dim, k, generator, noise)
+        if isinstance(module, (nn.GroupNorm, nn.BatchNorm2d)):
+            _widen_norm(name, module, state, own)
+        elif isinstance(module, (nn.Conv2d, nn.Linear, nn.ConvTranspose2d)):
+            _widen_layer(name, module, state, own, generator, noise)
+        elif state[f"{name}.weight"].shape != own[f"{name}.weight"].shape:
+            raise InvalidArgumentError(f"cannot widen the {type(module).__name__} {name!r}")
     for key, tensor in state.items():
-        if tensor.shape != own[key].shape:
-            raise InvalidArgumentError(f"widening res5 by {k} left {key!r} at {tuple(tensor.shape)}, "
-                                       f"the model has {tuple(own[key].shape)}")
-    return k
+        if key in own and tensor.shape != own[key].shape:
+            raise InvalidArgumentError(f"widening left {key!r} at {tuple(tensor.shape)}, the model has "
+                                       f"{tuple(own[key].shape)}")
+    return sorted(k for k in state if k in before and state[k].shape != before[k])
 
 
-def _factor(own: dict[str, Tensor], state: dict[str, Tensor]) -> int:
-    """res5's width ratio, read from its last norm layer's weight: ``model`` / ``state``."""
-    keys = sorted(k for k in own if k.startswith(RES5_PREFIX) and k.endswith(".weight") and own[k].ndim == 1)
-    if not keys or keys[-1] not in state:
-        raise InvalidArgumentError(f"the initial weights have no res5 norm weight {keys[-1:]} to widen")
-    new, old = own[keys[-1]].shape[0], state[keys[-1]].shape[0]
+def _factor(name: str, old: int, new: int) -> int:
     if new % old:
-        raise InvalidArgumentError(f"res5 can only be widened by an integer factor: the initial weights have "
+        raise InvalidArgumentError(f"{name!r} can only be widened by an integer factor: the initial weights have "
                                    f"{old} channels, the model {new}")
     return new // old
 
 
-def _repeat(state: dict[str, Tensor], name: str, fields: tuple[str, ...], k: int) -> None:
-    """Repeat each channel of a norm layer's per-channel tensors ``k`` times, in place."""
+def _widen_norm(name: str, module: nn.Module, state: dict[str, Tensor], own: dict[str, Tensor]) -> None:
+    old, new = state[f"{name}.weight"].shape[0], own[f"{name}.weight"].shape[0]
+    k = _factor(name, old, new)
+    if k == 1:
+        return
+    if isinstance(module, nn.GroupNorm):
+        _check_groups(name, module.num_groups, old, new)
+        fields: tuple[str, ...] = ("weight", "bias")
+    else:
+        fields = ("weight", "bias", "running_mean", "running_var")
     for field in fields:
-        key = f"{name}.{field}"
-        state[key] = state[key].repeat_interleave(k, dim=0)
+        state[f"{name}.{field}"] = state[f"{name}.{field}"].repeat_interleave(k, dim=0)
 
 
-def _check_groups(name: str, norm: nn.GroupNorm, old_channels: int) -> None:
-    """The model's GroupNorm must have the groups the old one had (gcd(32, C) for the default norm)."""
-    old_groups = math.gcd(32, old_channels)
-    if norm.num_groups != old_groups:
+def _check_groups(name: str, new_groups: int, old: int, new: int) -> None:
+    """The function is kept when each new group holds every copy of one old group's channels, or
+    copies of one channel whose old group held it alone."""
+    old_groups = math.gcd(32, old)  # norm_layer_factory's rule
+    k, old_size, new_size = new // old, old // old_groups, new // new_groups
+    if new_size != k * old_size and not (old_size == 1 and k % new_size == 0):
         raise InvalidArgumentError(
-            f"widening res5 changes {name!r} from {old_groups} GroupNorm groups to {norm.num_groups}, so its "
-            "statistics and the function would change; choose a width with as many groups")
+            f"widening {name!r} changes it from {old_groups} GroupNorm groups of {old_size} channels to {new_groups} "
+            f"of {new_size}, so its statistics and the function would change; choose another width")
+
+
+def _widen_layer(name: str, module: nn.Module, state: dict[str, Tensor], own: dict[str, Tensor],
+                 generator: torch.Generator, noise: float) -> None:
+    """Split the input columns, then repeat the output rows (and the bias) of one layer."""
+    in_dim, out_dim = (0, 1) if isinstance(module, nn.ConvTranspose2d) else (1, 0)
+    key = f"{name}.weight"
+    weight, target = state[key], own[key]
+    kept = _LEADING_KEPT.get(name, 0)
+    k_in = _factor(name, weight.shape[in_dim] - kept, target.shape[in_dim] - kept)
+    if k_in > 1:
+        head, tail = weight.split([kept, weight.shape[in_dim] - kept], dim=in_dim)
+        weight = torch.cat([head, _split(tail, in_dim, k_in, generator, noise)], dim=in_dim)
+    k_out = _factor(name, weight.shape[out_dim], target.shape[out_dim])
+    state[key] = weight.repeat_interleave(k_out, dim=out_dim)
+    bias = f"{name}.bias"
+    if k_out > 1 and bias in state:
+        state[bias] = state[bias].repeat_interleave(k_out, dim=0)
 
 
 def _split(weight: Tensor, dim: int, k: int, generator: torch.Generator, noise: float) -> Tensor:

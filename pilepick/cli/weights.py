@@ -1,0 +1,32 @@
+"""``pilepick weights``: what a weights file holds, and a float16 copy of it for committing."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("weights", help="describe a segmenter weights file; --half writes a float16 copy")
+    p.add_argument("path", type=Path, help="weights file (OUT/best.pt of pilepick train)")
+    p.add_argument("--half", type=Path, default=None, metavar="OUT",
+                   help="write a copy with float16 tensors to OUT (half the size; config, classes and metadata "
+                        "kept, and the source's sha256 recorded)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pilepick.segment.backbone import count_parameters
+    from pilepick.segment.weights import half_copy, load_weights
+
+    model, config, metadata = load_weights(args.path)
+    mpq = (metadata.get("val") or {}).get("mpq")
+    print(f"{args.path}: {config.variant} {config.backbone} width {config.base_width}, res5 "
+          f"{config.res5_channels or 'default'} channels, {config.min_size} x {config.max_size} px, "
+          f"{config.num_classes} classes (fingerprint {metadata.get('class_fingerprint', 'none')}), "
+          f"{count_parameters(model):,} parameters, {args.path.stat().st_size / 2**20:.1f} MiB; "
+          f"iteration {metadata.get('iteration')}, val mPQ {'n/a' if mpq is None else f'{mpq:.3f}'}")
+    if args.half is not None:
+        out = half_copy(args.path, args.half)
+        print(f"wrote {out} ({out.stat().st_size / 2**20:.1f} MiB, float16 tensors)")
+    return 0
