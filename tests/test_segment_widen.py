@@ -12,6 +12,7 @@ from segment_helpers import tiny_config, write_splits
 from pilepick.cli import main
 from pilepick.errors import InvalidArgumentError
 from pilepick.segment.config import SegmenterConfig
+from pilepick.segment.factory import build_segmenter
 from pilepick.segment.model import OcclusionMaskRCNN
 from pilepick.segment.weights import load_weights
 from pilepick.segment.widen import widen_state
@@ -91,6 +92,9 @@ def test_a_width_that_is_no_multiple_or_changes_the_groups_is_refused() -> None:
     doubled = OcclusionMaskRCNN(tiny_config(res5_channels=96))  # 32 groups of 3: two old groups each
     with pytest.raises(InvalidArgumentError, match="16 GroupNorm groups of 3 channels to 32 of 3"):
         widen_state(doubled, dict(mixed.state_dict()), torch.Generator())
+    stock = build_segmenter(tiny_config("maskrcnn", base_width=16))
+    with pytest.raises(InvalidArgumentError, match="StockMaskRCNN"):
+        widen_state(stock, build_segmenter(tiny_config("maskrcnn")).state_dict(), torch.Generator())
     same = {k: v.clone() for k, v in state.items()}
     assert widen_state(narrow, same, torch.Generator()) == []
     assert all(torch.equal(same[k], state[k]) for k in state)
@@ -102,6 +106,8 @@ def test_res5_channels_must_be_a_positive_int(value: object) -> None:
         SegmenterConfig.cpu(3, res5_channels=value)  # type: ignore[arg-type]
     with pytest.raises(InvalidArgumentError, match="multiple of 4.*1030"):
         SegmenterConfig.paper(3, res5_channels=1030)
+    with pytest.raises(InvalidArgumentError, match="maskrcnn peer"):
+        SegmenterConfig.cpu(3, variant="maskrcnn", res5_channels=512)
 
 
 def test_the_default_width_is_the_trunks_and_keeps_the_seeded_initialisation() -> None:

@@ -84,7 +84,8 @@ class SegmenterConfig:
             width, ``8 x base_width x expansion``; 256 for the CPU preset). A wider res5 gives
             the box, class and mask heads more capacity at the RoIs' cost. Weights an integer
             factor narrower in it or in ``base_width`` start such a model unchanged in function
-            (:mod:`pilepick.segment.widen`). A multiple of 4 for ResNet-50/101 (bottlenecks).
+            (:mod:`pilepick.segment.widen`). A multiple of 4 for ResNet-50/101 (bottlenecks); None
+            for the ``maskrcnn`` peer, which has no res5.
         norm: ``"group"`` (GroupNorm, gcd(32, channels) groups) or ``"batch"``. The authors
             froze ImageNet BatchNorm; we train from scratch, so it is trainable here.
         min_size, max_size: images are resized so the short side is ``min_size`` unless the
@@ -189,7 +190,7 @@ class SegmenterConfig:
                      "rpn_post_nms_test", "rpn_batch_per_image", "rois_per_image", "roi_size",
                      "roi_sampling_ratio", "mask_channels", "detections_per_img"):
             check_positive_int(name, getattr(self, name))
-        _check_res5_channels(self.res5_channels, self.backbone)
+        _check_res5_channels(self.res5_channels, self.backbone, self.variant)
         if not isinstance(self.relook_stage1_loss, bool):
             raise InvalidArgumentError(
                 f"relook_stage1_loss must be a bool, got {self.relook_stage1_loss!r}")
@@ -298,11 +299,15 @@ def _is_positive_number(value: Any) -> bool:
     return not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value) and value > 0
 
 
-def _check_res5_channels(channels: Any, backbone: str) -> None:
-    """None, or a positive int that a bottleneck stage can make (a multiple of its expansion, 4)."""
+def _check_res5_channels(channels: Any, backbone: str, variant: str) -> None:
+    """None, or a positive int that a bottleneck stage can make (a multiple of its expansion, 4);
+    None for the ``maskrcnn`` peer, whose heads have no res5."""
     if channels is None:
         return
     check_positive_int("res5_channels", channels)
+    if variant == "maskrcnn":
+        raise InvalidArgumentError(f"res5_channels must be None for the maskrcnn peer (its RoI heads have no res5), "
+                                   f"got {channels}")
     if backbone in ("resnet50", "resnet101") and channels % 4:
         raise InvalidArgumentError(f"res5_channels of a {backbone} must be a multiple of 4 (its bottleneck "
                                    f"expansion), got {channels}")

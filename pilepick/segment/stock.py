@@ -54,8 +54,7 @@ class StockMaskRCNN(nn.Module):
             raise InvalidArgumentError(f"StockMaskRCNN needs a SegmenterConfig with variant {STOCK_VARIANT!r}, "
                                        f"got {getattr(config, 'variant', type(config).__name__)!r}")
         self.config = config
-        parts = build_resnet_parts(config.backbone, config.base_width, config.norm, config.input_channels,
-                                   config.res5_channels)
+        parts = build_resnet_parts(config.backbone, config.base_width, config.norm, config.input_channels)
         trunk = parts.trunk
         trunk.out_channels = parts.c4_channels  # what torchvision's heads read
         anchors = AnchorGenerator(sizes=(config.anchor_sizes,), aspect_ratios=(config.aspect_ratios,))

@@ -30,6 +30,7 @@ from torch import Tensor, nn
 
 from pilepick.errors import InvalidArgumentError
 from pilepick.segment.masks import NUM_MASK_CLASSES
+from pilepick.segment.model import OcclusionMaskRCNN
 
 __all__ = ["widen_state"]
 
@@ -38,12 +39,13 @@ __all__ = ["widen_state"]
 _LEADING_KEPT = {"roi_heads.relook_conv": NUM_MASK_CLASSES}
 
 
-def widen_state(model: nn.Module, state: dict[str, Tensor], generator: torch.Generator,
+def widen_state(model: OcclusionMaskRCNN, state: dict[str, Tensor], generator: torch.Generator,
                 noise: float = 0.1) -> list[str]:
     """Widen the tensors of ``state`` (in place) to ``model``'s shapes, integer multiples wider.
 
     Args:
-        model: the wider segmenter to load into.
+        model: the wider segmenter to load into (an :class:`OcclusionMaskRCNN`; the ``maskrcnn``
+            peer's MLP box head reads flattened RoIs, which channel copies do not fit).
         state: a state dict of the same architecture at a narrower width; changed in place.
         generator: the noise's random numbers (a seeded ``torch.Generator``).
         noise: standard deviation of the zero-sum noise on the split weights, as a fraction of
@@ -56,6 +58,9 @@ def widen_state(model: nn.Module, state: dict[str, Tensor], generator: torch.Gen
         InvalidArgumentError: a width is not an integer multiple of the old one, a module cannot
             be widened, or a GroupNorm's groups would change (then the function could not be kept).
     """
+    if not isinstance(model, OcclusionMaskRCNN):
+        raise InvalidArgumentError(f"only an OcclusionMaskRCNN can be widened from narrower weights, got "
+                                   f"{type(model).__name__}")
     own = model.state_dict()
     before = {k: v.shape for k, v in state.items()}
     for name, module in model.named_modules():
