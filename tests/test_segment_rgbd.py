@@ -180,9 +180,14 @@ def test_other_init_mismatches_keep_their_errors(tmp_path: Path) -> None:
     with pytest.raises(InvalidArgumentError, match=r"differ from the model to train in \['input'\]"):
         _load_init(rgb, rgb.config, rgbd_path)  # RGB-D weights cannot start an RGB model
     rgb_path = save_weights(tmp_path / "rgb.pt", rgb)
-    wider = build_model(tiny_config(input="rgbd", base_width=16), seed=0)
-    with pytest.raises(InvalidArgumentError, match=r"\['base_width', 'input'\]"):
-        _load_init(wider, wider.config, rgb_path)
+    other = build_model(tiny_config(input="rgbd", rpn_hidden_channels=16), seed=0)
+    with pytest.raises(InvalidArgumentError, match=r"\['input', 'rpn_hidden_channels'\]"):
+        _load_init(other, other.config, rgb_path)
+    wider = build_model(tiny_config(input="rgbd", base_width=16), seed=0)  # both at once: depth column, then widths
+    record = _load_init(wider, wider.config, rgb_path)
+    assert record["zero_depth_column"] == "backbone.0.weight" and record["widened_from"] == {"base_width": 8}
+    conv1 = wider.state_dict()["backbone.0.weight"]
+    assert torch.equal(conv1[0::2, :3], rgb.state_dict()["backbone.0.weight"]) and not conv1[:, 3].any()
 
 
 def test_train_command_input_rgbd_with_init_from_rgb(data: Path, no_depth: Path, tmp_path: Path,
