@@ -80,7 +80,8 @@ def main() -> None:
     config = model.config
     times = _step_times(config, precision, samples, args.train_steps) if args.train_steps else {}
     frame = float(np.median(render))
-    print(f"{config.variant} {config.backbone} width {config.base_width}, {config.rois_per_image} RoIs/img, "
+    res5 = "" if config.res5_channels is None else f", res5 {config.res5_channels} channels"
+    print(f"{config.variant} {config.backbone} width {config.base_width}{res5}, {config.rois_per_image} RoIs/img, "
           f"{args.threads} threads, {args.piles} piles of 10 objects\n")
     print("| what | time (ms) | x baseline | baseline |\n|---|---|---|---|")
     print(f"| render one RGB frame (top, 320x240) | {1000 * frame:.1f} | 1 | |")
