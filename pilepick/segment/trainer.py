@@ -269,6 +269,11 @@ def _load_init(model: OcclusionMaskRCNN, model_config: SegmenterConfig, path: Pa
     state = initial.state_dict()
     widened = add_zero_depth_column(model, state) if "input" in changed else None
     wider = set(changed) & set(WIDTH_SETTINGS)
+    if wider and "num_classes" in changed:  # the class-specific rows would be widened, not reinitialised
+        raise InvalidArgumentError(
+            f"initial weights {str(path)!r} have other classes ({config.num_classes}, the model "
+            f"{model_config.num_classes}) and other widths {sorted(wider)}: widen in one run (same classes), "
+            "fine-tune to the new classes in another")
     if wider:
         widen_state(model, state, torch.Generator().manual_seed(seed))
     reinitialised = load_matching_state(model, state)
