@@ -22,7 +22,7 @@ from torchvision.models.resnet import BasicBlock, Bottleneck
 from pilepick.errors import InvalidArgumentError
 from pilepick.segment.roi_layers import use_roi_layers
 
-__all__ = ["ResNetParts", "build_resnet_parts", "count_parameters", "norm_layer_factory"]
+__all__ = ["ResNetParts", "build_resnet_parts", "count_parameters", "group_count", "norm_layer_factory"]
 
 _LAYERS: dict[str, tuple[type[nn.Module], tuple[int, int, int, int]]] = {
     "resnet18": (BasicBlock, (2, 2, 2, 2)),
@@ -49,11 +49,15 @@ class ResNetParts:
     res5_channels: int
 
 
+def group_count(channels: int) -> int:
+    """GroupNorm groups for ``channels`` channels: gcd(32, C) (32 for every standard width)."""
+    return math.gcd(32, channels)
+
+
 def norm_layer_factory(norm: str) -> Callable[[int], nn.Module]:
-    """``"group"`` -> GroupNorm with gcd(32, C) groups (32 for every standard width);
-    ``"batch"`` -> BatchNorm2d."""
+    """``"group"`` -> GroupNorm with :func:`group_count` groups; ``"batch"`` -> BatchNorm2d."""
     if norm == "group":
-        return lambda channels: nn.GroupNorm(math.gcd(32, channels), channels)
+        return lambda channels: nn.GroupNorm(group_count(channels), channels)
     if norm == "batch":
         return nn.BatchNorm2d
     raise InvalidArgumentError(f"norm must be 'group' or 'batch', got {norm!r}")

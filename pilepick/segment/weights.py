@@ -107,8 +107,8 @@ def save_weights(path: PathLike, model: OcclusionMaskRCNN, config: SegmenterConf
 def half_copy(source: PathLike, destination: PathLike) -> Path:
     """Write ``source``'s weights to ``destination`` with float16 tensors (config, classes and
     metadata kept; ``metadata["half_of"]`` records the source's file name and sha256)."""
-    source = check_weights_exist(source)
-    model, config, metadata = load_weights(source)
+    source = Path(source)
+    model, config, metadata = load_weights(source)  # checks that it exists and is whole
     metadata = {**metadata, "half_of": {"weights": source.name,
                                          "sha256": hashlib.sha256(source.read_bytes()).hexdigest()}}
     return save_weights(destination, model, config, metadata, half=True)

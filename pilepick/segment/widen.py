@@ -23,12 +23,11 @@ it they would stay equal forever. The same generator seed gives the same weights
 
 from __future__ import annotations
 
-import math
-
 import torch
 from torch import Tensor, nn
 
 from pilepick.errors import InvalidArgumentError
+from pilepick.segment.backbone import group_count
 from pilepick.segment.masks import NUM_MASK_CLASSES
 from pilepick.segment.model import OcclusionMaskRCNN
 
@@ -103,7 +102,7 @@ def _widen_norm(name: str, module: nn.Module, state: dict[str, Tensor], own: dic
 def _check_groups(name: str, new_groups: int, old: int, new: int) -> None:
     """The function is kept when each new group holds every copy of one old group's channels, or
     copies of one channel whose old group held it alone."""
-    old_groups = math.gcd(32, old)  # norm_layer_factory's rule
+    old_groups = group_count(old)
     k, old_size, new_size = new // old, old // old_groups, new // new_groups
     if new_size != k * old_size and not (old_size == 1 and k % new_size == 0):
         raise InvalidArgumentError(
