@@ -27,6 +27,18 @@ def test_config_validation():
         BenchConfig(perception="xray")
     with pytest.raises(InvalidArgumentError):
         BenchConfig(episodes=0)
+    with pytest.raises(InvalidArgumentError, match="width 0"):
+        BenchConfig(width=0)
+
+
+def test_the_camera_size_reaches_the_env_and_the_report(tmp_path):
+    config = BenchConfig(episodes=1, policies=("occlusion",), robot="floating", num_objects=5, width=160,
+                         height=120, workers=1)
+    assert (config.env_config().width, config.env_config().height) == (160, 120)
+    rows = run_benchmark(config, progress=False)
+    write_report(tmp_path, config, rows, gifs=False)
+    assert "160 x 120 images" in (tmp_path / "results.md").read_text()
+    assert json.loads((tmp_path / "results.json").read_text())["config"]["width"] == 160
 
 
 def test_a_small_benchmark_writes_its_report(tmp_path):

@@ -255,3 +255,39 @@ def test_a_retried_object_is_picked_away_from_earlier_pixels_and_a_small_one_sti
     for _ in range(2):
         row, col = policy.act(obs, perceived)
         assert perceived.instances[0].visible[row, col]
+
+
+def test_pixel_sizes_keep_their_size_in_the_bin_at_another_resolution():
+    """The same small square on the same camera at 320 x 240 and at 640 x 480: the first pick is
+    the same spot (the pixel doubled), and the retry keeps the retry radius scaled to the image (6
+    pixels at 320 wide, 12 at 640), so it lands twice as far away (with 6 pixels at 640 wide, 11.3
+    pixels away): pixels.at_width."""
+    steps = {}
+    for k in (1, 2):
+        h, w = 240 * k, 320 * k
+        square = np.zeros((h, w), bool)
+        square[100 * k:114 * k, 150 * k:164 * k] = True  # small: the retry lands just past the radius
+        depth = np.where(square, 0.9, FLOOR).astype(np.float32)
+        obs = {"rgb": np.zeros((h, w, 3), np.uint8), "depth": depth, "target": np.int64(TARGET),
+               "bin_mask": np.ones((h, w), np.int8)}
+        perceived = perceived_from_masks(np.array([1]), np.ones(1), square[None], np.zeros((1, h, w), bool))
+        policy = make_policy("height")
+        policy.reset(0)
+        first, second = (np.array(policy.act(obs, perceived), float) for _ in range(2))
+        steps[k] = (first, float(np.hypot(*(second - first))))
+    assert np.abs(steps[2][0] - 2 * steps[1][0]).max() <= 2
+    assert 6 < steps[1][1] < 8 and abs(steps[2][1] - 2 * steps[1][1]) < 1
+
+
+def test_unexplained_regions_need_the_same_area_in_the_bin_at_any_resolution():
+    policy = make_policy("greedy")
+    nothing = perceived_from_masks(np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 480, 640), bool),
+                                   np.zeros((0, 480, 640), bool))
+    for side, picked in ((15, False), (20, True)):  # 225 and 400 pixels at 640 wide; 80 at 320 is 320 at 640
+        depth = np.full((480, 640), FLOOR, np.float32)
+        depth[100:100 + side, 200:200 + side] = 0.9
+        obs = {"rgb": np.zeros((480, 640, 3), np.uint8), "depth": depth, "target": np.int64(TARGET),
+               "bin_mask": np.ones((480, 640), np.int8)}
+        policy.reset(0)
+        row, col = policy.act(obs, nothing)
+        assert (depth[row, col] < FLOOR) == picked, side

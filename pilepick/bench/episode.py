@@ -15,7 +15,7 @@ from typing import Protocol
 
 from pilepick.assets.sources import load_objects
 from pilepick.core.checks import check_threshold
-from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
+from pilepick.env.pilepick_env import DEFAULT_SIZE, EnvConfig, PilePickEnv
 from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
 from pilepick.perception.registry import PERCEPTIONS, check_perception, make_perception
@@ -52,6 +52,8 @@ class BenchConfig:
         robot: ``arm`` or ``floating``.
         seed: Seed of episode 0.
         num_objects: Objects per pile.
+        width: Image width of the env's camera, pixels (the env's default 320).
+        height: Image height, pixels (default 240).
         workers: Worker processes (local) or actors (Ray); None: all cores of the machine or cluster.
         objects: Object set folder (see :class:`~pilepick.env.pilepick_env.EnvConfig`); None: the
             committed catalog.
@@ -74,6 +76,8 @@ class BenchConfig:
     robot: str = "arm"
     seed: int = 0
     num_objects: int = 10
+    width: int = DEFAULT_SIZE[0]
+    height: int = DEFAULT_SIZE[1]
     workers: int | None = None
     objects: str | None = None
     allow_duplicates: bool = False
@@ -94,7 +98,7 @@ class BenchConfig:
         catalog = load_objects(self.objects)  # a learned perception must know these classes
         check_perception(self.perception, classes=catalog.classes, source=f"the objects {str(catalog.root)!r}",
                          **self.perception_options())
-        self.env_config()  # robot and difficulty names, num_objects
+        self.env_config()  # robot and difficulty names, num_objects, image size
 
     def perception_options(self) -> dict:
         """Keyword options of :func:`~pilepick.perception.registry.make_perception` (only those set)."""
@@ -106,7 +110,8 @@ class BenchConfig:
 
     def env_config(self) -> EnvConfig:
         return EnvConfig(num_objects=self.num_objects, difficulty=self.difficulty, robot=self.robot,
-                         objects=self.objects, allow_duplicates=self.allow_duplicates, pick=self.pick)
+                         width=self.width, height=self.height, objects=self.objects,
+                         allow_duplicates=self.allow_duplicates, pick=self.pick)
 
 
 @dataclass(frozen=True)

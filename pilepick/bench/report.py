@@ -177,7 +177,7 @@ def write_report(out: Path, config: BenchConfig, rows: list[EpisodeRow], gifs: b
         {"config": asdict(config), "summary": [asdict(s) for s in summaries], "episodes": [r.to_dict() for r in rows]},
         indent=1))
     title = (f"{config.episodes} episodes per policy, {config.difficulty} targets, {config.num_objects} objects, "
-             f"{config.perception} perception, {config.robot}")
+             f"{config.perception} perception, {config.robot}, {config.width} x {config.height} images")
     _atomic_text(out / "results.md", f"# pilepick bench\n\n{title}\n\n{markdown_table(summaries)}\n")
     bar_chart(out / "success.png", summaries, title)
     if gifs:

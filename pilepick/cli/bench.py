@@ -44,6 +44,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="occluded: the target starts >= 30 %% occluded (default)")
     p.add_argument("--robot", choices=("arm", "floating"), default="arm", help="arm (default) or floating cup")
     p.add_argument("--num-objects", type=int, default=10, help="objects per pile (default 10)")
+    p.add_argument("--width", type=int, default=320,
+                   help="camera image width, pixels (default 320; a learned perception works best at its "
+                        "training data's size)")
+    p.add_argument("--height", type=int, default=240, help="camera image height, pixels (default 240)")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0 (default 0)")
     add_objects_option(p)
     add_backend_options(p)
@@ -75,7 +79,8 @@ def run(args: argparse.Namespace) -> int:
                          precision=args.precision, find_target=args.find_target, proposals=args.proposals,
                          occluded_bias=args.occluded_bias,
                          difficulty=args.difficulty, robot=args.robot,
-                         seed=args.seed, num_objects=args.num_objects, workers=args.workers,
+                         seed=args.seed, num_objects=args.num_objects, width=args.width, height=args.height,
+                         workers=args.workers,
                          objects=None if args.objects is None else str(args.objects.resolve()),
                          allow_duplicates=args.allow_duplicates)
     t0 = time.perf_counter()

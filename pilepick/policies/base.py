@@ -13,8 +13,8 @@ import numpy as np
 from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perceived
 from pilepick.policies.filters import authors_filter
-from pilepick.policies.pixels import (SURFACES, depth_image, highest_mask, pick_pixel, touching_higher,
-                                      unexplained_regions)
+from pilepick.policies.pixels import (BORDER_PX, SURFACES, at_width, depth_image, highest_mask, pick_pixel,
+                                      touching_higher, unexplained_regions)
 
 #: Where a policy may pick on a mask: a :data:`~pilepick.policies.pixels.SURFACES` name, or
 #: ``"auto"``: ``"piece"`` on predicted masks (``Perceived.exact`` False), where the top of the
@@ -64,7 +64,10 @@ class Policy(ABC):
 
     name: str = "policy"
     spec: str = "policy"  # how it was asked for: the name, or "name:options" (set by make_policy)
+    # Sizes in pixels of the default 320 x 240 image, scaled to the observation's (pixels.at_width):
     retry_radius: int = 6  # pixels around an earlier pick pixel that are not tried again
+    unexplained_open_px: int = 5  # opening of unexplained_regions
+    unexplained_min_area: int = 80  # pixels an unexplained region needs
     max_failed_picks: int = 2  # failed picks inside an instance before it is set aside
     unchanged_depth: float = 0.005  # metres: a pick pixel whose depth moved less than this failed
 
@@ -154,7 +157,10 @@ class Policy(ABC):
         explained = np.zeros(depth.shape, bool)
         for inst in perceived.instances:
             explained |= inst.visible
-        regions = unexplained_regions(depth, observation["bin_mask"], explained)
+        width = depth.shape[1]
+        regions = unexplained_regions(depth, observation["bin_mask"], explained,
+                                      min_area=at_width(self.unexplained_min_area, width, power=2),
+                                      open_px=at_width(self.unexplained_open_px, width))
         best = highest_mask(regions, depth)
         return None if best is None else regions[best]
 
@@ -164,9 +170,10 @@ class Policy(ABC):
         if not self.tried:
             return visible
         rows, cols = np.ogrid[:visible.shape[0], :visible.shape[1]]
+        radius = at_width(self.retry_radius, visible.shape[1])
         keep = visible.copy()
         for r, c in self.tried:
-            keep &= (rows - r) ** 2 + (cols - c) ** 2 > self.retry_radius ** 2
+            keep &= (rows - r) ** 2 + (cols - c) ** 2 > radius ** 2
         return keep if keep.any() else visible
 
 
@@ -309,7 +316,8 @@ class OcclusionPolicy(Policy):
             return []
         others = [k for k in range(len(perceived.instances)) if k != target]
         touching = touching_higher(perceived.instances[target].visible,
-                                   [perceived.instances[k].visible for k in others], depth)
+                                   [perceived.instances[k].visible for k in others], depth,
+                                   border_px=at_width(BORDER_PX, depth.shape[1]))
         cover = highest(perceived, depth, among=[others[i] for i in touching]) if touching else None
         return [] if cover is None else self._cover_first(perceived, cover, target)
 
