@@ -160,3 +160,13 @@ def test_a_bad_pick_config_is_refused_by_name(change):
     with pytest.raises(InvalidArgumentError, match=f"PickConfig.{name}"):
         PickConfig(**change)
     assert PickConfig(retreat_distance=None).retreat_distance is None  # the old pick: straight home
+
+
+def test_the_normal_patch_keeps_its_size_on_the_object_at_any_camera_width():
+    from types import SimpleNamespace
+
+    from pilepick.robot.pick import normal_window_for
+
+    config = PickConfig()
+    assert [normal_window_for(config, SimpleNamespace(width=w)) for w in (320, 640, 960, 160, 32)] == [5, 10, 15, 2, 1]
+    assert normal_window_for(dataclasses.replace(config, normal_window=3), SimpleNamespace(width=640)) == 6

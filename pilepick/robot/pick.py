@@ -23,6 +23,7 @@ from pilepick.robot.motion import go_home, move_linear
 from pilepick.robot.robots import FloatingRobot, SuctionRobot
 from pilepick.sim.camera import CameraModel
 from pilepick.sim.layout import Container
+from pilepick.sim.render import DEFAULT_SIZE
 
 
 class Failure(str, Enum):
@@ -55,7 +56,9 @@ class PickConfig:
     retreat_distance: float | None = 0.05
     settle_wait: float = 0.3
     max_tilt_deg: float = 30.0  # approach directions tilted more than this from vertical are clamped
-    normal_window: int = 5  # pixels either side for the normal estimate
+    # Pixels either side for the normal estimate, at the default 320-pixel-wide camera; a camera
+    # of another width scales it (normal_window_for), so the patch keeps its size on the object.
+    normal_window: int = 5
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -126,6 +129,12 @@ class PickResult:
     def to_dict(self) -> dict:
         """JSON-ready dict."""
         return asdict(self)
+
+
+def normal_window_for(config: PickConfig, camera: CameraModel) -> int:
+    """``config.normal_window`` (chosen for the 320-pixel-wide default camera) in pixels of
+    ``camera``: scaled with its width, rounded, at least 1."""
+    return max(1, round(config.normal_window * camera.width / DEFAULT_SIZE[0]))
 
 
 def surface_at_pixel(depth: np.ndarray, camera: CameraModel, row: int, col: int,
@@ -227,7 +236,7 @@ def pick(robot: SuctionRobot, pixel: tuple[int, int], depth: np.ndarray, camera:
     for name in (destination, *overrides.values()):
         _check_destination(name, containers)
     row, col = camera.check_pixel(*pixel)
-    point, normal = surface_at_pixel(depth, camera, row, col, config.normal_window)
+    point, normal = surface_at_pixel(depth, camera, row, col, normal_window_for(config, camera))
     before = set(robot.scene.in_source_bin())
     result = PickResult(success=False, picked=None, picked_name=None, destination="" if overrides else destination,
                         placed_in=None, dragged=[], failure=None, pixel=(row, col), point=point.tolist(),
