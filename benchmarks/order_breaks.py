@@ -30,7 +30,10 @@ truth just before the pick). A pick that breaks the order is put in the first ca
   ``OcclusionPolicy.covering`` or ``OcclusionPolicy.doubted`` gave the perceived target as its
   cover), or **other** (e.g. a pick elsewhere after failed ones).
 
-The table counts picks per cause, and the episodes' success and order-correct rates.
+The table counts picks per cause, and the episodes' success and order-correct rates. A last line
+gives the true occlusion ratio of the target at each pick that tried it while occluded, and how
+many of those targets were less occluded than the paper's demo gate (0.3: its planner picks such a
+target; the env's order score still counts every occluder with r >= 0.1).
 """
 
 from __future__ import annotations
@@ -54,6 +57,10 @@ CAUSES = ("failed pick", "target tried while occluded, occluders unseen", "targe
           "right object, wrong pixel", "wrong obstacle, another detection taken for the target",
           "wrong obstacle, a false edge", "wrong obstacle, the target's mask spilled onto it",
           "wrong obstacle, named by the occluded share or the doubt rule", "wrong obstacle, other")
+
+
+#: The paper's demo picks a target less occluded than this (occlusion ratio, occluded / amodal area).
+PAPER_GATE = 0.3
 
 
 def main() -> None:
@@ -82,6 +89,7 @@ def main() -> None:
     env = PilePickEnv(EnvConfig(num_objects=10, difficulty="occluded", robot=args.robot))
     causes: collections.Counter[str] = collections.Counter()
     picks = successes = in_order = 0
+    premature: list[float] = []  # the target's true occlusion ratio at each pick that tried it while occluded
     try:
         for step in rollout(env, perception, policy, args.seed, args.episodes):
             cause = _judge(step.info, int(step.observation["target"]), step.perceived, step.action,
@@ -89,6 +97,9 @@ def main() -> None:
             picks += 1
             if cause is not None:
                 causes[cause] += 1
+            if cause in CAUSES[1:3]:
+                truth = step.info["ground_truth"]
+                premature.append(float(truth.occlusion.occlusion_ratio[step.info["target_index"]]))
             if step.done:
                 scores = step.next_info["scores"]
                 successes += bool(scores["success"])
@@ -103,6 +114,10 @@ def main() -> None:
     for cause in CAUSES:
         share = f"{100 * causes[cause] / breaking:.0f} %" if breaking else "-"
         print(f"| {cause} | {causes[cause]} | {share} |")
+    if premature:
+        print(f"\ntarget tried while occluded: {len(premature)} picks, the target's true occlusion ratio median "
+              f"{np.median(premature):.2f} (range {min(premature):.2f}-{max(premature):.2f}); "
+              f"{sum(r < PAPER_GATE for r in premature)} under the paper's demo gate of {PAPER_GATE}")
 
 
 def _judge(info: dict, target_class: int, perceived, action: np.ndarray, pick,

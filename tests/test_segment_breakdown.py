@@ -71,3 +71,16 @@ def test_unmatched_or_wrong_class_predictions_do_not_count() -> None:
     elsewhere = _obj(1, 10, 5)
     result = detection_breakdown([(gt, [wrong_class, elsewhere])])
     assert result.recall_by_visible[1].detected == 0 and result.occluded_ratio_count == 0
+
+
+def test_wholly_hidden_objects_are_counted_apart_and_never_matched_on_visible_masks() -> None:
+    gt = [_obj(1, 0, 0), _obj(1, 4, 1), _obj(2, 8, 0)]  # two with no visible pixel, one 10 % visible
+    pred = [_obj(1, 0, 0, 0.9), _obj(1, 4, 1, 0.8), _obj(2, 8, 0, 0.7)]  # every one exactly
+    paper = detection_breakdown([(gt, pred)])
+    assert (paper.recall_by_visible[0].num_gt, paper.recall_by_visible[0].detected) == (3, 1)
+    assert (paper.hidden_gt, paper.hidden_detected) == (2, 0)
+    assert "holds 2 wholly hidden, 0 of them detected; recall over the 1 with a visible pixel: 100.0 %" in paper.table()
+    assert paper.to_dict()["wholly_hidden"] == {"num_gt": 2, "detected": 0}
+    authors = detection_breakdown([(gt, pred)], variant="authors")  # amodal matching finds them
+    assert (authors.hidden_gt, authors.hidden_detected) == (2, 2) and authors.recall_by_visible[0].detected == 3
+    assert "wholly hidden" not in detection_breakdown([(gt[1:2], pred[1:2])]).table()

@@ -8,6 +8,10 @@ detections at or above the PQ score threshold):
   ``|visible| / |amodal|`` (GT with an empty amodal mask are skipped). GT fall into the bins
   ``[0, 0.2)``, ``[0.2, 0.5)``, ``[0.5, 0.8)`` and ``[0.8, 1]`` (:data:`VISIBLE_BINS`); a
   bin's recall is the share of its GT matched by a prediction, None when the bin is empty.
+  The first bin also holds the **wholly hidden** GT (no visible pixel, some occluded ones),
+  counted apart as well: the ``"paper"`` variant matches on visible masks and so never matches
+  them (the test split of 2,000 sim piles has 124 among its 379 objects under 20 % visible),
+  which caps that bin's recall below 1.
 * **Occluded-area ratio.** For every matched pair whose GT has an occluded area > 0:
   ``|predicted occluded| / |true occluded|`` (pixel counts; 1 is the right amount, 0 an
   empty predicted occluded mask). Reported as median, mean, count and the share of pairs
@@ -54,6 +58,8 @@ class DetectionBreakdown:
         occluded_ratio_count: how many such pairs.
         occluded_empty_fraction: share of them whose predicted occluded mask is empty (None
             when there is none).
+        hidden_gt, hidden_detected: GT instances with no visible pixel (all in the first bin),
+            and how many of them were matched (always 0 in the ``"paper"`` variant).
     """
 
     recall_by_visible: tuple[RecallBin, ...]
@@ -61,6 +67,8 @@ class DetectionBreakdown:
     occluded_ratio_mean: float | None
     occluded_ratio_count: int
     occluded_empty_fraction: float | None
+    hidden_gt: int = 0
+    hidden_detected: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable dict (fractions in [0, 1])."""
@@ -69,6 +77,7 @@ class DetectionBreakdown:
             "occluded_area_ratio": {"median": self.occluded_ratio_median, "mean": self.occluded_ratio_mean,
                                     "count": self.occluded_ratio_count,
                                     "empty_fraction": self.occluded_empty_fraction},
+            "wholly_hidden": {"num_gt": self.hidden_gt, "detected": self.hidden_detected},
         }
 
     def table(self) -> str:
@@ -77,6 +86,12 @@ class DetectionBreakdown:
         for b in self.recall_by_visible:
             recall = "-" if b.recall is None else f"{100.0 * b.recall:.1f} %"
             lines.append(f"  {b.label:>7}  {recall:>8}  ({b.detected} of {b.num_gt})")
+        if self.hidden_gt:
+            first = self.recall_by_visible[0]
+            seen = first.num_gt - self.hidden_gt
+            rest = f"{100.0 * (first.detected - self.hidden_detected) / seen:.1f} %" if seen else "-"
+            lines.append(f"  ({first.label} holds {self.hidden_gt} wholly hidden, {self.hidden_detected} of them "
+                         f"detected; recall over the {seen} with a visible pixel: {rest})")
         if self.occluded_ratio_count:
             lines.append(
                 f"predicted / true occluded area over {self.occluded_ratio_count} matched occluded "
@@ -107,6 +122,7 @@ def detection_breakdown(images: Sequence[tuple[Sequence[Any], Sequence[Any]]], *
     num_gt = [0] * len(VISIBLE_BINS)
     detected = [0] * len(VISIBLE_BINS)
     ratios: list[float] = []
+    hidden = hidden_detected = 0
     for gt, pred in images:
         gt_i: list[OcclusionInstance] = list(gt)
         pred_i = list(pred)
@@ -116,16 +132,20 @@ def detection_breakdown(images: Sequence[tuple[Sequence[Any], Sequence[Any]]], *
             amodal = int(np.count_nonzero(g.amodal))
             if amodal == 0:
                 continue
-            b = visible_bin(int(np.count_nonzero(g.visible)) / amodal)
+            seen = int(np.count_nonzero(g.visible))
+            b = visible_bin(seen / amodal)
             num_gt[b] += 1
             detected[b] += k in matched
+            if seen == 0:
+                hidden += 1
+                hidden_detected += k in matched
             true_occluded = int(np.count_nonzero(g.occluded))
             if k in matched and true_occluded:
                 ratios.append(int(np.count_nonzero(pred_i[matched[k]].occluded)) / true_occluded)
     bins = tuple(RecallBin(label, low, high, n, d, d / n if n else None)
                  for (label, low, high), n, d in zip(VISIBLE_BINS, num_gt, detected))
     if not ratios:
-        return DetectionBreakdown(bins, None, None, 0, None)
+        return DetectionBreakdown(bins, None, None, 0, None, hidden, hidden_detected)
     values = np.asarray(ratios)
     return DetectionBreakdown(bins, float(np.median(values)), float(values.mean()), len(ratios),
-                              float(np.mean(values == 0.0)))
+                              float(np.mean(values == 0.0)), hidden, hidden_detected)
