@@ -33,7 +33,8 @@ truth just before the pick). A pick that breaks the order is put in the first ca
 The table counts picks per cause, and the episodes' success and order-correct rates. A last line
 gives the true occlusion ratio of the target at each pick that tried it while occluded, and how
 many of those targets were less occluded than the paper's demo gate (0.3: its planner picks such a
-target; the env's order score still counts every occluder with r >= 0.1).
+target; the env's order score still counts every occluder with r >= 0.1), and how many episodes
+would keep the order if such targets counted as free.
 """
 
 from __future__ import annotations
@@ -90,6 +91,8 @@ def main() -> None:
     causes: collections.Counter[str] = collections.Counter()
     picks = successes = in_order = 0
     premature: list[float] = []  # the target's true occlusion ratio at each pick that tried it while occluded
+    in_order_gated = 0  # episodes in order if a target under PAPER_GATE counted as free
+    gated_ok = True
     try:
         for step in rollout(env, perception, policy, args.seed, args.episodes):
             cause = _judge(step.info, int(step.observation["target"]), step.perceived, step.action,
@@ -100,10 +103,15 @@ def main() -> None:
             if cause in CAUSES[1:3]:
                 truth = step.info["ground_truth"]
                 premature.append(float(truth.occlusion.occlusion_ratio[step.info["target_index"]]))
+                gated_ok &= premature[-1] < PAPER_GATE
+            elif cause is not None:
+                gated_ok = False
             if step.done:
                 scores = step.next_info["scores"]
                 successes += bool(scores["success"])
                 in_order += bool(scores["order_correct"])
+                in_order_gated += bool(scores["success"]) and gated_ok
+                gated_ok = True
     finally:
         env.close()
     breaking = sum(causes.values())
@@ -117,7 +125,8 @@ def main() -> None:
     if premature:
         print(f"\ntarget tried while occluded: {len(premature)} picks, the target's true occlusion ratio median "
               f"{np.median(premature):.2f} (range {min(premature):.2f}-{max(premature):.2f}); "
-              f"{sum(r < PAPER_GATE for r in premature)} under the paper's demo gate of {PAPER_GATE}")
+              f"{sum(r < PAPER_GATE for r in premature)} under the paper's demo gate of {PAPER_GATE}; with such "
+              f"targets counted as free, {in_order_gated} of {args.episodes} episodes keep the order ({in_order})")
 
 
 def _judge(info: dict, target_class: int, perceived, action: np.ndarray, pick,
