@@ -164,3 +164,8 @@ def test_many_failed_episodes_are_counted_not_each_repeated():
     assert message.count("the same broken setting") == FAILURES_NAMED
     assert "seed 100, 2 attempts" in message and f"and {30 - FAILURES_NAMED} more" in message
     assert "seeds 105, 106" in message and f"{30 - FAILURES_NAMED} of them with the first one's error" in message
+
+
+def test_an_image_larger_than_the_offscreen_buffer_is_refused_before_any_episode():
+    with pytest.raises(InvalidArgumentError, match="800x600 must be at most 640x480"):
+        BenchConfig(width=800, height=600)

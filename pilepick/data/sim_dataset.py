@@ -51,7 +51,7 @@ from pilepick.sim.ground_truth import GroundTruth, render_ground_truth
 from pilepick.sim.layout import WorkspaceLayout
 from pilepick.sim.pile import Pile, make_pile, settle
 from pilepick.sim.render import SceneRenderer
-from pilepick.sim.scene import Scene, build_spec, compile_scene
+from pilepick.sim.scene import OFFSCREEN_SIZE, Scene, build_spec, compile_scene
 
 __all__ = [
     "BUILD_FILE",
@@ -202,7 +202,8 @@ class RenderPool:
     def _build(self) -> None:
         objects = [m for _ in range(self._copies) for m in self._catalog]
         width, height = self._size
-        spec = build_spec(objects, self._layout, offscreen_size=(max(640, width), max(480, height)))
+        offscreen = (max(OFFSCREEN_SIZE[0], width), max(OFFSCREEN_SIZE[1], height))
+        spec = build_spec(objects, self._layout, offscreen_size=offscreen)
         self.scene: Scene = compile_scene(spec, objects, self._layout)
         self._slots: dict[int, list[int]] = {}
         for k, obj in enumerate(objects):

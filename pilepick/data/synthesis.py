@@ -207,10 +207,11 @@ def render_empty_bin(width: int = 320, height: int = 240, *, layout: WorkspaceLa
                      camera: str = "top", pile_height: float = 0.03) -> BinView:
     """Render the workspace with no objects and find the source bin's region in the image."""
     from pilepick.sim.render import SceneRenderer  # deferred: loads the OpenGL stack
-    from pilepick.sim.scene import build_spec, compile_scene
+    from pilepick.sim.scene import OFFSCREEN_SIZE, build_spec, compile_scene
 
     layout = layout or WorkspaceLayout()
-    spec = build_spec([], layout, offscreen_size=(max(640, width), max(480, height)))
+    offscreen = (max(OFFSCREEN_SIZE[0], width), max(OFFSCREEN_SIZE[1], height))
+    spec = build_spec([], layout, offscreen_size=offscreen)
     scene = compile_scene(spec, [], layout)
     with SceneRenderer(scene, width, height) as renderer:
         rgb = renderer.rgb(camera)

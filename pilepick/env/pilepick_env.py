@@ -27,6 +27,7 @@ from pilepick.sim.occlusion import OcclusionStatus
 from pilepick.sim.pile import Pile, make_pile
 from pilepick.sim.camera import CameraModel
 from pilepick.sim.render import DEFAULT_SIZE, SceneRenderer
+from pilepick.sim.scene import OFFSCREEN_SIZE
 
 DIFFICULTIES = ("any", "occluded")
 REWARDS = ("sparse", "shaped")
@@ -49,8 +50,8 @@ class EnvConfig:
             ``occluded_ratio`` at the start).
         occluded_ratio: Threshold of the ``occluded`` difficulty (the paper's 0.3).
         robot: ``arm`` (7-DoF arm with mink IK) or ``floating`` (a floating suction cup, faster).
-        width: Image width, pixels.
-        height: Image height, pixels.
+        width: Image width, pixels (at most :data:`~pilepick.sim.scene.OFFSCREEN_SIZE`'s 640).
+        height: Image height, pixels (at most 480).
         pick_budget: Picks before truncation; None: the number of objects.
         success_reward: Reward when the target reaches the box.
         pick_cost: Reward subtracted per pick.
@@ -109,6 +110,9 @@ class EnvConfig:
         for name in ("width", "height", "render_every"):
             if not _is_int(getattr(self, name)) or getattr(self, name) < 1:
                 raise InvalidArgumentError(f"{name} {getattr(self, name)!r} must be an integer >= 1")
+        if self.width > OFFSCREEN_SIZE[0] or self.height > OFFSCREEN_SIZE[1]:
+            raise InvalidArgumentError(f"image size {self.width}x{self.height} must be at most {OFFSCREEN_SIZE[0]}x"
+                                       f"{OFFSCREEN_SIZE[1]} (the scene's offscreen buffer)")
         if self.pick is not None and not isinstance(self.pick, PickConfig):
             raise InvalidArgumentError(f"pick must be a PickConfig or None, got {type(self.pick).__name__}")
         if self.pick_budget is not None and (not _is_int(self.pick_budget) or self.pick_budget < 1):

@@ -208,13 +208,17 @@ def _add_lights(spec: mujoco.MjSpec, layout: WorkspaceLayout) -> None:
     spec.visual.headlight.specular = (0.0, 0.0, 0.0)
 
 
+#: Largest (width, height) a scene's offscreen renderer draws by default, pixels.
+OFFSCREEN_SIZE = (640, 480)
+
+
 def build_spec(
     objects: Sequence[ObjectModel],
     layout: WorkspaceLayout | None = None,
     physics: PhysicsConfig | None = None,
     robot: RobotConfig | None = None,
     *,
-    offscreen_size: tuple[int, int] = (640, 480),
+    offscreen_size: tuple[int, int] = OFFSCREEN_SIZE,
 ) -> mujoco.MjSpec:
     """An ``MjSpec`` of the workspace with one free body per object, all parked (see Scene.parking_pose).
 
