@@ -181,10 +181,12 @@ def test_train_command_sets_the_rois_and_their_positive_share(data: Path, tmp_pa
             "--threads", "1", "--no-progress"]
     assert main([*args, "--out", str(tmp_path / "first"), "--rois-per-image", "16"]) == 0
     more = [*args, "--init", str(tmp_path / "first" / "last.pt"), "--rois-per-image", "32",
-            "--roi-positive-fraction", "0.5", "--out", str(tmp_path / "more")]
+            "--roi-positive-fraction", "0.5", "--min-visible-pixels", "1", "--out", str(tmp_path / "more")]
     assert main(more) == 0
-    config = json.loads((tmp_path / "more" / "train.json").read_text())["model_config"]
+    record = json.loads((tmp_path / "more" / "train.json").read_text())
+    config = record["model_config"]
     assert (config["rois_per_image"], config["roi_positive_fraction"]) == (32, 0.5)
+    assert record["train_config"]["min_visible_pixels"] == 1
     capsys.readouterr()
     assert main([*args, "--out", str(tmp_path / "bad"), "--roi-positive-fraction", "1.5"]) != 0
     assert "roi_positive_fraction" in capsys.readouterr().err
@@ -408,3 +410,29 @@ def test_color_jitter_changes_the_images_not_the_masks_and_resumes_old_runs(data
     del record["train_config"]["color_jitter"]
     (out / "train.json").write_text(json.dumps(record))
     assert run(data, out, quick(2, val_every=0), resume=True).iterations == 2
+
+
+def test_wholly_hidden_objects_can_be_left_out_of_the_training_targets(data: Path) -> None:
+    from pilepick.data.dataset import keep_seen
+    from pilepick.segment.trainer import _batch
+
+    source = DatasetSource(PileDataset(data, split="train"), 0)
+    (_, target), = [source.sample(0)]
+    hidden = target["visible_masks"].clone()
+    hidden[0] = 0  # the first object now has nothing in view (its amodal mask stays)
+    target = {**target, "visible_masks": hidden}
+    seen = target["visible_masks"].flatten(1).sum(1)
+    kept = keep_seen(target, 1)
+    assert kept["labels"].tolist() == target["labels"][1:].tolist()
+    assert torch.equal(kept["boxes"], target["boxes"][1:]) and torch.equal(kept["occluded_masks"], target["occluded_masks"][1:])
+    few = int(seen[1:].min())  # a threshold above the least-seen object drops it too
+    assert len(keep_seen(target, few + 1)["labels"]) == int((seen >= few + 1).sum()) < len(kept["labels"])
+    assert keep_seen(target, 0) is target
+    plain = _batch(source, quick(), 0)[1]
+    same = _batch(source, quick(min_visible_pixels=1), 0)[1]  # these samples have no hidden object
+    assert all(torch.equal(a["labels"], b["labels"]) for a, b in zip(plain, same))
+    fewer = _batch(source, quick(min_visible_pixels=10 ** 6), 0)[1]
+    assert all(len(t["labels"]) == 0 for t in fewer)
+    for bad in (-1, 1.5, True):
+        with pytest.raises(InvalidArgumentError, match="min_visible_pixels"):
+            quick(min_visible_pixels=bad)

@@ -73,6 +73,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--color-jitter", type=float, default=0.0, metavar="S",
                    help="change each training image's brightness, contrast and saturation by random factors in "
                         "[1/(1+S), 1+S] (seeded; the hue is kept); default 0: none")
+    p.add_argument("--min-visible-pixels", type=int, default=0, metavar="N",
+                   help="train on the objects with at least N visible pixels; default 0: every object, "
+                        "1: not the wholly hidden ones")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores)")
     p.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
     p.add_argument("--precision", choices=("bf16", "fp32"), default=None,
@@ -121,7 +124,8 @@ def run(args: argparse.Namespace) -> int:
     config = TrainConfig(iters=args.iters, batch_size=args.batch_size, seed=args.seed,
                          sgd=SGDConfig(lr=args.lr, warmup_iters=args.warmup), val_every=args.val_every,
                          val_images=args.val_images, checkpoint_every=args.checkpoint_every,
-                         precision=args.precision, color_jitter=args.color_jitter)
+                         precision=args.precision, color_jitter=args.color_jitter,
+                         min_visible_pixels=args.min_visible_pixels)
     result = train(args.out, model_config, config, source, val, init=args.init, resume=args.resume,
                    overwrite=args.overwrite, progress=args.progress, device=args.device)
     best = "" if result.best_val is None else (

@@ -305,6 +305,19 @@ def hflip(image: torch.Tensor, target: Target) -> tuple[torch.Tensor, Target]:
     return image.flip(-1), target
 
 
+def keep_seen(target: Target, min_pixels: int) -> Target:
+    """The sample's objects with at least ``min_pixels`` visible pixels (its boxes, labels and
+    masks; 0 keeps every object, 1 drops the wholly hidden ones, which have an amodal mask but
+    nothing in view)."""
+    if min_pixels <= 0:
+        return target
+    keep = target["visible_masks"].flatten(1).sum(1) >= min_pixels
+    target = dict(target)
+    for key in ("boxes", "labels", "visible_masks", "occluded_masks"):
+        target[key] = target[key][keep]
+    return target
+
+
 def jitter_color(image: torch.Tensor, strength: float, rng: np.random.Generator) -> torch.Tensor:
     """Change the brightness, contrast and saturation of a ``(C, H, W)`` float image in [0, 1]
     (the RGB channels; a depth channel is left as it is), each by a factor drawn log-uniformly

@@ -38,7 +38,7 @@ from tqdm import tqdm
 
 from pilepick.core.io import atomic_write_bytes
 from pilepick.data.coco import Category
-from pilepick.data.dataset import PileDataset, Target, hflip, jitter_color
+from pilepick.data.dataset import PileDataset, Target, hflip, jitter_color, keep_seen
 from pilepick.errors import CorruptFileError, InvalidArgumentError
 from pilepick.core.checks import check_positive_int, check_threshold
 from pilepick.segment.config import (LOSS_SETTINGS, SAMPLING_SETTINGS, SCALE_SETTINGS, TEST_SETTINGS, WIDTH_SETTINGS,
@@ -121,6 +121,10 @@ class TrainConfig:
         color_jitter: strength of random brightness, contrast and saturation changes of each
             training image (:func:`~pilepick.data.dataset.jitter_color`: factors in
             ``[1 / (1 + s), 1 + s]``, drawn per ``(seed, sample index)``); 0 (default) for none.
+        min_visible_pixels: train on the objects with at least this many visible pixels
+            (:func:`~pilepick.data.dataset.keep_seen`); 0 (default, the paper's) keeps every
+            object with an amodal mask, 1 drops the wholly hidden ones, which the paper's PQ
+            never matches and which leave nothing in the image to detect.
         val_every: validate every this many iterations (and at the end); 0 = only at the end.
         val_images: validate on the first this many validation images (None = all).
         score_thresholds: validation scores PQ at each of these thresholds and keeps the best
@@ -139,6 +143,7 @@ class TrainConfig:
     lr_steps: tuple[float, ...] = (2 / 3, 8 / 9)
     flip: bool = True
     color_jitter: float = 0.0
+    min_visible_pixels: int = 0
     val_every: int = 500
     val_images: int | None = None
     score_thresholds: tuple[float, ...] = THRESHOLD_GRID
@@ -162,6 +167,9 @@ class TrainConfig:
         if self.precision is not None:
             check_precision(self.precision)
         check_threshold("color_jitter", self.color_jitter)
+        if isinstance(self.min_visible_pixels, bool) or not isinstance(self.min_visible_pixels, int) \
+                or self.min_visible_pixels < 0:
+            raise InvalidArgumentError(f"min_visible_pixels must be an int >= 0, got {self.min_visible_pixels!r}")
         if not self.score_thresholds or not all(0.0 <= t <= 1.0 for t in self.score_thresholds):
             raise InvalidArgumentError(f"score_thresholds {self.score_thresholds} must be values in [0, 1]")
 
@@ -216,6 +224,7 @@ def _batch(source: TrainSource, config: TrainConfig, iteration: int) -> tuple[li
     images, targets = [], []
     for index in range(iteration * config.batch_size, (iteration + 1) * config.batch_size):
         image, target = source.sample(index)
+        target = keep_seen(target, config.min_visible_pixels)
         if config.flip and _flip_drawn(config.seed, index):
             image, target = hflip(image, target)
         if config.color_jitter:
