@@ -135,3 +135,24 @@ def test_occluded_bias_grows_the_perceived_occluded_masks(tmp_path):
     assert sum(i.occluded.sum() for i in grown.instances) > sum(i.occluded.sum() for i in plain.instances)
     with pytest.raises(InvalidArgumentError, match="occluded_logit_bias"):
         LearnedPerception(path, occluded_bias=float("inf"))
+
+
+def test_an_image_of_another_size_than_the_training_images_warns_once(tmp_path):
+    config = SegmenterConfig.cpu(3, variant="relook", base_width=8, min_size=64, max_size=96,
+                                 anchor_sizes=(16, 32, 64), rpn_hidden_channels=32, mask_channels=32)
+    path = save_weights(tmp_path / "sized.pt", build_model(config, seed=0), config,
+                        {"data": {"kind": "dataset", "images": 1, "image_size": [96, 64]}})
+    perception = LearnedPerception(path, score_threshold=0.5)
+    assert perception.image_size == (96, 64)
+    same = {"rgb": np.zeros((64, 96, 3), np.uint8), "target": 1}
+    other = {"rgb": np.zeros((96, 128, 3), np.uint8), "target": 1}
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        perception.perceive(same, info={})  # the training size: silent
+    with pytest.warns(UserWarning, match="trained on 96x64 images; this observation is 128x96"):
+        perception.perceive(other, info={})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        perception.perceive(other, info={})  # once per size
+    assert LearnedPerception(_tiny(tmp_path)).image_size is None  # not recorded: nothing to check

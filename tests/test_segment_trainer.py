@@ -436,3 +436,12 @@ def test_wholly_hidden_objects_can_be_left_out_of_the_training_targets(data: Pat
     for bad in (-1, 1.5, True):
         with pytest.raises(InvalidArgumentError, match="min_visible_pixels"):
             quick(min_visible_pixels=bad)
+
+
+def test_the_training_images_size_is_recorded_with_the_weights(data: Path, tmp_path: Path) -> None:
+    dataset = PileDataset(data, split="train")
+    image = dataset.annotations.images[0]
+    assert DatasetSource(dataset, 0).describe()["image_size"] == [image.width, image.height]
+    out = tmp_path / "sized"
+    run(data, out, quick(1, val_every=0))
+    assert load_weights(out / "best.pt")[2]["data"]["image_size"] == [image.width, image.height]

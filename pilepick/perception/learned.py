@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -102,6 +103,7 @@ class LearnedPerception(Perception):
                                        f"{self.config.variant!r} model")
         self.find_target = find_target
         self._checked: set[str] = set()
+        self._sizes_warned: set[tuple[int, int]] = set()
 
     @property
     def config(self) -> SegmenterConfig:
@@ -123,7 +125,27 @@ class LearnedPerception(Perception):
         """
         check_weights_classes(self.weights, self.classes, classes, source)
 
+    @property
+    def image_size(self) -> tuple[int, int] | None:
+        """(width, height) of the images the weights were trained on, pixels (None when the
+        weights do not record one: files from before December 20, or mixed sizes)."""
+        size = (self.metadata.get("data") or {}).get("image_size")
+        return None if size is None else (int(size[0]), int(size[1]))
+
+    def _check_size(self, rgb: np.ndarray) -> None:
+        """Warn once per size when the observation's image is not the training images' size: the
+        model still runs (it resizes every image), but less accurately (the shipped weights lose
+        2.4 points of test mPQ on 640 x 480 renders of their 320 x 240 piles)."""
+        size = (int(rgb.shape[1]), int(rgb.shape[0]))
+        trained = self.image_size
+        if trained is not None and size != trained and size not in self._sizes_warned:
+            self._sizes_warned.add(size)
+            warnings.warn(f"weights {str(self.weights)!r} were trained on {trained[0]}x{trained[1]} images; this "
+                          f"observation is {size[0]}x{size[1]}: expect lower accuracy, or train on images of "
+                          "this size (pilepick dataset sim --width --height)", stacklevel=3)
+
     def perceive(self, observation: dict, info: dict) -> Perceived:
+        self._check_size(np.asarray(observation["rgb"]))
         catalog = info.get("catalog") if isinstance(info, dict) else None
         if catalog is not None and catalog["fingerprint"] not in self._checked:
             self.check_catalog(catalog["classes"], f"the env's catalog {catalog['root']!r}")

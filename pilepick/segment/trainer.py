@@ -103,8 +103,12 @@ class DatasetSource:
         return self._images[int(self._order[pos])]
 
     def describe(self) -> dict[str, Any]:
+        """The datasets' annotation files, image count and, when every image has one size, that
+        ``image_size`` ([width, height], pixels: a learned perception warns on other sizes)."""
         paths = [str(part.path) for part in self.datasets]
-        return {"kind": "dataset", "annotations": paths[0] if len(paths) == 1 else paths, "images": len(self)}
+        sizes = {(im.width, im.height) for part in self.datasets for im in part.annotations.images}
+        described = {"kind": "dataset", "annotations": paths[0] if len(paths) == 1 else paths, "images": len(self)}
+        return {**described, "image_size": list(sizes.pop())} if len(sizes) == 1 else described
 
 
 @dataclass(frozen=True)
