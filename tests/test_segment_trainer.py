@@ -362,7 +362,9 @@ def test_a_source_of_several_datasets_visits_every_image_once_an_epoch(data: Pat
     assert [source.sample(k)[0].sum() for k in range(7)] != [source.sample(7 + k)[0].sum() for k in range(7)]
     again = DatasetSource(parts, seed=0)
     assert all(torch.equal(again.sample(k)[0], source.sample(k)[0]) for k in range(7))
-    assert source.describe() == {"kind": "dataset", "annotations": [str(p.path) for p in parts], "images": 7}
+    size = [parts[0].annotations.images[0].width, parts[0].annotations.images[0].height]
+    assert source.describe() == {"kind": "dataset", "annotations": [str(p.path) for p in parts], "images": 7,
+                                 "image_size": size}
     assert DatasetSource(parts[0], seed=0).describe()["annotations"] == str(parts[0].path)
 
 
