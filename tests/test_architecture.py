@@ -3,7 +3,8 @@
 Layers (a package may import only the packages listed for it; ``pilepick.errors`` is the alias
 module of ``pilepick.core.errors`` and counts as core):
 
-* ``core``: errors, atomic I/O and image files, argument checks, the instance type. Imports no
+* ``core``: errors, atomic I/O and image files, argument checks, the instance type, the default
+  image size. Imports no
   other pilepick package.
 * physics wing, each above the one before: ``assets`` -> ``sim`` -> ``robot`` -> ``env``.
 * vision wing, each above the one before: ``data`` -> ``segment`` -> ``perception`` -> ``policies``.

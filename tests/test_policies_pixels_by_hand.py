@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pilepick.errors import InvalidArgumentError
-from pilepick.policies.pixels import (at_width, depth_image, highest_mask, pick_pixel, top_depth, touching_higher,
+from pilepick.policies.pixels import (depth_image, highest_mask, pick_pixel, top_depth, touching_higher,
                                       unexplained_regions)
 
 
@@ -370,10 +370,3 @@ def test_touching_higher_finds_the_neighbours_that_stand_higher_where_they_touch
     assert touching_higher(target, others, holes) == []
     with pytest.raises(InvalidArgumentError, match="shapes"):
         touching_higher(target, others, depth[:-1])
-
-
-
-def test_at_width_scales_lengths_with_the_width_and_areas_with_its_square():
-    assert at_width(6, 320) == 6 and at_width(6, 640) == 12 and at_width(6, 160) == 3
-    assert at_width(80, 640, power=2) == 320 and at_width(80, 160, power=2) == 20
-    assert at_width(3, 10) == 1  # never below one pixel

@@ -261,7 +261,7 @@ def test_pixel_sizes_keep_their_size_in_the_bin_at_another_resolution():
     """The same small square on the same camera at 320 x 240 and at 640 x 480: the first pick is
     the same spot (the pixel doubled), and the retry keeps the retry radius scaled to the image (6
     pixels at 320 wide, 12 at 640), so it lands twice as far away (with 6 pixels at 640 wide, 11.3
-    pixels away): pixels.at_width."""
+    pixels away): core.image_size.at_width."""
     steps = {}
     for k in (1, 2):
         h, w = 240 * k, 320 * k

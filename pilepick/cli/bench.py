@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from pilepick.cli.objects import add_objects_option
+from pilepick.core.image_size import DEFAULT_SIZE
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -44,10 +45,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="occluded: the target starts >= 30 %% occluded (default)")
     p.add_argument("--robot", choices=("arm", "floating"), default="arm", help="arm (default) or floating cup")
     p.add_argument("--num-objects", type=int, default=10, help="objects per pile (default 10)")
-    p.add_argument("--width", type=int, default=320,
-                   help="camera image width, pixels (default 320; a learned perception works best at its "
-                        "training data's size)")
-    p.add_argument("--height", type=int, default=240, help="camera image height, pixels (default 240)")
+    p.add_argument("--width", type=int, default=DEFAULT_SIZE[0],
+                   help=f"camera image width, pixels (default {DEFAULT_SIZE[0]}; a learned perception works best "
+                        "at its training data's size)")
+    p.add_argument("--height", type=int, default=DEFAULT_SIZE[1],
+                   help=f"camera image height, pixels (default {DEFAULT_SIZE[1]})")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0 (default 0)")
     add_objects_option(p)
     add_backend_options(p)

@@ -13,8 +13,9 @@ import numpy as np
 from pilepick.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perceived
 from pilepick.policies.filters import authors_filter
-from pilepick.policies.pixels import (BORDER_PX, SURFACES, at_width, depth_image, highest_mask, pick_pixel,
-                                      touching_higher, unexplained_regions)
+from pilepick.core.image_size import at_width
+from pilepick.policies.pixels import (BORDER_PX, SURFACES, depth_image, highest_mask, pick_pixel, touching_higher,
+                                      unexplained_regions)
 
 #: Where a policy may pick on a mask: a :data:`~pilepick.policies.pixels.SURFACES` name, or
 #: ``"auto"``: ``"piece"`` on predicted masks (``Perceived.exact`` False), where the top of the
@@ -64,7 +65,7 @@ class Policy(ABC):
 
     name: str = "policy"
     spec: str = "policy"  # how it was asked for: the name, or "name:options" (set by make_policy)
-    # Sizes in pixels of the default 320 x 240 image, scaled to the observation's (pixels.at_width):
+    # Sizes in pixels of the default 320 x 240 image, scaled to the observation's (core.image_size.at_width):
     retry_radius: int = 6  # pixels around an earlier pick pixel that are not tried again
     unexplained_open_px: int = 5  # opening of unexplained_regions
     unexplained_min_area: int = 80  # pixels an unexplained region needs

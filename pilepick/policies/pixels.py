@@ -26,19 +26,6 @@ SURFACES = ("top", "median", "piece")
 #: Metres between neighbouring pixels that :func:`largest_piece` takes for an object's edge.
 PIECE_STEP = 0.005
 
-#: Image width, pixels, at which the policies' sizes in pixels (:data:`BORDER_PX`, the retry radius,
-#: the opening and least area of :func:`unexplained_regions`) were chosen: the env's default
-#: 320 x 240 top camera. A policy acting on another resolution scales them (:func:`at_width`), so
-#: they keep their size in the bin.
-REFERENCE_WIDTH = 320
-
-
-def at_width(pixels: float, width: int, power: int = 1) -> int:
-    """A size chosen at :data:`REFERENCE_WIDTH`, in pixels of an image ``width`` pixels wide (the
-    same camera, so the same size in the scene): a length (``power=1``) scales with the width, an
-    area (``power=2``) with its square; rounded, at least 1."""
-    return max(1, round(pixels * (width / REFERENCE_WIDTH) ** power))
-
 
 def pick_pixel(visible: np.ndarray, depth: np.ndarray, top_band: float = 0.03,
                flat_tol: float = 0.003, surface: str = "top") -> tuple[int, int]:

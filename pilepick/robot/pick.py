@@ -18,12 +18,12 @@ from enum import Enum
 import mujoco
 import numpy as np
 
+from pilepick.core.image_size import at_width
 from pilepick.errors import InvalidArgumentError
 from pilepick.robot.motion import go_home, move_linear
 from pilepick.robot.robots import FloatingRobot, SuctionRobot
 from pilepick.sim.camera import CameraModel
 from pilepick.sim.layout import Container
-from pilepick.sim.render import DEFAULT_SIZE
 
 
 class Failure(str, Enum):
@@ -134,7 +134,7 @@ class PickResult:
 def normal_window_for(config: PickConfig, camera: CameraModel) -> int:
     """``config.normal_window`` (chosen for the 320-pixel-wide default camera) in pixels of
     ``camera``: scaled with its width, rounded, at least 1."""
-    return max(1, round(config.normal_window * camera.width / DEFAULT_SIZE[0]))
+    return at_width(config.normal_window, camera.width)
 
 
 def surface_at_pixel(depth: np.ndarray, camera: CameraModel, row: int, col: int,

@@ -10,8 +10,7 @@ detections at or above the PQ score threshold):
   bin's recall is the share of its GT matched by a prediction, None when the bin is empty.
   The first bin also holds the **wholly hidden** GT (no visible pixel, some occluded ones),
   counted apart as well: the ``"paper"`` variant matches on visible masks and so never matches
-  them (the test split of 2,000 sim piles has 124 among its 379 objects under 20 % visible),
-  which caps that bin's recall below 1.
+  them, which caps that bin's recall below 1.
 * **Occluded-area ratio.** For every matched pair whose GT has an occluded area > 0:
   ``|predicted occluded| / |true occluded|`` (pixel counts; 1 is the right amount, 0 an
   empty predicted occluded mask). Reported as median, mean, count and the share of pairs

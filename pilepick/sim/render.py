@@ -12,11 +12,11 @@ import os
 import mujoco
 import numpy as np
 
+from pilepick.core.image_size import DEFAULT_SIZE
 from pilepick.errors import InvalidArgumentError, RenderContextError
 from pilepick.sim.camera import CameraModel
 from pilepick.sim.scene import OBJECT_VISUAL_GROUP, SOLO_GROUP, Scene
 
-DEFAULT_SIZE = (320, 240)  # (width, height): fast enough for rollouts and CPU training
 
 _GL_PID: int | None = None  # the process that made this module's first OpenGL context
 
