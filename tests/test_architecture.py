@@ -1,7 +1,6 @@
 """The house stays as drawn: read ``pilepick/`` with ``ast`` and check every import against the layers.
 
-Layers (a package may import only the packages listed for it; ``pilepick.errors`` is the alias
-module of ``pilepick.core.errors`` and counts as core):
+Layers (a package may import only the packages listed for it):
 
 * ``core``: errors, atomic I/O and image files, argument checks, the instance type, the default
   image size. Imports no
@@ -35,14 +34,13 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "pilepick"
 
-CORE = {"core", "errors"}
+CORE = {"core"}
 PHYSICS = ["assets", "sim", "robot", "env"]
 VISION = ["data", "segment", "perception", "policies"]
 
 
 def _allowed_packages() -> dict[str, set[str]]:
     allowed: dict[str, set[str]] = {name: set() for name in CORE}
-    allowed["errors"] = {"core"}
     for wing in (PHYSICS, VISION):
         for k, name in enumerate(wing):
             allowed[name] = CORE | set(wing[:k])

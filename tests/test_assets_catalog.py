@@ -16,7 +16,7 @@ import trimesh
 
 from pilepick.assets import ARC2017_NAMES, Catalog, default_assets_dir, generate_catalog, load_catalog
 from pilepick.assets.__main__ import main as cli_main
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError, UnknownNameError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError, UnknownNameError
 
 REPO = Path(__file__).resolve().parents[1]
 ASSETS = REPO / "assets"

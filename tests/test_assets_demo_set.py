@@ -11,7 +11,7 @@ import trimesh
 
 from pilepick.assets import load_external
 from pilepick.assets.demo_set import DEMO_OBJECTS, DemoObject, write_demo_set
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 
 
 def _files(root: Path) -> dict[str, bytes]:

@@ -13,7 +13,7 @@ import pytest
 import trimesh
 
 from pilepick.assets import load_external
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 BOX = (0.10, 0.06, 0.04)  # metres
 

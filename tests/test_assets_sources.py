@@ -9,7 +9,7 @@ import pytest
 
 from pilepick.assets import Catalog, default_assets_dir, load_catalog, load_objects
 from pilepick.assets.demo_set import DEMO_OBJECTS, write_demo_set
-from pilepick.errors import AssetFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, InvalidArgumentError
 
 
 def test_none_and_a_generated_catalog_folder_give_the_catalog() -> None:

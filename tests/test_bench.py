@@ -6,7 +6,7 @@ import pytest
 
 from pilepick.bench.report import mean_interval, summarise, wilson_interval, write_report
 from pilepick.bench.runner import BenchConfig, run_benchmark
-from pilepick.errors import InvalidArgumentError, UnknownNameError
+from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 
 
 def test_wilson_interval_by_hand():
@@ -106,7 +106,7 @@ def test_worker_processes_give_the_serial_results(tmp_path):
 
 
 def test_relook_perception_runs_from_a_weights_file(tmp_path):
-    from pilepick.errors import AssetFileError
+    from pilepick.core.errors import AssetFileError
     from pilepick.segment.config import SegmenterConfig
     from pilepick.segment.model import build_model
     from pilepick.segment.weights import save_weights
@@ -154,7 +154,7 @@ class _FailingBackend:
 def test_many_failed_episodes_are_counted_not_each_repeated():
     from pilepick.bench.episode import episode_tasks
     from pilepick.bench.runner import FAILURES_NAMED, run_tasks
-    from pilepick.errors import EpisodeFailedError
+    from pilepick.core.errors import EpisodeFailedError
 
     tasks = episode_tasks(BenchConfig(episodes=30, policies=("greedy",), seed=100))
     with pytest.raises(EpisodeFailedError) as err:

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from pilepick.bench.compare import compare_runs, read_results
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 
 def _run(policy: str, outcomes: list[tuple[bool, bool, int]], first_seed: int = 0) -> dict:

@@ -56,7 +56,7 @@ def test_the_cli_names_an_unreachable_cluster(tmp_path, capsys):
 def test_a_task_failing_on_a_ray_worker_is_retried_then_reported_with_its_seed(ray_instance, tmp_path):
     from segment_helpers import tiny_config
 
-    from pilepick.errors import EpisodeFailedError
+    from pilepick.core.errors import EpisodeFailedError
     from pilepick.segment.model import build_model
     from pilepick.segment.weights import save_weights
 

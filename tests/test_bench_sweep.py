@@ -6,7 +6,7 @@ import pytest
 
 from pilepick.bench.sweep import SweepGrid, grid_from_mapping, load_grid, run_sweep
 from pilepick.cli import main
-from pilepick.errors import AssetFileError, InvalidArgumentError, UnknownNameError
+from pilepick.core.errors import AssetFileError, InvalidArgumentError, UnknownNameError
 
 def _untimed(summary: dict) -> dict:
     return {k: v for k, v in summary.items() if k != "wall_time_per_episode"}

@@ -108,7 +108,7 @@ def test_bench_and_eval_take_an_occluded_bias_that_reaches_the_perception(monkey
     config = _bench_config(monkeypatch, "--perception", "relook", "--occluded-bias", "0.5")
     assert config.perception_options()["occluded_bias"] == 0.5
     from pilepick.bench.runner import BenchConfig
-    from pilepick.errors import InvalidArgumentError
+    from pilepick.core.errors import InvalidArgumentError
 
     with pytest.raises(InvalidArgumentError, match="occluded_bias"):
         BenchConfig(perception="relook", occluded_bias=float("nan"))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pilepick.core.checks import IMAGE_SUFFIXES, as_binary_mask, check_bool, check_positive_int, check_threshold
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 
 
 def test_binary_mask_accepts_bool_integers_lists_and_floats_when_asked() -> None:

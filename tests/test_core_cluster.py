@@ -5,7 +5,7 @@ import time
 import pytest
 
 from pilepick.core.cluster import check_reachable
-from pilepick.errors import ClusterUnreachableError, InvalidArgumentError
+from pilepick.core.errors import ClusterUnreachableError, InvalidArgumentError
 
 
 def test_an_address_where_nothing_answers_fails_within_seconds():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pilepick.core.instance import Instance
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.segment.metrics import OcclusionInstance
 
 

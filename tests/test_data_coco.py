@@ -34,7 +34,7 @@ from pilepick.data.coco import (
     write_depth,
     write_rgb,
 )
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 H, W = 24, 32
 ALL_ON = encode_rle(np.ones((H, W), bool))

@@ -16,7 +16,7 @@ from pilepick.data.dataset import (PileDataset, RandomHorizontalFlip, SyntheticP
                                    resolve_annotations)
 from pilepick.data.items import ItemObject, ItemSet, ItemView
 from pilepick.data.synthesis import BinView, SynthConfig, Synthesizer
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 H, W = 24, 32
 

@@ -11,7 +11,7 @@ from pilepick.data.foreground import (CNNConfig, ThresholdConfig, clean_mask,
                                       extract_folder_masks, extract_masks, mask_iou, threshold_mask,
                                       train_foreground_cnn)
 from pilepick.data.items import ItemsConfig, evaluate_extraction, read_mask, render_items
-from pilepick.errors import AssetFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, InvalidArgumentError
 
 # A small, quick network: enough to show it learns the foreground, not the default's quality.
 QUICK = CNNConfig(crop_size=48, channels=8, iterations=120, batch_size=8, seed=0, threads=1)

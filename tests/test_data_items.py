@@ -11,7 +11,7 @@ from pilepick.assets import Catalog
 from pilepick.data.coco import write_rgb
 from pilepick.data.items import (ItemsConfig, items_from_photos, read_items, read_mask, render_items, write_items,
                                  write_mask)
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 NAMES = ["avery_binder", "black_fashion_gloves", "duct_tape", "toilet_brush"]
 CONFIG = ItemsConfig(views=3, size=96, seed=4)

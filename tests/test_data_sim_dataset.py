@@ -12,7 +12,7 @@ from pilepick.assets import Catalog
 from pilepick.data.coco import read_annotations, read_depth, read_rgb
 from pilepick.data.sim_dataset import (SPLITS, TEST_SEED_BASE, RenderPool, SimDatasetConfig, build_sim_dataset,
                                        split_seeds, split_sizes)
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.sim.ground_truth import render_ground_truth
 from pilepick.sim.layout import WorkspaceLayout
 from pilepick.sim.render import SceneRenderer

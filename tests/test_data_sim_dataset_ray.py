@@ -7,7 +7,7 @@ import pytest
 ray = pytest.importorskip("ray")
 
 from pilepick.data.sim_dataset import SimDatasetConfig, build_sim_dataset  # noqa: E402
-from pilepick.errors import ClusterUnreachableError, InvalidArgumentError  # noqa: E402
+from pilepick.core.errors import ClusterUnreachableError, InvalidArgumentError  # noqa: E402
 
 
 

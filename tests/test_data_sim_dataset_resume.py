@@ -13,7 +13,7 @@ from pilepick.core.io import write_depth
 from pilepick.data import sim_dataset
 from pilepick.data.dataset import PileDataset
 from pilepick.data.sim_dataset import BUILD_FILE, DATASET_FILE, SimDatasetConfig, build_sim_dataset
-from pilepick.errors import CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import CorruptFileError, InvalidArgumentError
 
 CONFIG = SimDatasetConfig(num_scenes=3, num_objects=3, width=96, height=72, seed=4)
 

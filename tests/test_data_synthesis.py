@@ -11,7 +11,7 @@ from pilepick.data.coco import read_annotations, read_rgb
 from pilepick.data.items import ItemObject, ItemSet, ItemView
 from pilepick.data.synthesis import (AugmentConfig, BinView, SynthConfig, Synthesizer, build_synth_dataset,
                                      render_empty_bin)
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.sim.occlusion import occlusion_status
 
 pytestmark = pytest.mark.filterwarnings("ignore:__array__ implementation:DeprecationWarning")

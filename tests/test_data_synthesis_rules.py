@@ -14,7 +14,7 @@ import pytest
 from pilepick.data.items import ItemObject, ItemSet, ItemView
 from pilepick.data.synthesis import (AugmentConfig, BinView, SynthConfig, SynthImage, SynthInstance, Synthesizer,
                                      build_synth_dataset)
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 
 pytestmark = pytest.mark.filterwarnings("ignore:__array__ implementation:DeprecationWarning")
 

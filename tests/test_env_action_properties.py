@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pilepick.env.pilepick_env import PilePickEnv
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 
 H, W = 48, 64
 SETTINGS = settings(max_examples=40, deadline=None, database=None,

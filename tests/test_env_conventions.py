@@ -14,7 +14,7 @@ import pytest
 
 import pilepick
 from pilepick.env import EnvConfig, PilePickEnv
-from pilepick.errors import EpisodeEndedError, InvalidArgumentError, NotCopyableError, UnknownNameError
+from pilepick.core.errors import EpisodeEndedError, InvalidArgumentError, NotCopyableError, UnknownNameError
 
 FAST = dict(robot="floating", num_objects=3)
 CENTRE = np.array([120, 160])
@@ -65,7 +65,7 @@ def test_torch_optimizer_after_a_render_does_not_crash():
 def test_fork_after_render_fails_fast_and_spawn_works():
     proc = _run_fresh("""
         import time, gymnasium as gym, numpy as np, pilepick
-        from pilepick.errors import RenderContextError
+        from pilepick.core.errors import RenderContextError
         # "pilepick:" imports pilepick in a spawned worker, which registers the id there too
         make = lambda: gym.make("pilepick:PilePick-v0", robot="floating", num_objects=3)
         parent = make(); parent.reset(seed=0)  # the parent has rendered

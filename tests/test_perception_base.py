@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.perception.base import perceived_from_masks
 
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pilepick.errors import AssetFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, InvalidArgumentError
 from pilepick.perception.learned import TARGET_SCORE_THRESHOLD, LearnedPerception
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.model import build_model

@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pilepick.errors import AssetFileError, InvalidArgumentError, UnknownNameError
+from pilepick.core.errors import AssetFileError, InvalidArgumentError, UnknownNameError
 from pilepick.perception import OraclePerception, Perception
 from pilepick.perception.base import perceived_from_masks
 from pilepick.perception.learned import TARGET_SCORE_THRESHOLD

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pilepick.errors import InvalidArgumentError, UnknownNameError
+from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import perceived_from_masks
 from pilepick.policies import authors_filter, make_policy, parse_policy_spec
 from pilepick.policies.base import OcclusionPolicy

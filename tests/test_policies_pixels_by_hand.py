@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.policies.pixels import (depth_image, highest_mask, pick_pixel, top_depth, touching_higher,
                                       unexplained_regions)
 

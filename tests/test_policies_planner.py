@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.perception.base import perceived_from_masks
 from pilepick.policies import make_policy
 from pilepick.policies.base import OcclusionPolicy
@@ -205,7 +205,7 @@ def test_a_target_hidden_by_nothing_perceived_makes_the_planner_dig():
 
 
 def test_unknown_policy_names_the_name_and_the_choices():
-    from pilepick.errors import UnknownNameError
+    from pilepick.core.errors import UnknownNameError
     with pytest.raises(UnknownNameError, match=r"'sideways'.*\['greedy', 'height', 'occlusion', 'random'\]"):
         make_policy("sideways")
 

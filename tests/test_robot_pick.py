@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pilepick.assets.robot import ArmConfig, FloatingCupConfig, SuctionConfig
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.policies.pixels import highest_mask, pick_pixel
 from pilepick.robot.pick import Failure, PickConfig, PickResult, pick
 from pilepick.robot.robots import ArmRobot, make_robot

@@ -15,7 +15,7 @@ import torch
 from segment_helpers import tiny_config, write_splits
 
 from pilepick.data.dataset import PileDataset
-from pilepick.errors import CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import CorruptFileError, InvalidArgumentError
 from pilepick.segment.model import build_model
 from pilepick.segment.trainer import (
     BEST_FILE,

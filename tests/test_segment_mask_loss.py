@@ -13,7 +13,7 @@ from segment_helpers import tiny_config, two_scenes, write_splits
 
 from pilepick.cli import main
 from pilepick.data.dataset import PileDataset
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.heads import _mask_loss
 from pilepick.segment.model import build_model

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pilepick.data.coco import AnnotationSet, Category, ImageRecord, InstanceRecord
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.segment.metrics import (
     OcclusionInstance,
     OcclusionSegmentationEvaluator,

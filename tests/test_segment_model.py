@@ -12,7 +12,7 @@ import torchvision
 
 from pilepick.data.coco import ImageRecord, InstanceRecord
 from pilepick.data.dataset import record_to_target
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.perception.base import Perceived
 from pilepick.perception.learned import predict_perceived
 from pilepick.segment.backbone import _narrow_resnet, build_resnet_parts, count_parameters, norm_layer_factory

@@ -7,7 +7,7 @@ import warnings
 import pytest
 import torch
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.segment.model import build_model
 from pilepick.segment import precision
 from pilepick.segment.precision import PRECISIONS, SlowPrecisionWarning, autocast, check_precision

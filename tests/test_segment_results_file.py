@@ -13,7 +13,7 @@ from segment_helpers import make_scene, write_dataset
 from pilepick.cli import main
 from pilepick.data.coco import encode_rle
 from pilepick.data.dataset import PileDataset
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.segment.evaluation import score_predictions
 from pilepick.segment.results_file import predictions_to_results, read_predictions, write_predictions
 

@@ -14,7 +14,7 @@ from segment_helpers import H, W, Scene, make_scene, tiny_config, two_scenes, wr
 from pilepick.cli import main
 from pilepick.data.coco import read_annotations, write_annotations, write_depth
 from pilepick.data.dataset import PileDataset, hflip, rgbd_to_tensor
-from pilepick.errors import AssetFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, InvalidArgumentError
 from pilepick.perception.learned import LearnedPerception
 from pilepick.segment.config import DEPTH_MEAN_M, DEPTH_STD_M, SegmenterConfig
 from pilepick.segment.evaluation import predict_dataset

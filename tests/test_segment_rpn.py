@@ -8,7 +8,7 @@ from torchvision.models.detection.anchor_utils import AnchorGenerator
 from torchvision.models.detection.rpn import RegionProposalNetwork
 from torchvision.ops import nms
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.segment.masks import NUM_MASK_CLASSES, channel_argmax, mask_targets
 from pilepick.segment.roi_pool import roi_align_separable
 from pilepick.segment.rpn import ProposalNetwork, RPNHiddenHead, top_nms

@@ -12,7 +12,7 @@ import torch
 from segment_helpers import tiny_config, two_scenes, write_splits
 
 from pilepick.cli import main
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.segment.config import LOSS_SETTINGS, SegmenterConfig
 from pilepick.segment.masks import OCCLUDED, VISIBLE
 from pilepick.segment.model import build_model

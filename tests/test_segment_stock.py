@@ -10,7 +10,7 @@ import torch
 from segment_helpers import make_scene, tiny_config, write_dataset
 
 from pilepick.cli import main
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.perception.registry import check_perception, make_perception
 from pilepick.segment.factory import build_segmenter
 from pilepick.segment.model import OcclusionMaskRCNN

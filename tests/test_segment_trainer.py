@@ -14,7 +14,7 @@ from segment_helpers import tiny_config, write_splits
 
 from pilepick.cli import main
 from pilepick.data.dataset import PileDataset
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.perception.learned import LearnedPerception
 from pilepick.segment.config import SAMPLING_SETTINGS, TEST_SETTINGS
 from pilepick.segment.evaluation import choose_score_threshold, evaluate_model, predict_dataset, score_predictions

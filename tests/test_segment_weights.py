@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from pilepick.core.classes import class_fingerprint, class_mismatches
-from pilepick.errors import CatalogMismatchError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import CatalogMismatchError, CorruptFileError, InvalidArgumentError
 from pilepick.perception.learned import LearnedPerception
 from pilepick.segment.model import build_model
 from pilepick.cli import main

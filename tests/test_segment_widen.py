@@ -10,7 +10,7 @@ import torch
 from segment_helpers import tiny_config, write_splits
 
 from pilepick.cli import main
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.factory import build_segmenter
 from pilepick.segment.model import OcclusionMaskRCNN

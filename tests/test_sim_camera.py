@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pilepick.errors import InvalidArgumentError, UnknownNameError
+from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 from pilepick.sim.ground_truth import render_ground_truth
 from pilepick.sim.render import SceneRenderer
 

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.sim.occlusion import OcclusionStatus, occlusion_status
 
 H, W = 20, 30

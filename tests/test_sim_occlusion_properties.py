@@ -96,7 +96,7 @@ def test_to_dict_names_every_field_with_its_values():
 def test_bad_input_is_named_in_the_error():
     import pytest
 
-    from pilepick.errors import InvalidArgumentError
+    from pilepick.core.errors import InvalidArgumentError
     ok = np.zeros((1, H, W), bool)
     for kwargs, words in (({"inter_threshold": 2.0}, "inter_threshold"),
                           ({"occluded_threshold": -1.0}, "occluded_threshold")):

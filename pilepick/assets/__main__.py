@@ -11,7 +11,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from pilepick.errors import PilepickError
+from pilepick.core.errors import PilepickError
 
 
 def _parser() -> argparse.ArgumentParser:

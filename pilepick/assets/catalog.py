@@ -22,7 +22,7 @@ import numpy as np
 
 from pilepick.core.classes import class_fingerprint
 from pilepick.core.io import read_json
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError, UnknownNameError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError, UnknownNameError
 
 CATALOG_FILE = "catalog.json"
 OBJECTS_DIR = "objects"

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from pilepick.core.io import atomic_write_bytes
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 
 __all__ = ["DEMO_OBJECTS", "DemoObject", "write_demo_set"]
 

@@ -32,7 +32,7 @@ import numpy as np
 from pilepick.core.io import read_json
 from pilepick.assets.catalog import Catalog, ObjectModel, Vec3
 from pilepick.core.checks import IMAGE_SUFFIXES
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 __all__ = ["DEFAULT_DENSITY", "DEFAULT_MAX_HULL_VERTICES", "METADATA_FILE", "ObjectMetadata", "load_external",
            "read_metadata"]

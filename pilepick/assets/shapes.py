@@ -20,7 +20,7 @@ import numpy as np
 import trimesh
 
 from pilepick.assets.catalog import ARC2017_NAMES, _unknown_name_message
-from pilepick.errors import UnknownNameError
+from pilepick.core.errors import UnknownNameError
 
 CM = 0.01  # metres per centimetre; sizes below are written in cm for readability
 
@@ -470,7 +470,7 @@ if tuple(spec.name for spec in OBJECT_SPECS) != ARC2017_NAMES:  # guards the cla
 def spec_by_name(names: Sequence[str] | None = None) -> list[tuple[int, ObjectSpec]]:
     """(class_id, spec) pairs for ``names`` (all when None), in class-id order.
 
-    Unknown names raise :class:`pilepick.errors.UnknownNameError`.
+    Unknown names raise :class:`pilepick.core.errors.UnknownNameError`.
     """
     index = {spec.name: i + 1 for i, spec in enumerate(OBJECT_SPECS)}
     if names is None:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from pilepick.assets.catalog import CATALOG_FILE, OBJECTS_DIR, Catalog, load_catalog
 from pilepick.assets.external import load_external
-from pilepick.errors import AssetFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, InvalidArgumentError
 
 #: What ``objects=`` accepts: a folder (str or Path), a loaded :class:`Catalog`, or None (the default catalog).
 ObjectsSource = Path | str | Catalog | None

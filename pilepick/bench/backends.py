@@ -15,7 +15,7 @@ from collections.abc import Iterator, Sequence
 from typing import Protocol
 
 from pilepick.bench.episode import EpisodeFailure, EpisodeRow, EpisodeTask, EpisodeWorker
-from pilepick.errors import InvalidArgumentError, UnknownNameError
+from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 
 __all__ = ["BACKENDS", "Backend", "LocalBackend", "make_backend"]
 

@@ -26,7 +26,7 @@ from scipy.stats import binomtest
 
 from pilepick.bench.report import mean_interval
 from pilepick.core.io import read_json
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 __all__ = ["COUNTS", "RATES", "MeanComparison", "PairedComparison", "RateComparison", "compare_runs",
            "read_results"]

@@ -16,7 +16,7 @@ from typing import Protocol
 from pilepick.assets.sources import load_objects
 from pilepick.core.checks import check_threshold
 from pilepick.env.pilepick_env import DEFAULT_SIZE, EnvConfig, PilePickEnv
-from pilepick.errors import InvalidArgumentError, UnknownNameError
+from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
 from pilepick.perception.registry import PERCEPTIONS, check_perception, make_perception
 from pilepick.policies.base import POLICIES, Policy, check_policy, make_policy

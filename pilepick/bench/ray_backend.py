@@ -12,7 +12,7 @@ Addresses: None starts a Ray instance on this machine (with ``workers`` CPUs) fo
 stops it afterwards, or uses the one this process already started (``ray.init``); ``auto`` joins
 the cluster started on this machine with ``ray start --head``; ``HOST:PORT`` a head node's GCS
 port (default 6379); ``ray://HOST:PORT`` a head node's Ray Client server (default 10001). A
-``HOST:PORT`` where nothing answers raises :class:`~pilepick.errors.ClusterUnreachableError`
+``HOST:PORT`` where nothing answers raises :class:`~pilepick.core.errors.ClusterUnreachableError`
 within :data:`~pilepick.core.cluster.CONNECT_TIMEOUT_S` seconds, before Ray's own (much longer) retries.
 """
 
@@ -26,7 +26,7 @@ from ray.exceptions import RayActorError, RayError
 
 from pilepick.bench.episode import EpisodeFailure, EpisodeRow, EpisodeTask, EpisodeWorker
 from pilepick.core.cluster import CONNECT_TIMEOUT_S, ActorOwner, check_reachable, connect
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 
 __all__ = ["CONNECT_TIMEOUT_S", "RayBackend", "check_reachable", "connect"]
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.bench.episode import BenchConfig, EpisodeRow, run_episode
 from pilepick.core.io import atomic_write_bytes
 from pilepick.env.pilepick_env import PilePickEnv

@@ -20,7 +20,7 @@ from tqdm import tqdm
 from pilepick.bench.backends import Backend, make_backend
 from pilepick.bench.episode import (BenchConfig, EpisodeFailure, EpisodeRow, EpisodeTask, episode_tasks,
                                     run_episode)
-from pilepick.errors import EpisodeFailedError
+from pilepick.core.errors import EpisodeFailedError
 from pilepick.perception.registry import PERCEPTIONS, make_perception
 
 __all__ = ["PERCEPTIONS", "BenchConfig", "EpisodeRow", "make_perception", "run_benchmark", "run_episode",

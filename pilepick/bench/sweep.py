@@ -26,7 +26,7 @@ from pilepick.bench.episode import BenchConfig, EpisodeRow, EpisodeTask, episode
 from pilepick.bench.report import summarise
 from pilepick.bench.runner import run_tasks
 from pilepick.core.io import atomic_write_bytes
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 __all__ = ["SweepCell", "SweepGrid", "load_grid", "run_sweep", "sweep_table"]
 

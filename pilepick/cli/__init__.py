@@ -20,7 +20,7 @@ from collections.abc import Sequence
 
 import pilepick  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
 from pilepick.cli import bench, dataset, eval, pick_demo, pile, show, sweep, train, weights
-from pilepick.errors import PilepickError
+from pilepick.core.errors import PilepickError
 
 COMMANDS = (pile, pick_demo, bench, sweep, dataset, show, train, eval, weights)
 

@@ -121,7 +121,7 @@ def run_items(args: argparse.Namespace) -> int:
         from pilepick.data.foreground import CNNConfig
 
         if args.classes is not None:
-            from pilepick.errors import InvalidArgumentError
+            from pilepick.core.errors import InvalidArgumentError
 
             raise InvalidArgumentError("--classes selects catalog objects; it cannot be used with --from-photos")
 
@@ -184,7 +184,7 @@ def run_synth(args: argparse.Namespace) -> int:
     from pilepick.data.synthesis import AugmentConfig, SynthConfig, build_synth_dataset
 
     if args.items is not None and args.objects is not None:
-        from pilepick.errors import InvalidArgumentError
+        from pilepick.core.errors import InvalidArgumentError
 
         raise InvalidArgumentError("give --items (rendered or photographed items) or --objects, not both")
     items = read_items(args.items) if args.items is not None else render_items(load_objects_arg(args),

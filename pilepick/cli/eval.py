@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
 
     from pilepick.core.io import atomic_write_bytes
     from pilepick.data.dataset import PileDataset, split_if_any
-    from pilepick.errors import InvalidArgumentError
+    from pilepick.core.errors import InvalidArgumentError
     from pilepick.segment.breakdown import detection_breakdown
     from pilepick.segment.evaluation import DEFAULT_SCORE_THRESHOLD, score_predictions, stored_score_threshold
     from pilepick.segment.results_file import read_predictions, write_predictions

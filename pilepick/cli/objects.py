@@ -30,7 +30,7 @@ def load_objects_arg(args: argparse.Namespace) -> Catalog:
 
 def check_data_classes(catalog: Catalog, classes: dict[int, str], what: str) -> None:
     """Raise InvalidArgumentError unless every class (id -> name) of the data ``what`` is the set's."""
-    from pilepick.errors import InvalidArgumentError
+    from pilepick.core.errors import InvalidArgumentError
 
     names = {m.class_id: m.name for m in catalog}
     wrong = [f"{cid} {name!r} (the set: {names.get(cid)!r})" for cid, name in sorted(classes.items())

@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pilepick.assets.robot import ArmConfig, FloatingCupConfig
     from pilepick.core.io import atomic_write_bytes
-    from pilepick.errors import InvalidArgumentError
+    from pilepick.core.errors import InvalidArgumentError
     from pilepick.policies.pixels import highest_mask, pick_pixel
     from pilepick.robot.pick import pick
     from pilepick.robot.recording import FrameRecorder, write_gif

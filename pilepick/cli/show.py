@@ -19,7 +19,7 @@ def run(args: argparse.Namespace) -> int:
     from pilepick.core.io import write_rgb
     from pilepick.data.dataset import PileDataset
     from pilepick.data.visualize import draw_overlay
-    from pilepick.errors import InvalidArgumentError
+    from pilepick.core.errors import InvalidArgumentError
 
     dataset = PileDataset(args.path, split=args.split)
     if not -len(dataset) <= args.index < len(dataset):

@@ -38,7 +38,7 @@ def grid_of(args: argparse.Namespace):  # -> SweepGrid
     from dataclasses import asdict
 
     from pilepick.bench.sweep import SweepGrid, grid_from_mapping, load_grid
-    from pilepick.errors import InvalidArgumentError
+    from pilepick.core.errors import InvalidArgumentError
 
     values = asdict(load_grid(args.grid) if args.grid is not None else SweepGrid())
     for flag, name, kind in _GRID_FLAGS:

@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
 
     import torch
 
-    from pilepick.errors import InvalidArgumentError
+    from pilepick.core.errors import InvalidArgumentError
     from pilepick.segment.config import SegmenterConfig
     from pilepick.segment.trainer import TrainConfig, train
     from pilepick.segment.training import SGDConfig

@@ -6,7 +6,7 @@ Addresses: None starts a Ray instance on this machine, or uses the one this proc
 started (``ray.init``); ``auto`` joins the cluster started on this machine with
 ``ray start --head``; ``HOST:PORT`` a head node's GCS port (default 6379); ``ray://HOST:PORT`` a
 head node's Ray Client server (default 10001). A ``HOST:PORT`` where nothing answers raises
-:class:`~pilepick.errors.ClusterUnreachableError` within :data:`CONNECT_TIMEOUT_S` seconds,
+:class:`~pilepick.core.errors.ClusterUnreachableError` within :data:`CONNECT_TIMEOUT_S` seconds,
 before Ray's own (much longer) retries.
 """
 

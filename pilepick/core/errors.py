@@ -1,4 +1,4 @@
-"""The named exceptions pilepick raises (``pilepick.errors`` re-exports them).
+"""The named exceptions pilepick raises, each imported from here (`pilepick.core.errors`).
 
 Each subclasses the builtin a caller would expect (``ValueError`` for bad values,
 ``FileNotFoundError`` for missing files), so ``except ValueError`` keeps working.

@@ -33,7 +33,7 @@ from torch.utils.data import Dataset, IterableDataset, get_worker_info
 from pilepick.core.checks import check_threshold
 from pilepick.core.io import read_json, read_rgb
 from pilepick.data.coco import AnnotationSet, Category, ImageRecord, read_annotation_index
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 __all__ = [
     "Compose",

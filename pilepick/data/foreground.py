@@ -33,7 +33,7 @@ from tqdm import tqdm
 
 from pilepick.core.checks import IMAGE_SUFFIXES
 from pilepick.core.io import read_rgb, write_mask
-from pilepick.errors import AssetFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, InvalidArgumentError
 
 __all__ = [
     "METHODS",

@@ -34,7 +34,7 @@ from pilepick.assets import ObjectModel
 from pilepick.core.checks import IMAGE_SUFFIXES
 from pilepick.core.io import atomic_write_bytes, read_mask, read_rgb, write_mask, write_rgb
 from pilepick.data.coco import Category
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.sim.scene import PhysicsConfig, add_object
 
 if TYPE_CHECKING:  # the foreground module needs torch; it is imported where it is used

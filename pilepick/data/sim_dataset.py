@@ -46,7 +46,7 @@ from pilepick.assets import Catalog, ObjectModel, load_catalog
 from pilepick.core.io import atomic_write_bytes, write_depth, write_rgb
 from pilepick.data.coco import AnnotationSet, ImageRecord, read_annotations, write_annotations
 from pilepick.data.scenes import categories_of, truth_to_record
-from pilepick.errors import CorruptFileError, InvalidArgumentError, PileGenerationError
+from pilepick.core.errors import CorruptFileError, InvalidArgumentError, PileGenerationError
 from pilepick.sim.ground_truth import GroundTruth, render_ground_truth
 from pilepick.sim.layout import WorkspaceLayout
 from pilepick.sim.pile import Pile, make_pile, settle

@@ -37,7 +37,7 @@ from pilepick.core.instance import Instance
 from pilepick.core.io import atomic_write_bytes, write_rgb
 from pilepick.data.coco import AnnotationSet, Category, ImageRecord, InstanceRecord, write_annotations
 from pilepick.data.items import ItemSet
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.sim.layout import WorkspaceLayout
 from pilepick.sim.occlusion import occlusion_status
 

@@ -17,7 +17,7 @@ from gymnasium import spaces
 from pilepick.assets import Catalog, ObjectsSource, load_objects
 from pilepick.assets.robot import ArmConfig, FloatingCupConfig
 from pilepick.env.scoring import EpisodeScores, PickJudgement, judge_pick
-from pilepick.errors import (EpisodeEndedError, InvalidArgumentError, NotCopyableError, PileGenerationError,
+from pilepick.core.errors import (EpisodeEndedError, InvalidArgumentError, NotCopyableError, PileGenerationError,
                              UnknownNameError)
 from pilepick.robot.pick import PickConfig, PickResult, pick
 from pilepick.robot.recording import FrameRecorder
@@ -217,8 +217,8 @@ class PilePickEnv(gym.Env):
 
     Rendering contexts belong to the process that made them: make the env in each worker (as
     gymnasium's vector envs do). A process forked from one that had rendered cannot render
-    (:class:`~pilepick.errors.RenderContextError`, at once, not a hang). The env cannot be
-    copied (:class:`~pilepick.errors.NotCopyableError`): make another with the same config.
+    (:class:`~pilepick.core.errors.RenderContextError`, at once, not a hang). The env cannot be
+    copied (:class:`~pilepick.core.errors.NotCopyableError`): make another with the same config.
     """
 
     metadata = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 10}

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pilepick.core.instance import Instance
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.sim.occlusion import DEFAULT_INTER_THRESHOLD, DEFAULT_OCCLUDED_THRESHOLD, OcclusionStatus, occlusion_status
 
 

@@ -13,7 +13,7 @@ import numpy as np
 from pilepick.assets.catalog import default_assets_dir
 from pilepick.core.checks import check_bool, check_threshold
 from pilepick.core.classes import class_mismatches, describe_classes
-from pilepick.errors import CatalogMismatchError, InvalidArgumentError
+from pilepick.core.errors import CatalogMismatchError, InvalidArgumentError
 from pilepick.perception.base import Perceived, Perception, perceived_from_masks
 
 if TYPE_CHECKING:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.perception.base import Perceived, Perception, perceived_from_masks
 
 

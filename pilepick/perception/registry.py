@@ -12,7 +12,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 from pilepick.core.checks import check_bool, check_finite, check_positive_int, check_threshold
-from pilepick.errors import InvalidArgumentError, UnknownNameError
+from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
 from pilepick.perception.learned import LearnedPerception, check_weights_classes, default_weights_path
 from pilepick.perception.oracle import OraclePerception

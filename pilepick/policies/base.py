@@ -10,7 +10,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from pilepick.errors import InvalidArgumentError, UnknownNameError
+from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perceived
 from pilepick.policies.filters import authors_filter
 from pilepick.core.image_size import at_width

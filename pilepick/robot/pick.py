@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from pilepick.core.image_size import at_width
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.robot.motion import go_home, move_linear
 from pilepick.robot.robots import FloatingRobot, SuctionRobot
 from pilepick.sim.camera import CameraModel

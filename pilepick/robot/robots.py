@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from pilepick.assets.robot import ArmConfig, FloatingCupConfig
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.robot.ik import ArmIK
 from pilepick.sim.scene import Scene
 

@@ -19,7 +19,7 @@ import torchvision
 from torch import nn
 from torchvision.models.resnet import BasicBlock, Bottleneck
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.segment.roi_layers import use_roi_layers
 
 __all__ = ["ResNetParts", "build_resnet_parts", "count_parameters", "group_count", "norm_layer_factory"]

@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 from pilepick.core.checks import check_finite, check_positive_int  # check_positive_int also importable from here
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 
 __all__ = ["BACKBONES", "DEPTH_MEAN_M", "DEPTH_STD_M", "INPUTS", "LOSS_SETTINGS", "NORMS", "SAMPLING_SETTINGS",
            "SCALE_SETTINGS", "TEST_SETTINGS", "VARIANTS", "WIDTH_SETTINGS", "SegmenterConfig"]

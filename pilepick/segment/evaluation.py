@@ -22,7 +22,7 @@ import torch
 from tqdm import tqdm
 
 from pilepick.data.dataset import PileDataset
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.segment.metrics import (
     Background,
     EvaluationResult,

@@ -17,7 +17,7 @@ import torch.nn.functional as F
 from torch import Tensor
 from torchvision.ops import roi_align
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 
 __all__ = [
     "BACKGROUND",

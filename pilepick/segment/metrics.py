@@ -65,7 +65,7 @@ from pycocotools.cocoeval import COCOeval
 
 from pilepick.core.instance import Instance
 from pilepick.data.coco import AnnotationSet, InstanceRecord
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 
 __all__ = [
     "AUTHORS_EMPTY_IOU",

@@ -32,7 +32,7 @@ from torchvision.models.detection.anchor_utils import AnchorGenerator
 from torchvision.models.detection.transform import GeneralizedRCNNTransform, resize_boxes
 
 from pilepick.data.dataset import image_to_tensor, rgbd_to_tensor
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.segment.backbone import build_resnet_parts
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.heads import OcclusionRoIHeads, returned_detections

@@ -19,7 +19,7 @@ import warnings
 
 import torch
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 
 __all__ = ["PRECISIONS", "SlowPrecisionWarning", "autocast", "bf16_supported", "check_precision",
            "default_precision"]

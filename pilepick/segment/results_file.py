@@ -34,7 +34,7 @@ from typing import Any
 from pilepick.core.io import atomic_write_bytes
 from pilepick.data.coco import decode_rle, encode_rle
 from pilepick.data.dataset import PileDataset
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.segment.evaluation import ImagePredictions
 from pilepick.segment.metrics import OcclusionInstance, instances_from_records
 

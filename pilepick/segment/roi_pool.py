@@ -20,7 +20,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 
 __all__ = ["axis_weights", "roi_align_separable"]
 

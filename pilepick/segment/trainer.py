@@ -39,7 +39,7 @@ from tqdm import tqdm
 from pilepick.core.io import atomic_write_bytes
 from pilepick.data.coco import Category
 from pilepick.data.dataset import PileDataset, Target, hflip, jitter_color, keep_seen
-from pilepick.errors import CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import CorruptFileError, InvalidArgumentError
 from pilepick.core.checks import check_positive_int, check_threshold
 from pilepick.segment.config import (LOSS_SETTINGS, SAMPLING_SETTINGS, SCALE_SETTINGS, TEST_SETTINGS, WIDTH_SETTINGS,
                                      SegmenterConfig)

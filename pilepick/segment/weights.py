@@ -34,7 +34,7 @@ import torch
 
 from pilepick.core.classes import class_fingerprint, normalise_classes
 from pilepick.core.io import atomic_write_bytes
-from pilepick.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.factory import SEGMENTER_TYPES, segmenter_class
 from pilepick.segment.model import OcclusionMaskRCNN

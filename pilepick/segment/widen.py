@@ -26,7 +26,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.segment.backbone import group_count
 from pilepick.segment.masks import NUM_MASK_CLASSES
 from pilepick.segment.model import OcclusionMaskRCNN

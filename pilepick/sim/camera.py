@@ -13,7 +13,7 @@ import cv2
 import mujoco
 import numpy as np
 
-from pilepick.errors import InvalidArgumentError, UnknownNameError
+from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 
 # MuJoCo camera axes -> OpenCV camera axes (flip y and z).
 _MJ_TO_CV = np.diag([1.0, -1.0, -1.0])

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from pilepick.core.checks import as_binary_mask, check_threshold  # check_threshold: also importable from here
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 
 __all__ = [
     "DEFAULT_INTER_THRESHOLD",

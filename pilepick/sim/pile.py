@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 
 from pilepick.assets import Catalog, ObjectModel, ObjectsSource, load_objects
-from pilepick.errors import InvalidArgumentError, PileGenerationError, UnknownNameError
+from pilepick.core.errors import InvalidArgumentError, PileGenerationError, UnknownNameError
 from pilepick.sim.layout import WorkspaceLayout
 from pilepick.sim.scene import PhysicsConfig, RobotConfig, Scene, build_scene
 

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 
 from pilepick.core.image_size import DEFAULT_SIZE
-from pilepick.errors import InvalidArgumentError, RenderContextError
+from pilepick.core.errors import InvalidArgumentError, RenderContextError
 from pilepick.sim.camera import CameraModel
 from pilepick.sim.scene import OBJECT_VISUAL_GROUP, SOLO_GROUP, Scene
 

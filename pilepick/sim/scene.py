@@ -22,7 +22,7 @@ import numpy as np
 
 from pilepick.assets import ObjectModel
 from pilepick.assets.robot import ArmConfig, FloatingCupConfig, add_arm, add_floating_cup
-from pilepick.errors import InvalidArgumentError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.sim.layout import CameraLayout, Container, WorkspaceLayout
 
 WORKSPACE_GROUP = 0
