@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 from torch import nn
 
 from pilepick.segment.backbone import build_resnet_parts
+from pilepick.segment.precision import bf16_supported
 from pilepick.segment.roi_layers import RoIConv2d, RoIGroupNorm, _patch_weight_grad, use_roi_layers
 
 CL = torch.channels_last
@@ -52,8 +54,26 @@ def test_conv_under_bf16_autocast_matches_the_stock_layer() -> None:
     torch.testing.assert_close(y1, y0, rtol=0, atol=0)          # the same oneDNN forward
     assert (gx1 - gx0).abs().max() <= 1e-3 * gx0.abs().max()   # and its input gradient
     assert gw1.dtype == torch.float32                            # into the float32 parameter
-    assert (gw1 - gw0).abs().max() <= 1e-2 * gw0.abs().max()    # bf16 rounding of a 1960-term sum
+    exact = _exact_weight_grad(x, grad, gw1.shape)
+    assert (gw1 - exact).abs().max() <= 1e-2 * exact.abs().max()  # bf16 rounding of a 1960-term sum
     assert not torch.equal(gw1, gw0)                             # the other path did run
+
+
+def _exact_weight_grad(x: torch.Tensor, grad: torch.Tensor, shape: torch.Size) -> torch.Tensor:
+    """The 3x3 convolution's weight gradient in float64 from the bf16-rounded input and output gradient."""
+    x64, g64 = (t.to(torch.bfloat16).double() for t in (x, grad))
+    return torch.nn.grad.conv2d_weight(x64, tuple(shape), g64, padding=1).float()
+
+
+@pytest.mark.skipif(not bf16_supported("cpu"), reason="needs native bf16 (AVX-512 bf16 or AMX): the stock layer's "
+                    "emulated bf16 weight gradient is itself off by about 1.6 % of its largest entry on an AVX2 CPU")
+def test_conv_weight_grad_under_bf16_matches_the_native_stock_layer() -> None:
+    gen = torch.Generator().manual_seed(1)
+    stock, fast = _pair_conv(64, 32)
+    x, grad = _rois(gen, 40, 64), _rois(gen, 40, 32)
+    _, _, (gw0,) = _forward_backward(stock, x, grad, bf16=True)
+    _, _, (gw1,) = _forward_backward(fast, x, grad, bf16=True)
+    assert (gw1 - gw0).abs().max() <= 1e-2 * gw0.abs().max()
 
 
 def test_conv_outside_its_case_is_the_stock_layer_bit_for_bit() -> None:
