@@ -5,7 +5,7 @@ import pytest
 from pilepick.bench.episode import BenchConfig, EpisodeFailure, EpisodeTask, EpisodeWorker, run_episode
 from pilepick.bench.report import GifRecorder
 from pilepick.env.pilepick_env import PilePickEnv
-from pilepick.perception import OraclePerception
+from pilepick.perception.oracle import OraclePerception
 from pilepick.policies import make_policy
 
 CONFIG = BenchConfig(episodes=1, policies=("occlusion",), robot="floating", num_objects=5, seed=2, workers=1)

@@ -11,7 +11,7 @@ from gymnasium.utils.env_checker import check_env
 import pilepick  # noqa: F401  (registers PilePick-v0)
 from pilepick.env import EnvConfig, PilePickEnv
 from pilepick.core.errors import InvalidArgumentError, UnknownNameError
-from pilepick.perception import OraclePerception
+from pilepick.perception.oracle import OraclePerception
 from pilepick.policies import POLICIES, make_policy
 
 FAST = dict(robot="floating", num_objects=6)

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from pilepick.core.errors import AssetFileError, InvalidArgumentError, UnknownNameError
-from pilepick.perception import OraclePerception, Perception
-from pilepick.perception.base import perceived_from_masks
+from pilepick.perception.base import Perception, perceived_from_masks
+from pilepick.perception.oracle import OraclePerception
 from pilepick.perception.learned import TARGET_SCORE_THRESHOLD
 from pilepick.perception.registry import (PERCEPTIONS, PerceptionEntry, check_perception, make_perception,
                                           register_perception)

@@ -1,9 +1,11 @@
-"""Perception: what a policy knows of the pile, from ground truth (oracle) or from a model."""
+"""Perception: what a policy knows of the pile, from ground truth (oracle) or from a model.
 
-from pilepick.perception.base import Perceived, PerceivedInstance, Perception, perceived_from_masks
-from pilepick.perception.learned import LearnedPerception
-from pilepick.perception.oracle import OraclePerception
-from pilepick.perception.registry import PERCEPTIONS, check_perception, make_perception
+Each name has one home; import it from there:
 
-__all__ = ["Perceived", "PerceivedInstance", "Perception", "perceived_from_masks", "LearnedPerception",
-           "OraclePerception", "PERCEPTIONS", "check_perception", "make_perception"]
+* :mod:`pilepick.perception.base`: :class:`Perception` (the interface), :class:`Perceived` (the
+  instances of one observation with their occlusion status), :func:`perceived_from_masks`.
+* :mod:`pilepick.perception.oracle`: :class:`OraclePerception` (the exact ground truth).
+* :mod:`pilepick.perception.learned`: :class:`LearnedPerception` (a trained segmenter).
+* :mod:`pilepick.perception.registry`: perceptions by spec string (``make_perception``,
+  ``register_perception``, the ``pilepick.perceptions`` entry-point group).
+"""

@@ -15,15 +15,12 @@ from pilepick.core.errors import InvalidArgumentError
 from pilepick.sim.occlusion import DEFAULT_INTER_THRESHOLD, DEFAULT_OCCLUDED_THRESHOLD, OcclusionStatus, occlusion_status
 
 
-#: One object as perceived: the project's one instance type (class id, visible and occluded
-#: ``(H, W) bool`` masks, score in [0, 1], 1 for ground truth). Build it as
-#: ``PerceivedInstance(class_id, visible, occluded, score)``.
-PerceivedInstance = Instance
-
-
 @dataclass(frozen=True)
 class Perceived:
     """All instances of one observation and their occlusion status (indices agree).
+
+    Each instance is the project's one instance type, :class:`~pilepick.core.instance.Instance`
+    (class id, visible and occluded ``(H, W) bool`` masks, score in [0, 1], 1 for ground truth).
 
     ``exact`` is True for masks that are the ground truth (an oracle) and False for masks a model
     predicted, whose occluded parts run small and which may spill onto a neighbour (policies read
