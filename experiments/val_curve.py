@@ -1,6 +1,6 @@
 """Validation mPQ against iteration for a chain of training runs (the model card's plot).
 
-    python benchmarks/val_curve.py assets/weights/training_runs.json --out assets/weights/val_mpq.png
+    python experiments/val_curve.py assets/weights/training_runs.json --out assets/weights/val_mpq.png
 
 The JSON file lists the runs in order, each ``{"name": ..., "command": ..., "val": [[iter, mpq], ...]}``
 (iterations of that run) or ``{"name": ..., "history": "OUT/history.json"}`` (read from the run's
