@@ -20,7 +20,7 @@ from dataclasses import fields, replace
 
 import pilepick  # noqa: F401  (headless default)
 from pilepick.bench.episode import BenchConfig, EpisodeRow
-from pilepick.bench.runner import run_benchmark
+from pilepick.bench.benchmark import run_benchmark
 from pilepick.core.errors import InvalidArgumentError
 from pilepick.robot.pick import PickConfig
 

@@ -16,7 +16,8 @@ import time
 
 import pilepick  # noqa: F401  (MUJOCO_GL)
 from pilepick.bench.report import summarise
-from pilepick.bench.runner import BenchConfig, run_benchmark
+from pilepick.bench.benchmark import run_benchmark
+from pilepick.bench.episode import BenchConfig
 
 
 def _timed(config: BenchConfig, backend: str) -> tuple[float, list]:

@@ -5,7 +5,8 @@ import json
 import pytest
 
 from pilepick.bench.report import mean_interval, summarise, wilson_interval, write_report
-from pilepick.bench.runner import BenchConfig, run_benchmark
+from pilepick.bench.benchmark import run_benchmark
+from pilepick.bench.episode import BenchConfig
 from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 
 
@@ -83,7 +84,8 @@ def _check_rates_and_order(rows) -> None:
 
 
 PARALLEL_SCRIPT = """
-from pilepick.bench.runner import BenchConfig, run_benchmark
+from pilepick.bench.benchmark import run_benchmark
+from pilepick.bench.episode import BenchConfig
 if __name__ == "__main__":
     config = BenchConfig(episodes=2, policies=("occlusion",), robot="floating", num_objects=6, workers=1)
     # Worker processes first: this process must not hold an OpenGL context when they start.
@@ -153,7 +155,7 @@ class _FailingBackend:
 
 def test_many_failed_episodes_are_counted_not_each_repeated():
     from pilepick.bench.episode import episode_tasks
-    from pilepick.bench.runner import FAILURES_NAMED, run_tasks
+    from pilepick.bench.benchmark import FAILURES_NAMED, run_tasks
     from pilepick.core.errors import EpisodeFailedError
 
     tasks = episode_tasks(BenchConfig(episodes=30, policies=("greedy",), seed=100))

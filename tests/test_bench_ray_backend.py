@@ -8,7 +8,8 @@ ray = pytest.importorskip("ray")
 
 from pilepick.bench.report import summarise  # noqa: E402
 from pilepick.bench.ray_backend import RayBackend  # noqa: E402
-from pilepick.bench.runner import BenchConfig, run_benchmark  # noqa: E402
+from pilepick.bench.benchmark import run_benchmark  # noqa: E402
+from pilepick.bench.episode import BenchConfig  # noqa: E402
 
 
 

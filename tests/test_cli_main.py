@@ -66,7 +66,7 @@ def test_bench_find_target_flag_defaults_to_the_perceptions_choice():
 
 def _bench_config(monkeypatch, *args: str):
     """The BenchConfig ``pilepick bench ARGS`` builds, caught before any episode runs."""
-    from pilepick.bench import runner
+    from pilepick.bench import benchmark
     from pilepick.cli import build_parser
 
     seen = {}
@@ -75,7 +75,7 @@ def _bench_config(monkeypatch, *args: str):
         seen["config"] = config
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(runner, "run_benchmark", fake_run)
+    monkeypatch.setattr(benchmark, "run_benchmark", fake_run)
     with pytest.raises(KeyboardInterrupt):
         cli.bench.run(build_parser().parse_args(["bench", *args, "--no-gifs"]))
     return seen["config"]
@@ -107,7 +107,7 @@ def test_bench_and_eval_take_an_occluded_bias_that_reaches_the_perception(monkey
     assert parse(["eval", "--weights", "w.pt", "--data", "d", "--occluded-bias", "0.5"]).occluded_bias == 0.5
     config = _bench_config(monkeypatch, "--perception", "relook", "--occluded-bias", "0.5")
     assert config.perception_options()["occluded_bias"] == 0.5
-    from pilepick.bench.runner import BenchConfig
+    from pilepick.bench.episode import BenchConfig
     from pilepick.core.errors import InvalidArgumentError
 
     with pytest.raises(InvalidArgumentError, match="occluded_bias"):

@@ -24,7 +24,7 @@ import numpy as np
 from pilepick.bench.backends import make_backend
 from pilepick.bench.episode import BenchConfig, EpisodeRow, EpisodeTask, episode_tasks
 from pilepick.bench.report import summarise
-from pilepick.bench.runner import run_tasks
+from pilepick.bench.benchmark import run_tasks
 from pilepick.core.io import atomic_write_bytes
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 

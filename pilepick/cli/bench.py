@@ -72,7 +72,8 @@ def add_backend_options(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from pilepick.bench.report import markdown_table, write_report
-    from pilepick.bench.runner import BenchConfig, run_benchmark
+    from pilepick.bench.benchmark import run_benchmark
+    from pilepick.bench.episode import BenchConfig
     from pilepick.policies import split_policy_list
 
     config = BenchConfig(episodes=args.episodes, policies=split_policy_list(args.policies),

@@ -1,14 +1,11 @@
-"""Run picking policies on the same seeded piles, on a backend: this machine's cores (``local``,
-worker processes) or a Ray cluster (``ray``); see :mod:`pilepick.bench.backends`.
+"""Run a benchmark: every episode of a :class:`~pilepick.bench.episode.BenchConfig` on a backend
+(this machine's cores, ``local``, or a Ray cluster, ``ray``; see :mod:`pilepick.bench.backends`),
+with a progress bar, the episodes that failed twice collected and reported together.
 
 Episode ``i`` of every policy resets the environment with seed ``seed + i``, so all policies
 face the same piles and targets, and every backend gives the same rows (all but the timings).
 Local workers are started with "spawn"; start them before the calling process renders anything
 (a process holding an OpenGL context can hang its children on start).
-
-``BenchConfig``, ``EpisodeRow`` and ``run_episode`` live in :mod:`pilepick.bench.episode`,
-``make_perception`` and ``PERCEPTIONS`` in :mod:`pilepick.perception.registry`; the names here
-are aliases.
 """
 
 from __future__ import annotations
@@ -18,13 +15,10 @@ from collections.abc import Callable
 from tqdm import tqdm
 
 from pilepick.bench.backends import Backend, make_backend
-from pilepick.bench.episode import (BenchConfig, EpisodeFailure, EpisodeRow, EpisodeTask, episode_tasks,
-                                    run_episode)
+from pilepick.bench.episode import BenchConfig, EpisodeFailure, EpisodeRow, EpisodeTask, episode_tasks
 from pilepick.core.errors import EpisodeFailedError
-from pilepick.perception.registry import PERCEPTIONS, make_perception
 
-__all__ = ["PERCEPTIONS", "BenchConfig", "EpisodeRow", "make_perception", "run_benchmark", "run_episode",
-           "run_tasks"]
+__all__ = ["FAILURES_NAMED", "run_benchmark", "run_tasks"]
 
 
 def run_tasks(tasks: list[EpisodeTask], backend: Backend, progress: bool = True,
