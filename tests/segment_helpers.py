@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from pilepick.segment.config import SegmenterConfig
-from pilepick.segment.metrics import OcclusionInstance
+from pilepick.core.instance import Instance
 from pilepick.segment.model import image_to_tensor, target_from_masks
 
 H, W = 64, 64
@@ -39,8 +39,8 @@ class Scene:
     def target(self) -> dict[str, torch.Tensor]:
         return target_from_masks(self.class_ids, self.visible, self.occluded)
 
-    def gt(self) -> list[OcclusionInstance]:
-        return [OcclusionInstance(int(c), v, o)
+    def gt(self) -> list[Instance]:
+        return [Instance(int(c), v, o)
                 for c, v, o in zip(self.class_ids, self.visible, self.occluded)]
 
 

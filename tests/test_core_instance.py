@@ -7,7 +7,6 @@ import pytest
 
 from pilepick.core.instance import Instance
 from pilepick.core.errors import InvalidArgumentError
-from pilepick.segment.metrics import OcclusionInstance
 
 
 def _masks() -> tuple[np.ndarray, np.ndarray]:
@@ -26,7 +25,6 @@ def test_amodal_and_ratio_are_derived() -> None:
     assert np.array_equal(inst.amodal, visible | occluded)
     assert inst.occlusion_ratio == pytest.approx(0.5)
     assert Instance(1, np.zeros((2, 2), bool), np.zeros((2, 2), bool)).occlusion_ratio == 0.0
-    assert OcclusionInstance is Instance
 
 
 @pytest.mark.parametrize(

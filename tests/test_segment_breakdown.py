@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from pilepick.segment.breakdown import VISIBLE_BINS, detection_breakdown
-from pilepick.segment.metrics import OcclusionInstance
+from pilepick.core.instance import Instance
 
 H, W = 20, 20
 
 
 def _obj(class_id: int, col0: int, visible_rows: int, score: float = 1.0,
-         occluded_rows: int | None = None) -> OcclusionInstance:
+         occluded_rows: int | None = None) -> Instance:
     """A 10-row x 4-column object at columns ``col0 .. col0 + 3``: the top ``visible_rows``
     rows visible, the next ``occluded_rows`` (default: the rest) occluded."""
     vis = np.zeros((H, W), bool)
@@ -22,7 +22,7 @@ def _obj(class_id: int, col0: int, visible_rows: int, score: float = 1.0,
     vis[0:visible_rows, col0:col0 + 4] = True
     end = 10 if occluded_rows is None else visible_rows + occluded_rows
     occ[visible_rows:end, col0:col0 + 4] = True
-    return OcclusionInstance(class_id, vis, occ, score)
+    return Instance(class_id, vis, occ, score)
 
 
 def test_recall_by_visible_fraction_by_hand() -> None:
@@ -73,14 +73,15 @@ def test_unmatched_or_wrong_class_predictions_do_not_count() -> None:
     assert result.recall_by_visible[1].detected == 0 and result.occluded_ratio_count == 0
 
 
-def test_wholly_hidden_objects_are_counted_apart_and_never_matched_on_visible_masks() -> None:
+def test_wholly_hidden_objects_are_counted_apart_in_no_bin() -> None:
     gt = [_obj(1, 0, 0), _obj(1, 4, 1), _obj(2, 8, 0)]  # two with no visible pixel, one 10 % visible
     pred = [_obj(1, 0, 0, 0.9), _obj(1, 4, 1, 0.8), _obj(2, 8, 0, 0.7)]  # every one exactly
-    paper = detection_breakdown([(gt, pred)])
-    assert (paper.recall_by_visible[0].num_gt, paper.recall_by_visible[0].detected) == (3, 1)
-    assert (paper.hidden_gt, paper.hidden_detected) == (2, 0)
-    assert "holds 2 wholly hidden, 0 of them detected; recall over the 1 with a visible pixel: 100.0 %" in paper.table()
-    assert paper.to_dict()["wholly_hidden"] == {"num_gt": 2, "detected": 0}
-    authors = detection_breakdown([(gt, pred)], variant="authors")  # amodal matching finds them
-    assert (authors.hidden_gt, authors.hidden_detected) == (2, 2) and authors.recall_by_visible[0].detected == 3
+    for variant in ("paper", "authors"):
+        result = detection_breakdown([(gt, pred)], variant=variant)
+        assert (result.recall_by_visible[0].num_gt, result.recall_by_visible[0].detected) == (1, 1)
+        assert (result.hidden_gt, result.hidden_detected) == (2, 2)
+        assert "wholly hidden (ignored by the metric): 2 of 2 with a prediction on them" in result.table()
+        assert result.to_dict()["wholly_hidden"] == {"num_gt": 2, "detected": 2}
+    missed = detection_breakdown([(gt, pred[1:2])])
+    assert (missed.hidden_gt, missed.hidden_detected) == (2, 0)
     assert "wholly hidden" not in detection_breakdown([(gt[1:2], pred[1:2])]).table()

@@ -9,16 +9,9 @@ import pytest
 
 from pilepick.data.coco import AnnotationSet, Category, ImageRecord, InstanceRecord
 from pilepick.core.errors import InvalidArgumentError
-from pilepick.perception.base import PerceivedInstance
-from pilepick.segment.metrics import (
-    OcclusionInstance,
-    OcclusionSegmentationEvaluator,
-    evaluate,
-    evaluate_annotations,
-    instances_from_records,
-    mask_class_iou,
-    match_instances,
-)
+from pilepick.core.instance import Instance
+from pilepick.segment.matching import mask_class_iou, match_instances
+from pilepick.segment.metrics import OcclusionSegmentationEvaluator, evaluate, evaluate_annotations, instances_from_records
 
 H, W = 10, 10
 
@@ -30,16 +23,16 @@ def _mask(rows: slice, cols: slice) -> np.ndarray:
 
 
 def _inst(class_id: int, vis: np.ndarray, occ: np.ndarray | None = None, score: float = 1.0
-          ) -> OcclusionInstance:
-    return OcclusionInstance(class_id, vis, np.zeros((H, W), bool) if occ is None else occ, score)
+          ) -> Instance:
+    return Instance(class_id, vis, np.zeros((H, W), bool) if occ is None else occ, score)
 
 
-def _gt_half_occluded(class_id: int = 1) -> OcclusionInstance:
+def _gt_half_occluded(class_id: int = 1) -> Instance:
     """8x8 object at the top left: rows 0-3 visible (32 px), rows 4-7 occluded (32 px)."""
     return _inst(class_id, _mask(slice(0, 4), slice(0, 8)), _mask(slice(4, 8), slice(0, 8)))
 
 
-def _scene() -> tuple[list[OcclusionInstance], list[OcclusionInstance]]:
+def _scene() -> tuple[list[Instance], list[Instance]]:
     gt = [_gt_half_occluded(1), _inst(2, _mask(slice(8, 10), slice(0, 10)))]
     pred = [_inst(c.class_id, c.visible, c.occluded, 0.9) for c in gt]
     return gt, pred
@@ -183,7 +176,7 @@ def test_converters_from_records_and_perceived() -> None:
     assert np.array_equal(inst.occluded, gt.occluded) and inst.score == 0.7
     (gt_inst,) = instances_from_records([InstanceRecord.from_amodal(1, gt.amodal, gt.visible)])
     assert gt_inst.score == 1.0
-    perceived = PerceivedInstance(1, gt.visible, gt.occluded, 0.4)
+    perceived = Instance(1, gt.visible, gt.occluded, 0.4)
     mixed = [record, perceived, gt]  # one instance type: no conversion
     assert [i.score for i in mixed] == [0.7, 0.4, 1.0]
     assert evaluate([([record], [perceived])]).overall.mpq == 1.0
@@ -215,17 +208,17 @@ def test_mask_class_iou() -> None:
 def test_invalid_inputs() -> None:
     vis = _mask(slice(0, 2), slice(0, 2))
     with pytest.raises(InvalidArgumentError, match="both visible and occluded"):
-        OcclusionInstance(1, vis, vis)
+        Instance(1, vis, vis)
     with pytest.raises(InvalidArgumentError, match="class_id"):
-        OcclusionInstance(0, vis, ~vis)
+        Instance(0, vis, ~vis)
     with pytest.raises(InvalidArgumentError, match="one shape"):
-        match_instances([_inst(1, vis)], [OcclusionInstance(1, np.ones((3, 3), bool),
+        match_instances([_inst(1, vis)], [Instance(1, np.ones((3, 3), bool),
                                                             np.zeros((3, 3), bool))])
     with pytest.raises(InvalidArgumentError, match="variant"):
         evaluate([], variant="coco")  # type: ignore[arg-type]
     with pytest.raises(InvalidArgumentError, match="iou_threshold"):
         OcclusionSegmentationEvaluator(iou_threshold=0.0)
-    with pytest.raises(InvalidArgumentError, match="expected an OcclusionInstance"):
+    with pytest.raises(InvalidArgumentError, match="expected an Instance"):
         match_instances([object()], [])  # type: ignore[list-item]
     ev = OcclusionSegmentationEvaluator()
     ev.add([], [], group="a")
@@ -236,7 +229,7 @@ def test_invalid_inputs() -> None:
 # --- the authors' variant, exactly as their evaluation code --------------------------------------
 
 
-def _authors(gt: list[OcclusionInstance], pred: list[OcclusionInstance]):
+def _authors(gt: list[Instance], pred: list[Instance]):
     return evaluate([(gt, pred)], variant="authors", compute_ap=False).overall
 
 

@@ -9,14 +9,9 @@ import pytest
 
 from pilepick.data.coco import AnnotationSet, Category, ImageRecord, InstanceRecord
 from pilepick.core.errors import InvalidArgumentError
-from pilepick.segment.metrics import (
-    OcclusionInstance,
-    OcclusionSegmentationEvaluator,
-    evaluate,
-    evaluate_annotations,
-    mask_class_iou,
-    match_instances,
-)
+from pilepick.core.instance import Instance
+from pilepick.segment.matching import mask_class_iou, match_instances
+from pilepick.segment.metrics import OcclusionSegmentationEvaluator, evaluate, evaluate_annotations
 
 H, W = 20, 20
 
@@ -28,8 +23,8 @@ def _mask(rows: slice, cols: slice) -> np.ndarray:
 
 
 def _inst(class_id: int, vis: np.ndarray, occ: np.ndarray | None = None, score: float | None = 1.0
-          ) -> OcclusionInstance:
-    return OcclusionInstance(class_id, vis, np.zeros((H, W), bool) if occ is None else occ, score)
+          ) -> Instance:
+    return Instance(class_id, vis, np.zeros((H, W), bool) if occ is None else occ, score)
 
 
 # --- COCO mask AP and VOC AP50, by hand ---------------------------------------------------------
@@ -40,7 +35,7 @@ _G1 = _mask(slice(0, 10), slice(0, 10))
 _G2 = _mask(slice(12, 16), slice(0, 5))
 
 
-def _three_class_image() -> tuple[list[OcclusionInstance], list[OcclusionInstance]]:
+def _three_class_image() -> tuple[list[Instance], list[Instance]]:
     """Class 1: a false positive (score 0.9) ranked above a detection of IoU 72 / 100 = 0.72
     (score 0.8). Class 2: an exact detection. Class 3: one false positive and no GT."""
     gt = [_inst(1, _G1), _inst(2, _G2)]
@@ -145,13 +140,13 @@ def test_no_detections_give_every_class_with_gt_ap_zero() -> None:
 # --- the evaluator's groups ----------------------------------------------------------------------
 
 
-def _exact() -> tuple[list[OcclusionInstance], list[OcclusionInstance]]:
+def _exact() -> tuple[list[Instance], list[Instance]]:
     """An exact TP of class 1 away from the corner: every IoU 1 (SQ 1)."""
     vis, occ = _mask(slice(2, 6), slice(2, 6)), _mask(slice(6, 8), slice(2, 6))
     return [_inst(1, vis, occ)], [_inst(1, vis, occ, score=0.9)]
 
 
-def _half_occluded_tp_and_a_stray() -> tuple[list[OcclusionInstance], list[OcclusionInstance]]:
+def _half_occluded_tp_and_a_stray() -> tuple[list[Instance], list[Instance]]:
     """Class 1: visible exact, occluded IoU 50 / 100, background IoU 0 (union box rows 0-9 x
     cols 0-19: the GT has none, the prediction 50 px): SQ (0 + 1 + 0.5) / 3 = 0.5. Class 2: one FP."""
     gt = [_inst(1, _mask(slice(0, 10), slice(0, 10)), _mask(slice(0, 10), slice(10, 20)))]
@@ -303,17 +298,37 @@ def test_evaluate_needs_pairs_or_triples() -> None:
 # --- matching details and argument checks --------------------------------------------------------
 
 
-def test_empty_visible_masks_never_match_on_visible_but_do_on_amodal() -> None:
-    """A fully occluded object: the paper matches on visible masks, whose IoU is 0 when both are
-    empty (never a match); the authors match on amodal ones (IoU 1)."""
+def test_a_wholly_hidden_gt_is_ignored_and_so_is_a_prediction_on_it() -> None:
+    """A fully occluded object: the paper's visible masks never match it (IoU 0 when both are
+    empty), the authors' amodal ones do (IoU 1); either way it is neither a TP nor an FN, and the
+    prediction on it is no FP."""
     occ = _mask(slice(0, 4), slice(0, 4))
     gt = [_inst(1, np.zeros((H, W), bool), occ)]
     pred = [_inst(1, np.zeros((H, W), bool), occ, score=0.9)]
-    paper = match_instances(gt, pred)
-    assert paper.matches == () and paper.false_positives == (0,) and paper.false_negatives == (0,)
-    (m,) = match_instances(gt, pred, variant="authors").matches
-    assert m.match_iou == 1.0 and m.iou_occluded == 1.0 and m.iou_visible == 0.5  # authors' empty IoU
-    assert m.sq == pytest.approx(0.75)
+    for variant in ("paper", "authors"):
+        matching = match_instances(gt, pred, variant=variant)
+        assert matching.matches == () and matching.false_positives == () and matching.false_negatives == ()
+        assert matching.ignored_predictions == (0,) and matching.hidden_gt == (0,)
+        (m,) = matching.hidden_matches
+        assert m.match_iou == 1.0 and m.iou_occluded == 1.0
+        result = evaluate([(gt, pred)], variant=variant).overall
+        assert result.num_classes == 0 and result.map == 0.0 and result.voc_ap50_amodal == 0.0
+    assert match_instances(gt, pred, variant="authors").hidden_matches[0].sq == pytest.approx(0.75)  # empty IoU 0.5
+    elsewhere = [_inst(1, np.zeros((H, W), bool), _mask(slice(10, 14), slice(10, 14)), score=0.9)]
+    assert match_instances(gt, elsewhere).false_positives == (0,)  # not on it: a false positive
+
+
+def test_a_prediction_on_a_wholly_hidden_gt_costs_no_ap() -> None:
+    """Beside a visible object found exactly, a second detection on the hidden one leaves both
+    APs at 1 (it would be a false positive above the true one's score otherwise)."""
+    seen, occ = _mask(slice(10, 14), slice(10, 14)), _mask(slice(0, 4), slice(0, 4))
+    none = np.zeros((H, W), bool)
+    gt = [_inst(1, seen, none), _inst(1, none, occ)]
+    pred = [_inst(1, seen, none, score=0.5), _inst(1, occ, none, score=0.9)]  # the hidden one, called visible
+    for variant, mpq in (("paper", 1.0), ("authors", 0.75)):  # the authors' empty occluded IoU is 0.5
+        result = evaluate([(gt, pred)], variant=variant).overall
+        assert (result.mpq, result.map, result.voc_ap50_amodal) == pytest.approx((mpq, 1.0, 1.0))
+        assert result.classes[0].tp == 1 and result.classes[0].fp == 0 and result.classes[0].fn == 0
 
 
 def test_mask_class_iou_by_hand() -> None:
@@ -349,10 +364,10 @@ def test_variant_background_and_instance_checks_name_the_bad_value() -> None:
     with pytest.raises(InvalidArgumentError, match=r"^pred instance 1 has no score; expected a finite number$"):
         match_instances([], [_inst(1, vis, score=0.5), _inst(1, vis, score=None)])
     assert len(match_instances([_inst(1, vis, score=None)], [_inst(1, vis)]).matches) == 1  # GT needs none
-    with pytest.raises(InvalidArgumentError, match=r"^pred instance 0 is a dict; expected an OcclusionInstance"):
+    with pytest.raises(InvalidArgumentError, match=r"^pred instance 0 is a dict; expected an Instance"):
         match_instances([], [{}])  # type: ignore[list-item]
     with pytest.raises(InvalidArgumentError, match=r"one shape, got \[\(3, 3\), \(20, 20\)\]"):
-        match_instances([_inst(1, vis)], [OcclusionInstance(1, np.ones((3, 3), bool), np.zeros((3, 3), bool), 0.5)])
+        match_instances([_inst(1, vis)], [Instance(1, np.ones((3, 3), bool), np.zeros((3, 3), bool), 0.5)])
 
 
 def test_table_truncates_names_and_prints_ap_in_percent() -> None:
@@ -406,8 +421,8 @@ def test_per_class_ap_counts_large_objects() -> None:
     class as for the mean (all areas count)."""
     vis = np.zeros((40, 40), bool)
     vis[2:38, 2:38] = True
-    gt = [OcclusionInstance(1, vis, np.zeros_like(vis), 1.0)]
-    s = evaluate([(gt, [OcclusionInstance(1, vis, np.zeros_like(vis), 0.9)])]).overall
+    gt = [Instance(1, vis, np.zeros_like(vis), 1.0)]
+    s = evaluate([(gt, [Instance(1, vis, np.zeros_like(vis), 0.9)])]).overall
     assert s.map == pytest.approx(1.0) and s.classes[0].ap == pytest.approx(1.0)
 
 
@@ -428,7 +443,7 @@ def test_annotation_images_without_groups_are_all_evaluated() -> None:
 
 def test_the_evaluator_names_a_bad_gt_or_prediction() -> None:
     ev = OcclusionSegmentationEvaluator()
-    expected = "{} instance 0 is a object; expected an OcclusionInstance (pilepick.core.instance.Instance)"
+    expected = "{} instance 0 is a object; expected an Instance (pilepick.core.instance.Instance)"
     with pytest.raises(InvalidArgumentError) as info:
         ev.add([object()], [])
     assert str(info.value) == expected.format("gt")

@@ -7,7 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pilepick.segment.metrics import OcclusionInstance, evaluate, match_instances
+from pilepick.core.instance import Instance
+from pilepick.segment.matching import match_instances
+from pilepick.segment.metrics import evaluate
 
 H, W = 20, 20
 
@@ -18,8 +20,8 @@ def _mask(rows: slice, cols: slice) -> np.ndarray:
     return m
 
 
-def _inst(class_id: int, vis: np.ndarray, occ: np.ndarray | None = None, score: float = 1.0) -> OcclusionInstance:
-    return OcclusionInstance(class_id, vis, np.zeros((H, W), bool) if occ is None else occ, score)
+def _inst(class_id: int, vis: np.ndarray, occ: np.ndarray | None = None, score: float = 1.0) -> Instance:
+    return Instance(class_id, vis, np.zeros((H, W), bool) if occ is None else occ, score)
 
 
 def _paper(images):

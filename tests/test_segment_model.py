@@ -18,7 +18,8 @@ from pilepick.perception.learned import predict_perceived
 from pilepick.segment.backbone import _narrow_resnet, build_resnet_parts, count_parameters, norm_layer_factory
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.masks import instance_density_map, mask_targets, paste_mask_labels
-from pilepick.segment.metrics import OcclusionInstance, evaluate
+from pilepick.core.instance import Instance
+from pilepick.segment.metrics import evaluate
 from pilepick.segment.model import (
     OcclusionMaskRCNN,
     build_model,
@@ -34,9 +35,9 @@ torch.set_num_threads(2)
 from segment_helpers import COLORS, H, W, Scene, make_scene, tiny_config, two_scenes  # noqa: E402
 
 
-def predictions(out: dict[str, torch.Tensor], min_score: float = 0.5) -> list[OcclusionInstance]:
+def predictions(out: dict[str, torch.Tensor], min_score: float = 0.5) -> list[Instance]:
     keep = out["scores"] >= min_score
-    return [OcclusionInstance(int(c), v.numpy(), o.numpy(), float(s)) for c, v, o, s in zip(
+    return [Instance(int(c), v.numpy(), o.numpy(), float(s)) for c, v, o, s in zip(
         out["labels"][keep], out["visible_masks"][keep], out["occluded_masks"][keep], out["scores"][keep])]
 
 

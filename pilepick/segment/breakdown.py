@@ -5,12 +5,14 @@ Two breakdowns of one evaluation, from the same matching the PQ uses
 detections at or above the PQ score threshold):
 
 * **Recall by visible fraction.** Each ground-truth (GT) instance's true visible fraction is
-  ``|visible| / |amodal|`` (GT with an empty amodal mask are skipped). GT fall into the bins
-  ``[0, 0.2)``, ``[0.2, 0.5)``, ``[0.5, 0.8)`` and ``[0.8, 1]`` (:data:`VISIBLE_BINS`); a
-  bin's recall is the share of its GT matched by a prediction, None when the bin is empty.
-  The first bin also holds the **wholly hidden** GT (no visible pixel, some occluded ones),
-  counted apart as well: the ``"paper"`` variant matches on visible masks and so never matches
-  them, which caps that bin's recall below 1.
+  ``|visible| / |amodal|``. GT with a visible pixel fall into the bins ``[0, 0.2)``,
+  ``[0.2, 0.5)``, ``[0.5, 0.8)`` and ``[0.8, 1]`` (:data:`VISIBLE_BINS`); a bin's recall is the
+  share of its GT matched by a prediction, None when the bin is empty.
+* **Wholly hidden GT** (no visible pixel, some occluded ones), which the metric ignores, are
+  counted apart: how many, and how many a prediction lies on
+  (:attr:`~pilepick.segment.matching.ImageMatching.hidden_matches`: matched on amodal masks
+  in the ``"authors"`` variant; in the ``"paper"`` one, an otherwise unmatched prediction
+  covering it at amodal IoU >= the threshold).
 * **Occluded-area ratio.** For every matched pair whose GT has an occluded area > 0:
   ``|predicted occluded| / |true occluded|`` (pixel counts; 1 is the right amount, 0 an
   empty predicted occluded mask). Reported as median, mean, count and the share of pairs
@@ -25,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from pilepick.segment.metrics import OcclusionInstance, Variant, match_instances
+from pilepick.core.instance import Instance
+from pilepick.segment.matching import Variant, match_instances
 
 __all__ = ["VISIBLE_BINS", "DetectionBreakdown", "RecallBin", "detection_breakdown", "visible_bin"]
 
@@ -57,8 +60,8 @@ class DetectionBreakdown:
         occluded_ratio_count: how many such pairs.
         occluded_empty_fraction: share of them whose predicted occluded mask is empty (None
             when there is none).
-        hidden_gt, hidden_detected: GT instances with no visible pixel (all in the first bin),
-            and how many of them were matched (always 0 in the ``"paper"`` variant).
+        hidden_gt, hidden_detected: GT instances with no visible pixel (in no bin), and how
+            many of them a prediction lies on.
     """
 
     recall_by_visible: tuple[RecallBin, ...]
@@ -86,11 +89,8 @@ class DetectionBreakdown:
             recall = "-" if b.recall is None else f"{100.0 * b.recall:.1f} %"
             lines.append(f"  {b.label:>7}  {recall:>8}  ({b.detected} of {b.num_gt})")
         if self.hidden_gt:
-            first = self.recall_by_visible[0]
-            seen = first.num_gt - self.hidden_gt
-            rest = f"{100.0 * (first.detected - self.hidden_detected) / seen:.1f} %" if seen else "-"
-            lines.append(f"  ({first.label} holds {self.hidden_gt} wholly hidden, {self.hidden_detected} of them "
-                         f"detected; recall over the {seen} with a visible pixel: {rest})")
+            lines.append(f"  wholly hidden (ignored by the metric): {self.hidden_detected} of {self.hidden_gt} "
+                         "with a prediction on them")
         if self.occluded_ratio_count:
             lines.append(
                 f"predicted / true occluded area over {self.occluded_ratio_count} matched occluded "
@@ -115,7 +115,7 @@ def detection_breakdown(images: Sequence[tuple[Sequence[Any], Sequence[Any]]], *
 
     Args:
         images: each image's GT and the predictions to count (already cut at the PQ score
-            threshold), :class:`~pilepick.segment.metrics.OcclusionInstance` s.
+            threshold), :class:`~pilepick.segment.metrics.Instance` s.
         variant, iou_threshold: the matching, as in :func:`~pilepick.segment.metrics.match_instances`.
     """
     num_gt = [0] * len(VISIBLE_BINS)
@@ -123,21 +123,19 @@ def detection_breakdown(images: Sequence[tuple[Sequence[Any], Sequence[Any]]], *
     ratios: list[float] = []
     hidden = hidden_detected = 0
     for gt, pred in images:
-        gt_i: list[OcclusionInstance] = list(gt)
+        gt_i: list[Instance] = list(gt)
         pred_i = list(pred)
         matching = match_instances(gt_i, pred_i, variant=variant, iou_threshold=iou_threshold)
         matched = {m.gt_index: m.pred_index for m in matching.matches}
+        hidden += sum(1 for k in matching.hidden_gt if gt_i[k].occluded.any())
+        hidden_detected += sum(1 for m in matching.hidden_matches if gt_i[m.gt_index].occluded.any())
         for k, g in enumerate(gt_i):
-            amodal = int(np.count_nonzero(g.amodal))
-            if amodal == 0:
-                continue
             seen = int(np.count_nonzero(g.visible))
-            b = visible_bin(seen / amodal)
+            if seen == 0:
+                continue
+            b = visible_bin(seen / int(np.count_nonzero(g.amodal)))
             num_gt[b] += 1
             detected[b] += k in matched
-            if seen == 0:
-                hidden += 1
-                hidden_detected += k in matched
             true_occluded = int(np.count_nonzero(g.occluded))
             if k in matched and true_occluded:
                 ratios.append(int(np.count_nonzero(pred_i[matched[k]].occluded)) / true_occluded)

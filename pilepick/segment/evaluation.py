@@ -23,15 +23,10 @@ from tqdm import tqdm
 
 from pilepick.data.dataset import PileDataset
 from pilepick.core.errors import InvalidArgumentError
-from pilepick.segment.metrics import (
-    Background,
-    EvaluationResult,
-    OcclusionInstance,
-    OcclusionSegmentationEvaluator,
-    SummaryScores,
-    Variant,
-    instances_from_records,
-)
+from pilepick.core.instance import Instance
+from pilepick.segment.matching import Background, Variant
+from pilepick.segment.metrics import OcclusionSegmentationEvaluator, instances_from_records
+from pilepick.segment.scores import EvaluationResult, SummaryScores
 from pilepick.segment.model import OcclusionMaskRCNN
 from pilepick.segment.precision import autocast
 from pilepick.core.checks import check_threshold
@@ -57,8 +52,8 @@ THRESHOLD_GRID = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 class ImagePredictions:
     """One image's ground truth and every detection of the model (score order)."""
 
-    gt: list[OcclusionInstance]
-    pred: list[OcclusionInstance]
+    gt: list[Instance]
+    pred: list[Instance]
 
 
 def predict_dataset(model: OcclusionMaskRCNN, dataset: PileDataset, indices: Sequence[int] | None = None,
@@ -77,7 +72,7 @@ def predict_dataset(model: OcclusionMaskRCNN, dataset: PileDataset, indices: Seq
             for index in tqdm(indices, desc="predict", unit="img", disable=not progress, leave=False):
                 (det,) = model([dataset.image(index, with_depth).to(device)])
                 det = {k: v.cpu() for k, v in det.items()}
-                pred = [OcclusionInstance(int(c), v.numpy(), o.numpy(), float(s)) for c, v, o, s in zip(
+                pred = [Instance(int(c), v.numpy(), o.numpy(), float(s)) for c, v, o, s in zip(
                     det["labels"], det["visible_masks"], det["occluded_masks"], det["scores"])]
                 out.append(ImagePredictions(instances_from_records(dataset.record(index).instances), pred))
     finally:

@@ -1,4 +1,8 @@
-"""Panoptic Quality for instance occlusion segmentation, and mask AP of the visible masks.
+"""Panoptic Quality for instance occlusion segmentation, and mask AP: the evaluator.
+
+This module accumulates images and computes the scores; the matching of one image is
+:mod:`pilepick.segment.matching`, the result types :mod:`pilepick.segment.scores`, the AP
+numbers :mod:`pilepick.segment.mask_ap`.
 
 The paper ("A METRIC FOR INSTANCE OCCLUSION SEGMENTATION") scores each instance by three
 mask classes, background / visible / occluded:
@@ -13,6 +17,11 @@ mask classes, background / visible / occluded:
   an instance with an empty matching mask is never matched. ``"paper"`` falls back to the
   best GT still free; ``"authors"`` matches VOC-style as the authors' code: a prediction
   whose best GT (over all GT of its class) is already taken is a false positive.
+* **Wholly hidden GT are ignored.** A GT instance with no visible pixel (its whole silhouette
+  lies under others) is neither a TP nor an FN, and a prediction matched to it is no FP, in
+  both variants and in every AP below: the authors' code drops such instances, and no
+  annotator could draw one. (The paper's visible matching can never match one, so counting it
+  would cap every score below 1.) :mod:`pilepick.segment.breakdown` still counts them, apart.
 * **SQ per true positive (TP).** ``"paper"``: the mean of IoU_background, IoU_visible and
   IoU_occluded (``SQ_multi``). ``"authors"``: the mean of IoU_visible and IoU_occluded.
 * **Mask-class IoU.** Two empty masks of a class (e.g. neither GT nor prediction has an
@@ -41,7 +50,7 @@ mask classes, background / visible / occluded:
 * **Groups.** The authors evaluate each test video separately and average. Give each image
   a ``group`` key to get one result per group and the mean of each summary number over
   the groups that evaluated at least one class.
-* **Mask AP** of the visible masks: pycocotools ``COCOeval`` (``iouType="segm"``) on RLE
+* **Mask AP** of the visible masks (:mod:`pilepick.segment.mask_ap`): pycocotools ``COCOeval`` (``iouType="segm"``) on RLE
   visible masks, AP@[.5:.95] and AP50 (at most 100 detections per image). A category
   contributes only if it has GT; with no GT at all, AP is 0.0.
 * **VOC AP50 of the amodal masks** (``voc_ap50_amodal``): the authors' ``map``, the number
@@ -52,65 +61,38 @@ mask classes, background / visible / occluded:
 
 from __future__ import annotations
 
-import contextlib
-import io
-from collections.abc import Hashable, Iterable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
-from typing import Any, Literal
+from collections.abc import Hashable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-from pycocotools import mask as mask_utils
-from pycocotools.coco import COCO
-from pycocotools.cocoeval import COCOeval
 
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.core.instance import Instance
 from pilepick.data.coco import AnnotationSet, InstanceRecord
-from pilepick.core.errors import InvalidArgumentError
+from pilepick.segment.mask_ap import ImageForAP, visible_mask_ap, voc_amodal_ap50
+from pilepick.segment.matching import (Background, ImageMatching, Variant, check_background, check_iou_threshold,
+                                       check_variant, checked_instances, match_instances)
+from pilepick.segment.scores import SUMMARY_KEYS, ClassScores, EvaluationResult, SummaryScores
 
 __all__ = [
-    "AUTHORS_EMPTY_IOU",
-    "Background",
-    "ClassScores",
-    "EvaluationResult",
-    "ImageMatching",
-    "Match",
-    "OcclusionInstance",
     "OcclusionSegmentationEvaluator",
-    "SummaryScores",
-    "Variant",
     "evaluate",
     "evaluate_annotations",
     "instances_from_records",
-    "mask_class_iou",
-    "match_instances",
 ]
-
-Variant = Literal["paper", "authors"]
-_VARIANTS = ("paper", "authors")
-Background = Literal["union_box", "own_boxes"]
-_BACKGROUNDS = ("union_box", "own_boxes")
-#: The authors' mask IoU when both masks are empty (their overlap function's empty-union value).
-AUTHORS_EMPTY_IOU = 0.5
-_SUMMARY_KEYS = ("mpq", "msq", "mdq", "msq_visible", "msq_occluded", "map", "ap50", "voc_ap50_amodal")
-
-
-# --- instances -------------------------------------------------------------------------------
-
-
-#: The metric's instance type is the project's one validated instance type.
-OcclusionInstance = Instance
 
 
 def instances_from_records(
     records: Iterable[InstanceRecord], *, default_score: float = 1.0
-) -> list[OcclusionInstance]:
+) -> list[Instance]:
     """Convert :class:`pilepick.data.coco.InstanceRecord` s (amodal + visible masks).
 
     ``occluded = amodal & ~visible``; ``score`` is the record's, or ``default_score`` when
     it has none (ground truth).
     """
     return [
-        OcclusionInstance(
+        Instance(
             class_id=r.category_id,
             visible=r.visible,
             occluded=r.occluded,
@@ -118,286 +100,6 @@ def instances_from_records(
         )
         for r in records
     ]
-
-
-def _checked_instances(items: Iterable[Any], role: str) -> list[OcclusionInstance]:
-    """``items`` as a list, each an :class:`OcclusionInstance` (the project's one instance type,
-    which ``InstanceRecord``, ``PerceivedInstance`` and the ground truth's ``InstanceTruth`` are);
-    ``role`` "gt" or "pred". A prediction must have a score."""
-    out = list(items)
-    for k, item in enumerate(out):
-        if not isinstance(item, Instance):
-            raise InvalidArgumentError(
-                f"{role} instance {k} is a {type(item).__name__}; expected an OcclusionInstance "
-                "(pilepick.core.instance.Instance)"
-            )
-        if role == "pred" and item.score is None:
-            raise InvalidArgumentError(f"pred instance {k} has no score; expected a finite number")
-    return out
-
-
-# --- matching one image ----------------------------------------------------------------------
-
-
-def mask_class_iou(a: np.ndarray, b: np.ndarray, *, empty: float = 1.0) -> float:
-    """IoU of two bool masks of one mask class; ``empty`` (1.0, the authors' code: 0.5) when
-    both are empty."""
-    union = int(np.count_nonzero(a | b))
-    if union == 0:
-        return float(empty)
-    return int(np.count_nonzero(a & b)) / union
-
-
-@dataclass(frozen=True)
-class Match:
-    """A true positive: prediction ``pred_index`` matched to GT ``gt_index``.
-
-    IoUs are fractions in [0, 1]; ``sq`` is this pair's SQ term for the variant used.
-    """
-
-    pred_index: int
-    gt_index: int
-    match_iou: float
-    iou_background: float
-    iou_visible: float
-    iou_occluded: float
-    sq: float
-
-
-@dataclass(frozen=True)
-class ImageMatching:
-    """The matching of one image: TPs, and the indices of FP predictions and FN GTs."""
-
-    matches: tuple[Match, ...]
-    false_positives: tuple[int, ...]
-    false_negatives: tuple[int, ...]
-
-
-def match_instances(
-    gt: Sequence[Any],
-    pred: Sequence[Any],
-    *,
-    variant: Variant = "paper",
-    iou_threshold: float = 0.5,
-    background: Background = "union_box",
-) -> ImageMatching:
-    """Greedy per-class matching of one image's predictions to its GT (see module doc).
-
-    Args:
-        gt, pred: instances of one image (:class:`OcclusionInstance` s; predictions with a score),
-            all with masks of one shape ``(H, W)``.
-        variant: ``"paper"`` (match on visible with fallback to the best free GT, SQ over
-            bg/visible/occluded, empty-vs-empty IoU 1) or ``"authors"`` (the authors' code:
-            match on amodal VOC-style, SQ over visible/occluded, empty-vs-empty IoU 0.5).
-        iou_threshold: minimum matching IoU, in (0, 1].
-        background: the background term's region, ``"union_box"`` or ``"own_boxes"``
-            (``"paper"`` only).
-    """
-    variant = _check_variant(variant)
-    iou_threshold = _check_iou_threshold(iou_threshold)
-    background = _check_background(background)
-    gt_i, pred_i = _checked_instances(gt, "gt"), _checked_instances(pred, "pred")
-    _check_shapes(gt_i, pred_i)
-    matches: list[Match] = []
-    matched_gt: set[int] = set()
-    matched_pred: set[int] = set()
-    for class_id in sorted({g.class_id for g in gt_i} | {p.class_id for p in pred_i}):
-        g_idx = [k for k, g in enumerate(gt_i) if g.class_id == class_id]
-        p_idx = [k for k, p in enumerate(pred_i) if p.class_id == class_id]
-        p_idx.sort(key=lambda k: -pred_i[k].score)  # stable: ties keep input order
-        if not g_idx or not p_idx:
-            continue
-        ious = _iou_matrix(
-            [_matching_mask(pred_i[k], variant) for k in p_idx],
-            [_matching_mask(gt_i[k], variant) for k in g_idx],
-        )
-        free = np.ones(len(g_idx), dtype=bool)
-        for row, pk in enumerate(p_idx):
-            # paper: best free GT; authors (VOC): best GT, a false positive if already taken
-            candidates = np.where(free, ious[row], -1.0) if variant == "paper" else ious[row]
-            col = int(np.argmax(candidates))
-            if candidates[col] < iou_threshold or not free[col]:
-                continue
-            free[col] = False
-            gk = g_idx[col]
-            matches.append(_score_pair(pk, gk, float(ious[row, col]), pred_i[pk], gt_i[gk], variant,
-                                       background))
-            matched_gt.add(gk)
-            matched_pred.add(pk)
-    return ImageMatching(
-        matches=tuple(matches),
-        false_positives=tuple(k for k in range(len(pred_i)) if k not in matched_pred),
-        false_negatives=tuple(k for k in range(len(gt_i)) if k not in matched_gt),
-    )
-
-
-def _matching_mask(inst: OcclusionInstance, variant: str) -> np.ndarray:
-    return inst.visible if variant == "paper" else inst.amodal
-
-
-def _iou_matrix(preds: list[np.ndarray], gts: list[np.ndarray]) -> np.ndarray:
-    """``(P, G) float64`` plain IoU (0 where both masks are empty)."""
-    p = np.stack([m.reshape(-1) for m in preds]).astype(np.float64)
-    g = np.stack([m.reshape(-1) for m in gts]).astype(np.float64)
-    inter = p @ g.T
-    union = p.sum(1)[:, None] + g.sum(1)[None, :] - inter
-    out = np.zeros_like(inter)
-    np.divide(inter, union, out=out, where=union > 0)
-    return out
-
-
-def _score_pair(
-    pk: int, gk: int, match_iou: float, p: OcclusionInstance, g: OcclusionInstance, variant: str,
-    background: str = "union_box",
-) -> Match:
-    empty = 1.0 if variant == "paper" else AUTHORS_EMPTY_IOU
-    y0, y1, x0, x1 = _enclosing_box(p.amodal | g.amodal)
-    crop = (slice(y0, y1), slice(x0, x1))
-    if background == "union_box":
-        iou_bg = mask_class_iou(~p.amodal[crop], ~g.amodal[crop], empty=empty)
-    else:
-        iou_bg = mask_class_iou(_own_box_background(p.amodal), _own_box_background(g.amodal), empty=empty)
-    iou_vis = mask_class_iou(p.visible[crop], g.visible[crop], empty=empty)
-    iou_occ = mask_class_iou(p.occluded[crop], g.occluded[crop], empty=empty)
-    sq = (iou_bg + iou_vis + iou_occ) / 3.0 if variant == "paper" else (iou_vis + iou_occ) / 2.0
-    return Match(pk, gk, match_iou, iou_bg, iou_vis, iou_occ, sq)
-
-
-def _own_box_background(amodal: np.ndarray) -> np.ndarray:
-    """``(H, W) bool``: the pixels of ``amodal``'s bounding box outside it (empty if it is)."""
-    out = np.zeros_like(amodal)
-    if amodal.any():
-        y0, y1, x0, x1 = _enclosing_box(amodal)
-        out[y0:y1, x0:x1] = ~amodal[y0:y1, x0:x1]
-    return out
-
-
-def _enclosing_box(mask: np.ndarray) -> tuple[int, int, int, int]:
-    """``(y0, y1, x0, x1)`` half-open bounding box of a non-empty mask."""
-    rows = np.flatnonzero(mask.any(axis=1))
-    cols = np.flatnonzero(mask.any(axis=0))
-    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
-
-
-# --- results ---------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class ClassScores:
-    """Scores of one class, as fractions in [0, 1] (counts are ints).
-
-    ``ap`` is the class's visible-mask AP@[.5:.95], None when AP was not computed or the
-    class has no GT. ``in_mean``: whether the class enters the means (False only for a class
-    without GT in the ``"authors"`` variant).
-    """
-
-    class_id: int
-    tp: int
-    fp: int
-    fn: int
-    pq: float
-    sq: float
-    dq: float
-    sq_visible: float
-    sq_occluded: float
-    sq_background: float
-    ap: float | None = None
-    in_mean: bool = True
-
-
-@dataclass(frozen=True)
-class SummaryScores:
-    """Per-class scores and their means over the evaluated classes.
-
-    Attributes:
-        variant: ``"paper"`` or ``"authors"``.
-        num_images: images evaluated.
-        classes: evaluated classes (GT or predictions present), ascending class id.
-        mpq, msq, mdq, msq_visible, msq_occluded: means over the ``classes`` with
-            ``in_mean`` (0.0 if none).
-        map, ap50: visible-mask COCO AP@[.5:.95] and AP@0.5; None when not computed.
-        voc_ap50_amodal: the authors' ``map``, VOC AP at IoU 0.5 on amodal masks (the one
-            that compares with the paper's mAP); None when not computed.
-        background: the background term's region (``"union_box"`` or ``"own_boxes"``).
-    """
-
-    variant: str
-    num_images: int
-    classes: tuple[ClassScores, ...]
-    mpq: float
-    msq: float
-    mdq: float
-    msq_visible: float
-    msq_occluded: float
-    map: float | None = None
-    ap50: float | None = None
-    voc_ap50_amodal: float | None = None
-    background: str = "union_box"
-
-    @property
-    def num_classes(self) -> int:
-        """Number of evaluated classes."""
-        return len(self.classes)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-serialisable dict; scores are fractions in [0, 1]."""
-        return {
-            "variant": self.variant,
-            "background": self.background,
-            "num_images": self.num_images,
-            "num_classes": self.num_classes,
-            **{k: getattr(self, k) for k in _SUMMARY_KEYS},
-            "classes": [asdict(c) for c in self.classes],
-        }
-
-    def table(self, class_names: Mapping[int, str] | None = None) -> str:
-        """Per-class table as text, scores in percent, with a mean row."""
-        names = class_names or {}
-        head = f"{'class':<20} {'PQ':>6} {'SQ':>6} {'DQ':>6} {'SQvis':>6} {'SQocc':>6} " \
-               f"{'AP':>6} {'TP':>5} {'FP':>5} {'FN':>5}"
-        lines = [head, "-" * len(head)]
-        for c in self.classes:
-            name = names.get(c.class_id, str(c.class_id))[:20]
-            lines.append(
-                f"{name:<20} {_pct(c.pq)} {_pct(c.sq)} {_pct(c.dq)} {_pct(c.sq_visible)} "
-                f"{_pct(c.sq_occluded)} {_pct(c.ap)} {c.tp:>5} {c.fp:>5} {c.fn:>5}"
-            )
-        lines.append("-" * len(head))
-        lines.append(
-            f"{'mean':<20} {_pct(self.mpq)} {_pct(self.msq)} {_pct(self.mdq)} "
-            f"{_pct(self.msq_visible)} {_pct(self.msq_occluded)} {_pct(self.map)}"
-        )
-        return "\n".join(lines)
-
-
-def _pct(value: float | None) -> str:
-    return f"{'-':>6}" if value is None else f"{100.0 * value:6.1f}"
-
-
-@dataclass(frozen=True)
-class EvaluationResult:
-    """A whole evaluation.
-
-    Attributes:
-        overall: scores from counts accumulated over every image.
-        groups: one :class:`SummaryScores` per group key (empty when no image had one).
-        group_mean: mean over the groups (with at least one evaluated class) of each summary
-            number (``mpq``, ``msq``, ``mdq``, ``msq_visible``, ``msq_occluded`` and, when
-            computed, ``map``, ``ap50``), as the authors average over test videos; None when
-            there are no groups.
-    """
-
-    overall: SummaryScores
-    groups: dict[Hashable, SummaryScores] = field(default_factory=dict)
-    group_mean: dict[str, float] | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-serialisable dict; group keys become strings."""
-        return {
-            **self.overall.to_dict(),
-            "groups": {str(k): v.to_dict() for k, v in self.groups.items()},
-            "group_mean": self.group_mean,
-        }
 
 
 # --- accumulation ----------------------------------------------------------------------------
@@ -412,16 +114,6 @@ class _Tally:
     visible: float = 0.0
     occluded: float = 0.0
     background: float = 0.0
-
-
-@dataclass
-class _ImageForAP:
-    height: int
-    width: int
-    gt: list[tuple[int, dict[str, Any]]]  # (class id, visible RLE)
-    pred: list[tuple[int, float, dict[str, Any]]]  # (class id, score, visible RLE)
-    gt_amodal: list[dict[str, Any]] = field(default_factory=list)  # amodal RLE, one per gt
-    pred_amodal: list[dict[str, Any]] = field(default_factory=list)  # amodal RLE, one per pred
 
 
 class OcclusionSegmentationEvaluator:
@@ -439,12 +131,12 @@ class OcclusionSegmentationEvaluator:
         self, *, variant: Variant = "paper", iou_threshold: float = 0.5, compute_ap: bool = True,
         background: Background = "union_box",
     ) -> None:
-        self.variant: str = _check_variant(variant)
-        self.iou_threshold = _check_iou_threshold(iou_threshold)
-        self.background: str = _check_background(background)
+        self.variant: str = check_variant(variant)
+        self.iou_threshold = check_iou_threshold(iou_threshold)
+        self.background: str = check_background(background)
         self.compute_ap = bool(compute_ap)
         self._tallies: dict[Hashable, dict[int, _Tally]] = {}  # group -> class -> tally
-        self._images: list[tuple[Hashable, _ImageForAP | None]] = []
+        self._images: list[tuple[Hashable, ImageForAP | None]] = []
         self._grouped: bool | None = None
 
     def __len__(self) -> int:
@@ -468,7 +160,7 @@ class OcclusionSegmentationEvaluator:
                 f"{'with' if self._grouped else 'without'} a group; give every image a group or none"
             )
         self._grouped = grouped
-        gt_i, pred_i = _checked_instances(gt, "gt"), _checked_instances(pred, "pred")
+        gt_i, pred_i = checked_instances(gt, "gt"), checked_instances(pred, "pred")
         matching = match_instances(gt_i, pred_i, variant=self.variant,  # type: ignore[arg-type]
                                    iou_threshold=self.iou_threshold,
                                    background=self.background)  # type: ignore[arg-type]
@@ -484,7 +176,8 @@ class OcclusionSegmentationEvaluator:
             tallies.setdefault(pred_i[k].class_id, _Tally()).fp += 1
         for k in matching.false_negatives:
             tallies.setdefault(gt_i[k].class_id, _Tally()).fn += 1
-        self._images.append((group, self._for_ap(gt_i, pred_i) if self.compute_ap else None))
+        for_ap = ImageForAP.of(gt_i, pred_i, matching.ignored_predictions) if self.compute_ap else None
+        self._images.append((group, for_ap))
         return matching
 
     def compute(self) -> EvaluationResult:
@@ -497,7 +190,7 @@ class OcclusionSegmentationEvaluator:
         scored = [s for s in groups.values() if s.num_classes]
         mean = {
             key: (float(np.mean([getattr(s, key) for s in scored])) if scored else 0.0)
-            for key in _SUMMARY_KEYS
+            for key in SUMMARY_KEYS
             if getattr(overall, key) is not None
         }
         return EvaluationResult(overall=overall, groups=groups, group_mean=mean)
@@ -514,8 +207,8 @@ class OcclusionSegmentationEvaluator:
         per_class_ap: dict[int, float] = {}
         map_, ap50, voc = None, None, None
         if self.compute_ap:
-            map_, ap50, per_class_ap = _visible_mask_ap(images)  # type: ignore[arg-type]
-            voc = _voc_amodal_ap50(images, self.iou_threshold)  # type: ignore[arg-type]
+            map_, ap50, per_class_ap = visible_mask_ap(images)  # type: ignore[arg-type]
+            voc = voc_amodal_ap50(images, self.iou_threshold)  # type: ignore[arg-type]
         authors = self.variant == "authors"
         classes = tuple(
             _class_scores(c, merged[c], per_class_ap.get(c),
@@ -536,18 +229,6 @@ class OcclusionSegmentationEvaluator:
             ap50=ap50,
             voc_ap50_amodal=voc,
             background=self.background,
-        )
-
-    @staticmethod
-    def _for_ap(gt: list[OcclusionInstance], pred: list[OcclusionInstance]) -> _ImageForAP:
-        shape = (gt or pred)[0].shape if (gt or pred) else (0, 0)
-        return _ImageForAP(
-            height=int(shape[0]),
-            width=int(shape[1]),
-            gt=[(g.class_id, _rle(g.visible)) for g in gt],
-            pred=[(p.class_id, p.score, _rle(p.visible)) for p in pred],
-            gt_amodal=[_rle(g.amodal) for g in gt],
-            pred_amodal=[_rle(p.amodal) for p in pred],
         )
 
 
@@ -644,133 +325,3 @@ def _images_by_name(which: str, annotations: AnnotationSet) -> dict[str, Any]:
             raise InvalidArgumentError(f"{which} set repeats image file {image.file_name!r}")
         by_name[image.file_name] = image
     return by_name
-
-
-# --- mask AP ---------------------------------------------------------------------------------
-
-
-def _rle(mask: np.ndarray) -> dict[str, Any]:
-    return mask_utils.encode(np.asfortranarray(mask, dtype=np.uint8))
-
-
-def _visible_mask_ap(images: list[_ImageForAP]) -> tuple[float, float, dict[int, float]]:
-    """``(AP@[.5:.95], AP50, {class id: AP@[.5:.95]})`` of the visible masks by COCOeval."""
-    gt_anns, dt_anns, coco_images = [], [], []
-    for image_id, im in enumerate(images, start=1):
-        coco_images.append({"id": image_id, "height": im.height, "width": im.width})
-        for class_id, rle in im.gt:
-            area = float(mask_utils.area(rle))
-            gt_anns.append({"id": len(gt_anns) + 1, "image_id": image_id, "category_id": class_id,
-                            "segmentation": rle, "area": area,
-                            "bbox": list(mask_utils.toBbox(rle)), "iscrowd": 0})
-        for class_id, score, rle in im.pred:
-            dt_anns.append({"image_id": image_id, "category_id": class_id,
-                            "segmentation": rle, "score": score})
-    gt_classes = sorted({a["category_id"] for a in gt_anns})
-    if not gt_anns:
-        return 0.0, 0.0, {}
-    if not dt_anns:
-        return 0.0, 0.0, {c: 0.0 for c in gt_classes}
-    categories = sorted(set(gt_classes) | {a["category_id"] for a in dt_anns})
-    with contextlib.redirect_stdout(io.StringIO()):
-        coco_gt = COCO()
-        coco_gt.dataset = {"images": coco_images, "annotations": gt_anns,
-                           "categories": [{"id": c, "name": str(c)} for c in categories]}
-        coco_gt.createIndex()
-        coco_dt = coco_gt.loadRes(dt_anns)
-        ev = COCOeval(coco_gt, coco_dt, iouType="segm")
-        ev.evaluate()
-        ev.accumulate()
-        ev.summarize()
-    # precision: (T iou thresholds, R recall points, K categories, A areas, M max dets)
-    precision = ev.eval["precision"][:, :, :, 0, -1]
-    per_class: dict[int, float] = {}
-    for k, class_id in enumerate(ev.params.catIds):
-        p = precision[:, :, k]
-        if class_id in gt_classes:
-            valid = p[p > -1]
-            per_class[int(class_id)] = float(valid.mean()) if valid.size else 0.0
-    stats = ev.stats
-    return max(float(stats[0]), 0.0), max(float(stats[1]), 0.0), per_class
-
-
-def _voc_amodal_ap50(images: list[_ImageForAP], iou_threshold: float = 0.5) -> float:
-    """The authors' ``map``: mean over classes with GT of the VOC AP of the amodal masks.
-
-    Per class, detections of every image sorted by score (ties keep input order) are matched
-    VOC-style at ``iou_threshold``: a detection is a TP when its best-IoU GT (same image and
-    class) reaches the threshold and is still free, else an FP. AP is the area under the
-    precision envelope over recall (all points). 0.0 when there is no GT at all.
-    """
-    classes = sorted({c for im in images for c, _ in im.gt})
-    if not classes:
-        return 0.0
-    aps = []
-    for class_id in classes:
-        num_gt = 0
-        scored: list[tuple[float, int, bool]] = []  # (score, order, is TP)
-        for im in images:
-            gts = [rle for (c, _), rle in zip(im.gt, im.gt_amodal) if c == class_id]
-            dets = [(s, rle) for (c, s, _), rle in zip(im.pred, im.pred_amodal) if c == class_id]
-            num_gt += len(gts)
-            dets.sort(key=lambda d: -d[0])
-            if not dets:
-                continue
-            if gts:
-                ious = np.asarray(mask_utils.iou([d[1] for d in dets], gts, [0] * len(gts)), float)
-                ious = ious.reshape(len(dets), len(gts))
-            taken = np.zeros(len(gts), dtype=bool)
-            for row, (score, _) in enumerate(dets):
-                tp = False
-                if gts:
-                    col = int(np.argmax(ious[row]))
-                    tp = bool(ious[row, col] >= iou_threshold and not taken[col])
-                    taken[col] |= tp
-                scored.append((score, len(scored), tp))
-        aps.append(_voc_ap(scored, num_gt))
-    return float(np.mean(aps))
-
-
-def _voc_ap(scored: list[tuple[float, int, bool]], num_gt: int) -> float:
-    """All-point VOC AP of detections ``(score, order, is TP)`` against ``num_gt`` GT."""
-    if not scored:
-        return 0.0
-    scored.sort(key=lambda d: (-d[0], d[1]))
-    tp = np.cumsum([d[2] for d in scored], dtype=np.float64)
-    fp = np.cumsum([not d[2] for d in scored], dtype=np.float64)
-    recall = np.concatenate([[0.0], tp / num_gt, [1.0]])
-    precision = np.concatenate([[0.0], tp / (tp + fp), [0.0]])
-    precision = np.maximum.accumulate(precision[::-1])[::-1]
-    steps = np.flatnonzero(recall[1:] != recall[:-1])
-    return float(np.sum((recall[steps + 1] - recall[steps]) * precision[steps + 1]))
-
-
-# --- checks ----------------------------------------------------------------------------------
-
-
-def _check_variant(variant: str) -> str:
-    if variant not in _VARIANTS:
-        raise InvalidArgumentError(f"variant must be one of {_VARIANTS}, got {variant!r}")
-    return variant
-
-
-def _check_background(background: str) -> str:
-    if background not in _BACKGROUNDS:
-        raise InvalidArgumentError(f"background must be one of {_BACKGROUNDS}, got {background!r}")
-    return background
-
-
-def _check_iou_threshold(value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
-        raise InvalidArgumentError(f"iou_threshold must be a number in (0, 1], got {value!r}")
-    if not 0.0 < float(value) <= 1.0:
-        raise InvalidArgumentError(f"iou_threshold must be in (0, 1], got {value}")
-    return float(value)
-
-
-def _check_shapes(gt: list[OcclusionInstance], pred: list[OcclusionInstance]) -> None:
-    shapes = {inst.shape for inst in (*gt, *pred)}
-    if len(shapes) > 1:
-        raise InvalidArgumentError(
-            f"all masks of one image must have one shape, got {sorted(shapes)}"
-        )

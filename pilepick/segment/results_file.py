@@ -36,7 +36,8 @@ from pilepick.data.coco import decode_rle, encode_rle
 from pilepick.data.dataset import PileDataset
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.segment.evaluation import ImagePredictions
-from pilepick.segment.metrics import OcclusionInstance, instances_from_records
+from pilepick.core.instance import Instance
+from pilepick.segment.metrics import instances_from_records
 
 __all__ = ["REQUIRED_KEYS", "predictions_to_results", "read_predictions", "write_predictions"]
 
@@ -85,7 +86,7 @@ def read_predictions(path: Path | str, dataset: PileDataset,
     by_id = {int(r.id): k for k, r in records.items() if r.id is not None}
     known_ids = {int(r.id) for r in dataset.annotations.images if r.id is not None}
     classes = set(dataset.class_names)
-    preds: dict[int, list[OcclusionInstance]] = {k: [] for k in indices}
+    preds: dict[int, list[Instance]] = {k: [] for k in indices}
     for n, entry in enumerate(entries):
         where = f"{str(path)!r} entry {n}"
         index = _entry_image(where, entry, by_id, known_ids)
@@ -111,7 +112,7 @@ def _entry_image(where: str, entry: Any, by_id: dict[int, int], known_ids: set[i
 
 
 def _entry_instance(where: str, entry: dict[str, Any], classes: set[int], height: int,
-                    width: int) -> OcclusionInstance:
+                    width: int) -> Instance:
     class_id = entry["category_id"]
     if isinstance(class_id, bool) or not isinstance(class_id, int) or class_id not in classes:
         raise InvalidArgumentError(f"{where}: category_id {class_id!r} is not a category of the dataset "
@@ -126,6 +127,6 @@ def _entry_instance(where: str, entry: dict[str, Any], classes: set[int], height
         except InvalidArgumentError as err:
             raise InvalidArgumentError(f"{where}: {key}: {err} (the image is {width} x {height})") from err
     try:
-        return OcclusionInstance(class_id, masks[0], masks[1], float(score))
+        return Instance(class_id, masks[0], masks[1], float(score))
     except InvalidArgumentError as err:
         raise InvalidArgumentError(f"{where}: {err}") from err

@@ -148,7 +148,7 @@ def check_weights_exist(path: PathLike) -> Path:
         raise AssetFileError(
             f"segmentation weights {str(path)!r} do not exist: train a model with "
             f"`pilepick train ...` (which writes OUT/best.pt), or put a weights file written by "
-            f"pilepick.segment.save_weights at that path"
+            f"pilepick.segment.weights.save_weights at that path"
         )
     return path
 
@@ -187,7 +187,7 @@ def read_weights_metadata(path: PathLike) -> dict[str, Any]:
 
 def _read_payload(path: Path) -> Any:
     size = path.stat().st_size
-    expected = "expected a file written by pilepick.segment.save_weights (pilepick train writes OUT/best.pt)"
+    expected = "expected a file written by pilepick.segment.weights.save_weights (pilepick train writes OUT/best.pt)"
     if size == 0:
         raise CorruptFileError(f"weights file {str(path)!r} is empty (0 bytes); {expected}")
     try:
