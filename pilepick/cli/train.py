@@ -85,6 +85,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="start from these weights (same model settings) instead of a seeded initialisation: "
                         "fine-tune on new data or new classes (see --objects), or train a finished model further; "
                         "RGB weights also start an --input rgbd model (conv1's depth weights start at zero)")
+    p.add_argument("--init-trunk", type=Path, default=None, metavar="W",
+                   help="start conv1 .. res5 from the weights W (any variant and classes, same trunk settings; "
+                        "e.g. assets/weights/trunk.pt), the RPN and heads from the seeded initialisation; "
+                        "not with --init")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     p.add_argument("--overwrite", action="store_true", help="start again in an --out that holds a run")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
@@ -126,8 +130,8 @@ def run(args: argparse.Namespace) -> int:
                          val_images=args.val_images, checkpoint_every=args.checkpoint_every,
                          precision=args.precision, color_jitter=args.color_jitter,
                          min_visible_pixels=args.min_visible_pixels)
-    result = train(args.out, model_config, config, source, val, init=args.init, resume=args.resume,
-                   overwrite=args.overwrite, progress=args.progress, device=args.device)
+    result = train(args.out, model_config, config, source, val, init=args.init, init_trunk=args.init_trunk,
+                   resume=args.resume, overwrite=args.overwrite, progress=args.progress, device=args.device)
     best = "" if result.best_val is None else (
         f" (val mPQ {result.best_val['mpq']:.3f}, mAP {result.best_val['map']:.3f})")
     print(f"trained {result.iterations} iterations in {result.wall_time / 60:.1f} min; "

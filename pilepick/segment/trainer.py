@@ -48,6 +48,7 @@ from pilepick.segment.factory import build_segmenter
 from pilepick.segment.model import OcclusionMaskRCNN
 from pilepick.segment.precision import check_precision, default_precision
 from pilepick.segment.training import SGDConfig, make_sgd, train_step, warmup_factor
+from pilepick.segment.trunk import load_trunk
 from pilepick.segment.weights import load_weights, save_weights
 from pilepick.segment.widen import widen_state
 
@@ -335,8 +336,9 @@ def load_matching_state(model: torch.nn.Module, state: dict[str, Tensor]) -> lis
 
 
 def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, source: TrainSource,
-          val: PileDataset | None = None, *, init: Path | str | None = None, resume: bool = False,
-          overwrite: bool = False, progress: bool = True, device: str = "cpu") -> TrainResult:
+          val: PileDataset | None = None, *, init: Path | str | None = None,
+          init_trunk: Path | str | None = None, resume: bool = False, overwrite: bool = False,
+          progress: bool = True, device: str = "cpu") -> TrainResult:
     """Train a model from scratch or from ``init`` weights (or resume the run in ``out``); see the
     module docstring.
 
@@ -354,6 +356,10 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
             iterations for a finished run (a new schedule, warm-up included); RGB weights also start
             an RGB-D model (conv1's depth column starts at zero). Recorded, with its sha256, in
             ``train.json`` and the weights' metadata.
+        init_trunk: weights file (any variant and classes, the same trunk settings) whose
+            conv1 .. res5 start the model, the RPN and heads keeping the seeded initialisation
+            (:func:`~pilepick.segment.trunk.load_trunk`; the paper's ImageNet start). Recorded as
+            ``{"trunk": ...}`` like ``init``, which it excludes.
         resume: continue from ``out/checkpoint.pt`` (which must come from the same run
             settings); without a checkpoint the run starts from scratch.
         overwrite: allow starting from scratch in a folder that already holds a run.
@@ -377,7 +383,11 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
             f"the training data has class id {max_id}, but the model has {model_config.num_classes} classes")
     model = build_segmenter(model_config, seed=config.seed)  # OcclusionMaskRCNN, or the stock peer
     _check_input(source, model_config)
+    if init is not None and init_trunk is not None:
+        raise InvalidArgumentError("give initial weights (--init) or a trunk (--init-trunk), not both")
     init_record = None if init is None else _load_init(model, model_config, Path(init), config.seed)
+    if init_trunk is not None:
+        init_record = {"trunk": load_trunk(model, model_config, init_trunk)}
     record = _run_record(config, model_config, source, val, init_record)
     model = model.to(device)
     optimizer = make_sgd(model, config.sgd)
