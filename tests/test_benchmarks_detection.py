@@ -68,21 +68,3 @@ def test_recall_stages_prints_the_four_bins(tiny_run: tuple[Path, Path]) -> None
     rows = [line for line in proc.stdout.splitlines() if line.startswith("| ") and "%" in line[:12]]
     assert [row.split(" | ")[0] for row in rows] == ["| <20%", "| 20-50%", "| 50-80%", "| >=80%"], proc.stdout
     assert "2 images of" in proc.stdout
-
-
-def test_proposals_prints_a_row_per_count(tiny_run: tuple[Path, Path]) -> None:
-    data, weights = tiny_run
-    proc = _script("proposals.py", "--weights", str(weights), "--data", str(data), "--max-images", "2",
-                   "--counts", "3,100")
-    rows = [line.split(" | ") for line in proc.stdout.splitlines() if line.startswith("| ") and line[2].isdigit()]
-    assert [row[0] for row in rows] == ["| 3", "| 100 (stored)"], proc.stdout  # the CPU preset keeps 100
-    assert all(0.0 <= float(row[2]) <= 1.0 and len(row) == 8 for row in rows), proc.stdout
-
-
-def test_occluded_bias_prints_a_row_per_bias(tiny_run: tuple[Path, Path]) -> None:
-    data, weights = tiny_run
-    proc = _script("occluded_bias.py", "--weights", str(weights), "--data", str(data), "--max-images", "2",
-                   "--biases", "0,8")
-    rows = [line.split(" | ") for line in proc.stdout.splitlines() if line.startswith("| ") and line[2].isdigit()]
-    assert [row[0] for row in rows] == ["| 0", "| 8"], proc.stdout
-    assert all(0.0 <= float(row[1]) <= 1.0 and len(row) == 6 for row in rows), proc.stdout

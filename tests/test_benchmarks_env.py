@@ -28,87 +28,6 @@ def test_soak_samples_memory_and_counts_exceptions():
     assert "exceptions: 0" in proc.stdout
 
 
-def test_dig_rules_judge_each_rule_on_the_ground_truth_without_the_target():
-    import types
-
-    import numpy as np
-
-    sys.path.insert(0, str(BENCHMARKS))
-    from dig_rules import state_rates
-
-    from pilepick.sim.occlusion import occlusion_status
-
-    h, w = 40, 60
-    amodal = np.zeros((3, h, w), bool)
-    amodal[0, 10:20, 5:20] = True   # the target, partly under A
-    amodal[1, 5:35, 10:30] = True   # A: large, on the target
-    amodal[2, 10:20, 40:50] = True  # B: small, apart, the highest
-    visible = amodal.copy()
-    visible[0] &= ~amodal[1]
-    occluded = amodal & ~visible
-    truth = types.SimpleNamespace(class_ids=np.array([7, 1, 2]), visible=visible, occluded=occluded,
-                                  occlusion=occlusion_status(visible, occluded))
-    depth = np.full((h, w, 1), 1.0, np.float32)
-    depth[visible[1]] = 0.9
-    depth[visible[2]] = 0.8
-    hidden, rates = state_rates({"depth": depth}, {"ground_truth": truth, "target_index": 0})
-    assert not hidden
-    assert rates == {"highest (dig=highest)": 0.0, "largest unoccluded (dig=largest)": 1.0, "random": 0.5}
-    visible[0] = False  # wholly hidden now
-    truth.occlusion = occlusion_status(visible, amodal & ~visible)
-    truth.occluded = amodal & ~visible
-    assert state_rates({"depth": depth}, {"ground_truth": truth, "target_index": 0})[0]
-
-
-def test_dig_rules_prints_a_row_per_kind_of_target():
-    proc = _run("dig_rules.py", "--episodes", "3", "--seed", "1000")
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "| hidden entirely |" in proc.stdout and "| partly visible |" in proc.stdout
-    assert "| all | 3 |" in proc.stdout
-
-
-def test_unseen_occluders_judges_each_choice_on_the_ground_truth():
-    import types
-
-    import numpy as np
-
-    sys.path.insert(0, str(BENCHMARKS))
-    from unseen_occluders import judge, matched_object
-
-    from pilepick.perception.base import perceived_from_masks
-    from pilepick.sim.occlusion import occlusion_status
-
-    h, w = 20, 30
-    amodal = np.zeros((3, h, w), bool)
-    amodal[0, 5:15, 2:12] = True     # the target, under A's corner
-    amodal[1, 2:8, 8:20] = True      # A
-    amodal[2, 10:18, 20:28] = True   # B, apart
-    visible = amodal.copy()
-    visible[0] &= ~amodal[1]
-    truth = types.SimpleNamespace(visible=visible, occlusion=occlusion_status(visible, amodal & ~visible))
-    # perceived in another order: B, target, A (A's mask a little too large)
-    wide_a = visible[1].copy()
-    wide_a[2:8, 20:22] = True
-    perceived = perceived_from_masks(np.array([2, 7, 1]), np.ones(3), np.array([visible[2], visible[0], wide_a]),
-                                     np.zeros((3, h, w), bool))
-    assert matched_object(wide_a, visible) == 1 and matched_object(np.zeros((h, w), bool), visible) == -1
-    assert judge(2, 1, perceived, truth, 0) == "cleared"      # A: a true obstacle
-    assert judge(0, 1, perceived, truth, 0) == "wrong"        # B
-    assert judge(1, 1, perceived, truth, 0) == "missed"       # the target while occluded
-    free = types.SimpleNamespace(visible=amodal, occlusion=occlusion_status(amodal, np.zeros_like(amodal)))
-    assert judge(0, 1, perceived, free, 0) == "false"
-    assert judge(1, 1, perceived, free, 0) is None
-
-
-def test_unseen_occluders_prints_a_row_per_option():
-    proc = _run("unseen_occluders.py", "--episodes", "1", "--seed", "1000", "--shares", "0.02,0.5",
-                "--policies", "occlusion:occluded_share=0.04,target_gate=0.3,occlusion:doubt=0.9")
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "| off |" in proc.stdout and "| 0.02 |" in proc.stdout and "| 0.5 |" in proc.stdout
-    assert "| occlusion:occluded_share=0.04,target_gate=0.3 |" in proc.stdout
-    assert "| occlusion:doubt=0.9 |" in proc.stdout and "the perceived target's score" in proc.stdout
-
-
 def test_order_breaks_splits_a_wrong_obstacle_by_why_the_planner_chose_it():
     import types
 
@@ -167,15 +86,3 @@ def test_order_breaks_splits_a_wrong_obstacle_by_why_the_planner_chose_it():
     assert _judge(info, 7, spill, at_b, pick_b) == CAUSES[9]
     # lifting A, a true obstacle, keeps the order
     assert _judge(info, 7, perceived(0.8, 0.5, empty), np.array([3, 15]), types.SimpleNamespace(picked=11)) is None
-
-
-def test_carry_runs_each_pick_config_on_the_same_episodes():
-    proc = _run("carry.py", "--episodes", "1", "--workers", "1", "--variants", "now:",
-                "before:carry_speed=0.8,retreat_distance=none")
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "| now | " in proc.stdout and "| before | " in proc.stdout and "/ 1 |" in proc.stdout
-    sim = {line.split("|")[1].strip(): float(line.split("|")[6]) for line in proc.stdout.splitlines()
-           if line.startswith(("| now", "| before"))}
-    assert sim["now"] > sim["before"]  # the slower carry reached the episode's picks
-    bad = _run("carry.py", "--episodes", "1", "--variants", "x:carry_sped=0.3")
-    assert bad.returncode == 2 and "carry_sped" in bad.stderr

@@ -1,7 +1,7 @@
 """Test-time occluded-logit bias against the occluded masks and PQ: one table row per bias.
 
-    python benchmarks/occluded_bias.py                                  # shipped weights, 100 validation images
-    python benchmarks/occluded_bias.py --biases 0,0.5 --max-images 200 --split test
+    python experiments/occluded_bias.py                                  # shipped weights, 100 validation images
+    python experiments/occluded_bias.py --biases 0,0.5 --max-images 200 --split test
 
 For each bias (``set_occluded_bias``; ``LearnedPerception(occluded_bias=B)``, ``pilepick eval
 --occluded-bias B``) the same images are predicted and scored at the weights' stored score
@@ -14,12 +14,16 @@ recall are those of bias 0 and are not repeated.
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
 import pilepick  # noqa: F401  (MUJOCO_GL, and the torch-after-GL guard)
-from common import add_segmenter_data_options, open_segmenter_data  # benchmarks/common.py
 from pilepick.segment.breakdown import detection_breakdown
 from pilepick.segment.evaluation import predict_dataset, score_predictions
 from pilepick.segment.factory import set_occluded_bias
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from common import add_segmenter_data_options, open_segmenter_data  # noqa: E402  (benchmarks/common.py)
 
 
 def main() -> None:

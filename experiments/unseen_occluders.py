@@ -1,9 +1,9 @@
 """When the planner would pick a perceived target that has no perceived occluder: is it truly
 occluded, and what would a planner option do there? A table by option, on the ground truth.
 
-    python benchmarks/unseen_occluders.py --episodes 80 --seed 1000
-    python benchmarks/unseen_occluders.py --weights OUT/best.pt --shares 0.02,0.04,0.06
-    python benchmarks/unseen_occluders.py --shares "" --policies occlusion:occluded_share=0.04,target_gate=0.3
+    python experiments/unseen_occluders.py --episodes 80 --seed 1000
+    python experiments/unseen_occluders.py --weights OUT/best.pt --shares 0.02,0.04,0.06
+    python experiments/unseen_occluders.py --shares "" --policies occlusion:occluded_share=0.04,target_gate=0.3
 
 Runs the benchmark's episodes (occluded targets, 10 objects, arm) with the occlusion-aware planner
 and a learned perception. At each state where the perceived target has no ancestor in the perceived
@@ -25,15 +25,19 @@ these states, for the truly occluded targets and the free ones (what ``doubt`` r
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 
 import numpy as np
 
 import pilepick  # noqa: F401  (MUJOCO_GL)
-from common import rollout  # benchmarks/common.py
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.perception.base import Perceived
 from pilepick.perception.registry import make_perception
 from pilepick.policies.base import OcclusionPolicy, make_policy, split_policy_list, target_instance
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from common import rollout  # noqa: E402  (benchmarks/common.py)
 
 OUTCOMES = ("cleared", "wrong", "missed", "false")
 

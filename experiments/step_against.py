@@ -1,7 +1,7 @@
 """Training step of this checkout against an older one, on the same images, in alternating processes.
 
     git worktree add /tmp/pilepick-before 6f1724a      # the code before issue 11's speed work
-    python benchmarks/step_against.py /tmp/pilepick-before --rounds 5
+    python experiments/step_against.py /tmp/pilepick-before --rounds 5
 
 The CPU preset's step (relook, batch 2, untrained, seed 0) is timed on 6 sim piles of 10 objects
 (seeds 1000-1005, rendered once by this checkout and saved). Each round starts a fresh process of

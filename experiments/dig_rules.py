@@ -1,7 +1,7 @@
 """How often each dig rule removes a true obstacle of a target it does not see, on the ground truth.
 
-    python benchmarks/dig_rules.py --episodes 400 --seed 1000
-    python benchmarks/dig_rules.py --episodes 400 --seed 5000
+    python experiments/dig_rules.py --episodes 400 --seed 1000
+    python experiments/dig_rules.py --episodes 400 --seed 5000
 
 When perception misses the target, the occlusion-aware planner digs
 (:class:`~pilepick.policies.base.OcclusionPolicy`'s ``dig``). This script takes the first state of

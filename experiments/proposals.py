@@ -1,7 +1,7 @@
 """Test-time RPN proposals against speed and accuracy: one table row per proposal count.
 
-    python benchmarks/proposals.py                                  # shipped weights, 100 validation images
-    python benchmarks/proposals.py --counts 100,200 --max-images 200 --split test
+    python experiments/proposals.py                                  # shipped weights, 100 validation images
+    python experiments/proposals.py --counts 100,200 --max-images 200 --split test
 
 For each count (``set_test_proposals``; ``LearnedPerception(proposals=N)``, ``pilepick eval
 --proposals N``) the same images are predicted and scored: the model's median time an image
@@ -13,15 +13,19 @@ visible fraction.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 import pilepick  # noqa: F401  (MUJOCO_GL, and the torch-after-GL guard)
-from common import add_segmenter_data_options, open_segmenter_data  # benchmarks/common.py
 from pilepick.segment.breakdown import VISIBLE_BINS, detection_breakdown
 from pilepick.segment.evaluation import predict_dataset, score_predictions
 from pilepick.segment.factory import set_test_proposals
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from common import add_segmenter_data_options, open_segmenter_data  # noqa: E402  (benchmarks/common.py)
 
 
 def main() -> None:

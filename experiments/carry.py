@@ -2,7 +2,7 @@
 :class:`~pilepick.robot.pick.PickConfig` variant.
 
 Usage:
-    python benchmarks/carry.py [--episodes 320] [--seed 1000] [--workers 2]
+    python experiments/carry.py [--episodes 320] [--seed 1000] [--workers 2]
         [--variants "before:carry_speed=0.8,retreat_distance=none" "default:" ...]
 
 Each variant is ``name:field=value,...`` over :class:`PickConfig`'s fields (``none`` for None;
