@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
+import tempfile
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# Derived files (capped textures, hulls) go to a cache of this session, never the user's.
+os.environ["PILEPICK_CACHE"] = tempfile.mkdtemp(prefix="pilepick-test-cache-")
+atexit.register(shutil.rmtree, os.environ["PILEPICK_CACHE"], True)
 
 import pytest  # noqa: E402
 

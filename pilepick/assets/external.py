@@ -11,8 +11,16 @@ frame; ``inertia`` is about it, with the file's axes, kg m^2; masses are kg.
 Fast collision: MuJoCo collides each collision mesh through its convex hull, and scanned meshes
 have hulls of hundreds of vertices (the generated catalog's have 12-160), which makes piles 10-100x
 slower. ``ObjectModel.max_hull_vertices`` (default :data:`DEFAULT_MAX_HULL_VERTICES`) caps every
-collision hull through MuJoCo's ``maxhullvert`` when the scene is compiled; nothing is written to
-the set's folder.
+collision hull through MuJoCo's ``maxhullvert`` when the scene is compiled.
+
+Fast compiles: a pile compiles a scene, and MuJoCo decodes every texture and computes every hull
+anew each time. Textures larger than ``max_texture_size`` (default
+:data:`~pilepick.assets.derived.DEFAULT_MAX_TEXTURE_SIZE`) and the hulls of collision meshes of
+more than :data:`~pilepick.assets.derived.HULL_CACHE_MIN_VERTICES` vertices are made once and
+kept in the cache (:mod:`pilepick.assets.cache`, keyed by the files' contents); the
+``ObjectModel`` then names the cached files. Nothing is written to the set's folder.
+
+Metadata values must lie in physical ranges (:data:`METADATA_RANGES`).
 """
 
 from __future__ import annotations
@@ -20,7 +28,9 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+import os
 import re
+import sys
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -29,13 +39,14 @@ from typing import Any
 
 import numpy as np
 
-from pilepick.core.io import read_json
 from pilepick.assets.catalog import Catalog, ObjectModel, Vec3
+from pilepick.assets.derived import DEFAULT_MAX_TEXTURE_SIZE, HULL_CACHE_MIN_VERTICES, cached_hull, capped_texture
 from pilepick.core.checks import IMAGE_SUFFIXES
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.io import read_json
 
-__all__ = ["DEFAULT_DENSITY", "DEFAULT_MAX_HULL_VERTICES", "METADATA_FILE", "ObjectMetadata", "load_external",
-           "read_metadata"]
+__all__ = ["DEFAULT_DENSITY", "DEFAULT_MAX_HULL_VERTICES", "DEFAULT_MAX_TEXTURE_SIZE", "METADATA_FILE",
+           "METADATA_RANGES", "ObjectMetadata", "load_external", "read_metadata"]
 
 METADATA_FILE = "metadata.json"
 #: kg/m^3 of the convex hull, for objects whose metadata gives neither mass nor density.
@@ -43,9 +54,22 @@ DEFAULT_DENSITY = 400.0
 #: Vertices of each collision hull at most (MuJoCo ``maxhullvert``); the catalog's hulls have 12-160.
 DEFAULT_MAX_HULL_VERTICES = 48
 
+#: Physical range (low, high, unit) of each numeric ``metadata.json`` value, bounds included: from a
+#: paper clip to a full tote, from aerogel-like foam to osmium, from PTFE to rubber, and from
+#: micrometre to decametre file units.
+METADATA_RANGES: dict[str, tuple[float, float, str]] = {
+    "mass": (1e-4, 50.0, "kg"),
+    "density": (10.0, 25_000.0, "kg/m^3"),
+    "friction": (0.01, 3.0, "(a sliding friction coefficient)"),
+    "scale": (1e-6, 10.0, "(file units to metres)"),
+}
+
 _PREFERRED_VISUAL_STEMS = ("visual", "textured", "model")
+_PACKAGE_DIR = str(Path(__file__).resolve().parents[1]) + os.sep
 _DEFAULT_RGBA = (0.6, 0.6, 0.6, 1.0)
 _MTLLIB = re.compile(r"^\s*mtllib\s+(.+?)\s*$", re.MULTILINE)
+# A vertex line that may hold a non-finite value: nan, inf(inity), or an exponent of 3+ digits.
+_SUSPECT_VERTEX = re.compile(r"^v[ \t][^\n]*?(nan|inf|e\+?\d{3})", re.MULTILINE | re.IGNORECASE)
 
 
 @dataclass(frozen=True)
@@ -82,32 +106,41 @@ def read_metadata(folder: Path) -> ObjectMetadata:
     unknown = sorted(set(data) - set(_METADATA_KEYS))
     if unknown:
         raise CorruptFileError(f"metadata file {path}: unknown keys {unknown}; expected some of {list(_METADATA_KEYS)}")
-    units = {"mass": "kg", "density": "kg/m^3", "friction": "(a coefficient)", "scale": "(file units to metres)"}
-    for key, unit in units.items():
-        if key in data and not _is_positive_number(data[key]):
-            raise CorruptFileError(f"metadata file {path}: {key!r} must be a positive number {unit}, got {data[key]!r}")
+    for key, (low, high, unit) in METADATA_RANGES.items():
+        if key not in data:
+            continue
+        value = data[key]
+        if not _is_positive_number(value):
+            raise CorruptFileError(f"metadata file {path}: {key!r} must be a positive number {unit}, got {value!r}")
+        if not low <= value <= high:
+            raise CorruptFileError(f"metadata file {path}: {key!r} {value!r} is outside the physical range "
+                                   f"[{low:g}, {high:g}] {unit}")
     name = data.get("display_name")
     if name is not None and (not isinstance(name, str) or not name.strip() or "/" in name or "\\" in name):
         raise CorruptFileError(f"metadata file {path}: 'display_name' must be a non-empty string without slashes, "
                                f"got {name!r}")
-    return ObjectMetadata(**{k: (float(v) if k in units else v.strip()) for k, v in data.items()})
+    return ObjectMetadata(**{k: (float(v) if k in METADATA_RANGES else v.strip()) for k, v in data.items()})
 
 
 def load_external(folder: Path | str, *, density: float = DEFAULT_DENSITY, first_class_id: int = 1,
-                  max_hull_vertices: int | None = DEFAULT_MAX_HULL_VERTICES) -> Catalog:
+                  max_hull_vertices: int | None = DEFAULT_MAX_HULL_VERTICES,
+                  max_texture_size: int | None = DEFAULT_MAX_TEXTURE_SIZE) -> Catalog:
     """Load an external object set, one subfolder per object.
 
     Subfolders are sorted by name and numbered from ``first_class_id``. In each, the visual mesh
     is a ``*.obj`` without "collision" in its name (searched recursively; preferred: named like
     the folder, then ``visual``/``textured``/``model``, else the first by path). Collision parts
     are the ``*collision*.obj`` files; without any, the visual mesh is used (MuJoCo takes its
-    convex hull), ``collision_is_hull`` is True and a UserWarning is emitted. The texture is the
-    ``map_Kd`` of the OBJ's MTL, else the folder's only image, else None.
+    convex hull) and ``collision_is_hull`` is True. The texture is the ``map_Kd`` of the OBJ's
+    MTL, else the folder's only image, else None.
 
     Mass is ``metadata.json``'s ``mass``, else its ``density`` (or ``density`` here, kg/m^3)
-    times the volume of the visual mesh's convex hull; one UserWarning lists the objects whose
-    mass was guessed this way. The centre of mass and inertia come from the visual mesh when it
-    is watertight, else from its convex hull, scaled to the mass.
+    times the volume of the visual mesh's convex hull. The centre of mass and inertia come from
+    the visual mesh when it is watertight, else from its convex hull, scaled to the mass.
+
+    Warnings: one UserWarning per kind for the whole set, pointing at the caller's line: the
+    objects without collision parts, those whose mass was guessed, those whose size suggests
+    wrong units.
 
     Args:
         folder: the set's folder.
@@ -115,12 +148,20 @@ def load_external(folder: Path | str, *, density: float = DEFAULT_DENSITY, first
         first_class_id: class id of the first object (0 is background).
         max_hull_vertices: cap on each collision hull's vertices (MuJoCo ``maxhullvert``, >= 4),
             or None for MuJoCo's full hulls.
+        max_texture_size: longest side, pixels (>= 1), of the textures the scene uses: a larger
+            texture is resampled once (area averaging, aspect ratio kept) into the cache
+            (:mod:`pilepick.assets.cache`) and ``ObjectModel.texture`` names the cached PNG.
+            Default :data:`~pilepick.assets.derived.DEFAULT_MAX_TEXTURE_SIZE` (1024), measured
+            with ``benchmarks/objects.py``: 4096 x 4096 scans at 1024 build piles about as fast
+            as the default catalog. None keeps every texture's size.
 
     Raises:
         AssetFileError: a missing folder, a folder without object subfolders or without OBJ
             files, a texture or MTL the OBJ names that is missing.
-        CorruptFileError: a mesh that cannot be read, bad metadata, two objects with one name.
-        InvalidArgumentError: bad ``density``, ``first_class_id`` or ``max_hull_vertices``.
+        CorruptFileError: a mesh that cannot be read or is degenerate, bad or out-of-range
+            metadata (:data:`METADATA_RANGES`), an unreadable texture, two objects with one name.
+        InvalidArgumentError: bad ``density``, ``first_class_id``, ``max_hull_vertices`` or
+            ``max_texture_size``; a cache folder that cannot be written.
     """
     root = Path(folder)
     if not _is_positive_number(density):
@@ -130,25 +171,77 @@ def load_external(folder: Path | str, *, density: float = DEFAULT_DENSITY, first
     if max_hull_vertices is not None and (isinstance(max_hull_vertices, bool) or not isinstance(max_hull_vertices, int)
                                           or max_hull_vertices < 4):
         raise InvalidArgumentError(f"max_hull_vertices must be None or an int >= 4, got {max_hull_vertices!r}")
+    if max_texture_size is not None and (isinstance(max_texture_size, bool) or not isinstance(max_texture_size, int)
+                                         or max_texture_size < 1):
+        raise InvalidArgumentError(f"max_texture_size must be None or an int >= 1 (pixels), got {max_texture_size!r}")
     if not root.is_dir():
         raise AssetFileError(f"external object folder {root} does not exist or is not a folder")
     subfolders = sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith((".", "__")))
     if not subfolders:
         raise AssetFileError(f"external object folder {root} has no object subfolders; expected one subfolder per "
                              "object holding its *.obj (the obj2mjcf layout), or a generated catalog's catalog.json")
-    models, guessed = [], []
-    for i, sub in enumerate(subfolders):  # a plain loop keeps warnings' stacklevel pointing at the caller
-        model, mass_given = _load_object(sub, first_class_id + i, float(density), max_hull_vertices)
-        models.append(model)
-        if not mass_given:
-            guessed.append(model.name)
+    options = _Options(float(density), max_hull_vertices, max_texture_size)
+    loaded = [_load_object(sub, first_class_id + i, options) for i, sub in enumerate(subfolders)]
+    models = [item.model for item in loaded]
     _check_unique_names(root, subfolders, models)
-    if guessed:
-        warnings.warn(
-            f"external objects in {root} without a mass in their {METADATA_FILE}: {', '.join(guessed)}; their mass is "
-            f"a guess from the convex hull's volume (scanned objects can be 2x off: give {{\"mass\": kg}})",
-            UserWarning, stacklevel=2)
+    _warn_about(root, loaded, max_hull_vertices)
     return Catalog(models, root)
+
+
+@dataclass(frozen=True)
+class _Options:
+    density: float
+    max_hull_vertices: int | None
+    max_texture_size: int | None
+
+
+@dataclass(frozen=True)
+class _Loaded:
+    """One object and what the set's warnings say about it."""
+
+    model: ObjectModel
+    mass_given: bool
+    has_parts: bool
+    across: float  # metres, the largest extent
+
+
+def _warn_about(root: Path, loaded: list[_Loaded], max_hull_vertices: int | None) -> None:
+    """At most one UserWarning of each kind for the whole set."""
+    no_parts = [item.model.name for item in loaded if not item.has_parts]
+    if no_parts:
+        cap = "full hulls" if max_hull_vertices is None else f"at most {max_hull_vertices} vertices"
+        _warn_user(f"external objects in {root}: {', '.join(no_parts)} have no collision parts (*collision*.obj); "
+                   f"the convex hull of each one's visual mesh is used for collision ({cap})")
+    guessed = [item.model.name for item in loaded if not item.mass_given]
+    if guessed:
+        _warn_user(f"external objects in {root} without a mass in their {METADATA_FILE}: {', '.join(guessed)}; their "
+                   f"mass is a guess from the convex hull's volume (scanned objects can be 2x off: give "
+                   f"{{\"mass\": kg}})")
+    odd = [f"{item.model.name} ({item.across:.4g} m)" for item in loaded if not 0.005 <= item.across <= 1.0]
+    if odd:
+        _warn_user(f"external objects in {root} are not 5 mm to 1 m across: {', '.join(odd)}; meshes are read in "
+                   f"metres (times {METADATA_FILE}'s 'scale'), check the units")
+
+
+def _warn_user(message: str) -> None:
+    """A UserWarning attributed to the first caller outside pilepick and gymnasium (whose
+    ``gymnasium.make`` builds the env): the user's line.
+
+    Python shows a warning once per line that it is attributed to, so loading one set again
+    (in a loop, or through the env and the pile) warns once.
+    """
+    skipped = (_PACKAGE_DIR, *_library_dirs("gymnasium"))
+    frame, level = sys._getframe(0), 1
+    while frame is not None and frame.f_code.co_filename.startswith(skipped):
+        frame, level = frame.f_back, level + 1
+    warnings.warn(message, UserWarning, stacklevel=level)
+
+
+def _library_dirs(name: str) -> tuple[str, ...]:
+    """The folder of an installed package ``name`` (with a trailing separator), if it is imported."""
+    module = sys.modules.get(name)
+    location = getattr(module, "__file__", None)
+    return (str(Path(location).resolve().parent) + os.sep,) if location else ()
 
 
 def _check_unique_names(root: Path, subfolders: list[Path], models: list[ObjectModel]) -> None:
@@ -170,45 +263,55 @@ def _is_positive_number(value: object) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0.0
 
 
-def _load_object(folder: Path, class_id: int, density: float,
-                 max_hull_vertices: int | None) -> tuple[ObjectModel, bool]:
-    """The object of one subfolder, and whether its metadata gave the mass."""
-    import trimesh  # deferred: only external sets need mesh processing at load time
-
+def _load_object(folder: Path, class_id: int, options: _Options) -> _Loaded:
+    """The object of one subfolder, with its collision hull and texture swapped for cached ones when heavy."""
     meta = read_metadata(folder)
     visual_path = _pick_visual(folder)
     mesh = _load_mesh(visual_path)
     if meta.scale != 1.0:
         mesh.apply_scale(meta.scale)
     parts = sorted((p for p in folder.rglob("*.obj") if "collision" in p.name.lower()), key=_rel_key(folder))
-    for part in parts:
-        _load_mesh(part)
-    try:
-        hull = mesh.convex_hull
-        hull_volume = float(hull.volume)
-    except Exception as exc:  # qhull fails on flat or degenerate point sets
-        raise CorruptFileError(f"mesh file {visual_path} has no usable convex hull ({exc})") from None
-    if not hull_volume > 0.0:
-        raise CorruptFileError(f"mesh file {visual_path} encloses no volume (flat or degenerate mesh)")
-    mass = meta.mass if meta.mass is not None else (meta.density or density) * hull_volume
-    body: trimesh.Trimesh = mesh if mesh.is_watertight and mesh.volume > 0.0 else hull
-    inertia = np.diag(body.moment_inertia) * (mass / float(body.volume))
-    size = _vec3_of(mesh.extents)
-    if max(size) > 1.0 or max(size) < 0.005:
-        warnings.warn(f"external object {folder.name!r} is {max(size):.4g} m across; meshes are read in metres "
-                      f"(times {METADATA_FILE}'s 'scale'), check the units", UserWarning, stacklevel=3)
+    collision = [_collision_mesh(part, len(_load_mesh(part).vertices), options) for part in parts]
     if not parts:
-        warnings.warn(f"external object {folder.name!r} has no collision parts (*collision*.obj); "
-                      f"the convex hull of its visual mesh {visual_path.name} is used for collision",
-                      UserWarning, stacklevel=3)
+        collision = [_collision_mesh(visual_path, len(mesh.vertices), options)]
+    with np.errstate(all="ignore"):  # trimesh divides by a zero volume before we can refuse it
+        mass, body = _mass_and_body(mesh, visual_path, meta, options.density)
+        inertia = np.diag(body.moment_inertia) * (mass / float(body.volume))
+        com = _vec3_of(body.center_mass)
+    size = _vec3_of(mesh.extents)
     texture, kd = _find_texture(visual_path, folder)
+    if texture is not None:
+        texture = capped_texture(texture, options.max_texture_size)
     model = ObjectModel(
         name=meta.display_name or folder.name, class_id=class_id, mass=float(mass), size=size,
         inertia=_vec3_of(inertia), visual_mesh=visual_path, texture=texture,
-        collision_meshes=tuple(parts) if parts else (visual_path,), rgba=_external_rgba(texture, kd),
-        collision_is_hull=not parts, com=_vec3_of(body.center_mass), kind="external",
-        friction=meta.friction, scale=meta.scale, max_hull_vertices=max_hull_vertices)
-    return model, meta.mass is not None
+        collision_meshes=tuple(collision), rgba=_external_rgba(texture, kd),
+        collision_is_hull=not parts, com=com, kind="external",
+        friction=meta.friction, scale=meta.scale, max_hull_vertices=options.max_hull_vertices)
+    return _Loaded(model, meta.mass is not None, bool(parts), max(size))
+
+
+def _mass_and_body(mesh, path: Path, meta: ObjectMetadata, density: float):  # noqa: ANN001, ANN202 - trimesh
+    """(mass in kg, the mesh whose inertia is used: the visual one when watertight, else its hull)."""
+    try:
+        hull = mesh.convex_hull
+        hull_volume = float(hull.volume)
+    except Exception as exc:  # qhull fails on flat or degenerate point sets, with a multi-line report
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise CorruptFileError(f"mesh file {path} has no usable convex hull (flat, or fewer than 4 distinct "
+                               f"vertices): {reason}") from None
+    if not hull_volume > 0.0:
+        raise CorruptFileError(f"mesh file {path} encloses no volume (flat or degenerate mesh)")
+    mass = meta.mass if meta.mass is not None else (meta.density or density) * hull_volume
+    body = mesh if mesh.is_watertight and mesh.volume > 0.0 else hull
+    return mass, body
+
+
+def _collision_mesh(path: Path, num_vertices: int, options: _Options) -> Path:
+    """``path``, or the cached hull of it when MuJoCo's hull of it would cost much per compile."""
+    if num_vertices <= HULL_CACHE_MIN_VERTICES:
+        return path
+    return cached_hull(path, options.max_hull_vertices)
 
 
 def _rel_key(folder: Path) -> Callable[[Path], tuple[int, str]]:
@@ -232,7 +335,7 @@ def _pick_visual(folder: Path) -> Path:
 
 
 def _load_mesh(path: Path):  # noqa: ANN202 - trimesh.Trimesh, imported lazily
-    import trimesh
+    import trimesh  # deferred: only external sets need mesh processing at load time
 
     try:
         data = path.read_bytes()
@@ -242,16 +345,44 @@ def _load_mesh(path: Path):  # noqa: ANN202 - trimesh.Trimesh, imported lazily
         raise CorruptFileError(f"mesh file {path} holds binary data; expected OBJ text")
     # Decoding here (bad bytes replaced) spares trimesh its charset guessing,
     # which needs an optional package, for OBJ files with non-UTF-8 comments.
-    text = data.decode("utf-8", errors="replace").encode("utf-8")
+    text = data.decode("utf-8", errors="replace")
+    _check_vertices(path, text)
     try:
-        loaded = trimesh.load(io.BytesIO(text), file_type="obj", force="mesh", skip_materials=True)
+        with np.errstate(all="ignore"):
+            loaded = trimesh.load(io.BytesIO(text.encode("utf-8")), file_type="obj", force="mesh",
+                                  skip_materials=True)
     except Exception as exc:  # trimesh raises many types (ValueError, IndexError, import errors) on bad input
-        raise CorruptFileError(f"cannot parse mesh file {path}: {type(exc).__name__}: {exc}") from None
+        _check_vertices(path, text, always=True)  # names a bad vertex line when that is the cause
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        raise CorruptFileError(f"cannot parse mesh file {path}: {type(exc).__name__}: {reason}") from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
         raise CorruptFileError(f"mesh file {path} has no faces; expected a triangle mesh")
     if not np.isfinite(loaded.vertices).all():
         raise CorruptFileError(f"mesh file {path} has non-finite vertex coordinates")
     return loaded
+
+
+def _check_vertices(path: Path, text: str, *, always: bool = False) -> None:
+    """Raise CorruptFileError naming the first vertex (and its line) whose coordinates are not three finite numbers.
+
+    trimesh drops vertices with NaN or infinite coordinates without a word, and the faces then
+    hit the wrong ones. The line-by-line scan runs only when a vertex line may hold such a value
+    (or ``always``, after trimesh failed), so that a clean 16k-face scan costs one regex search.
+    """
+    if not always and _SUSPECT_VERTEX.search(text) is None:
+        return
+    number = 0
+    for line_number, line in enumerate(text.splitlines(), start=1):
+        if not line.startswith(("v ", "v\t")):
+            continue
+        number += 1
+        try:
+            xyz = [float(v) for v in line.split()[1:4]]
+        except ValueError:
+            xyz = []
+        if len(xyz) != 3 or not all(math.isfinite(v) for v in xyz):
+            raise CorruptFileError(f"mesh file {path}: vertex {number} (line {line_number}: {line.strip()[:60]!r}) "
+                                   "does not have three finite coordinates")
 
 
 def _find_texture(obj_path: Path, folder: Path) -> tuple[Path | None, tuple[float, float, float] | None]:

@@ -16,15 +16,17 @@ from gymnasium import spaces
 
 from pilepick.assets import Catalog, ObjectsSource, load_objects
 from pilepick.assets.robot import ArmConfig, FloatingCupConfig
-from pilepick.env.scoring import EpisodeScores, PickJudgement, judge_pick
+from pilepick.core.checks import check_bool, check_finite, check_threshold
 from pilepick.core.errors import (EpisodeEndedError, InvalidArgumentError, NotCopyableError, PileGenerationError,
-                             UnknownNameError)
+                                  UnknownNameError)
+from pilepick.env.scoring import EpisodeScores, PickJudgement, judge_pick
+from pilepick.env.target import choose_target, unique_classes
 from pilepick.robot.pick import PickConfig, PickResult, pick
 from pilepick.robot.recording import FrameRecorder
 from pilepick.robot.robots import SuctionRobot, make_robot
 from pilepick.sim.ground_truth import GroundTruth, SupportGraph, render_ground_truth
 from pilepick.sim.occlusion import OcclusionStatus
-from pilepick.sim.pile import Pile, make_pile
+from pilepick.sim.pile import Pile, class_list, make_pile
 from pilepick.sim.camera import CameraModel
 from pilepick.sim.render import DEFAULT_SIZE, SceneRenderer
 from pilepick.sim.scene import OFFSCREEN_SIZE
@@ -53,14 +55,16 @@ class EnvConfig:
         width: Image width, pixels (at most :data:`~pilepick.sim.scene.OFFSCREEN_SIZE`'s 640).
         height: Image height, pixels (at most 480).
         pick_budget: Picks before truncation; None: the number of objects.
-        success_reward: Reward when the target reaches the box.
-        pick_cost: Reward subtracted per pick.
-        max_pile_tries: Piles tried per reset to meet the difficulty.
+        success_reward: Reward when the target reaches the box (finite).
+        pick_cost: Reward subtracted per pick (finite).
+        max_pile_tries: Piles tried per reset to find a target (of the difficulty, and whose
+            class the pile holds once).
         objects: The object set: None (the committed catalog), a folder (an external set in the
             obj2mjcf layout, or a generated catalog; see :func:`pilepick.assets.load_objects`) or a
             loaded :class:`~pilepick.assets.Catalog`.
         allow_duplicates: Whether a class may appear more than once in a pile (a set with fewer
-            classes than ``num_objects`` needs it).
+            classes than ``num_objects`` needs it). The target is always of a class the pile
+            holds once (see :mod:`pilepick.env.target`).
         privileged: Put the ground truth (``info["ground_truth"]``) in ``info`` and judge every
             pick's order. False renders only the observation each step (RGB and depth: several
             times faster, and about 1.5 MB less per step through vector-env pipes); the order
@@ -70,7 +74,7 @@ class EnvConfig:
             ``pick_cost`` per pick. ``shaped``: the same, minus ``order_penalty`` for each pick that
             breaks the picking order (removes an object that is not a required obstacle, lifts
             nothing, or goes for the target while it is occluded).
-        order_penalty: Penalty of the ``shaped`` reward per order-breaking pick.
+        order_penalty: Penalty of the ``shaped`` reward per order-breaking pick (finite).
         render_every: With ``render_mode="rgb_array_list"``: control ticks (of 0.01 s) between
             the frames of the arm's motion that :meth:`PilePickEnv.render` returns.
         pick: Speeds, distances and waits of every pick (a
@@ -101,8 +105,14 @@ class EnvConfig:
             raise UnknownNameError(f"unknown difficulty {self.difficulty!r}; expected one of {DIFFICULTIES}")
         if self.robot not in ("arm", "floating"):
             raise UnknownNameError(f"unknown robot {self.robot!r}; expected 'arm' or 'floating'")
-        if self.num_objects < 1:
-            raise InvalidArgumentError(f"num_objects {self.num_objects} must be >= 1")
+        for name in ("num_objects", "max_pile_tries"):
+            if not _is_int(getattr(self, name)) or getattr(self, name) < 1:
+                raise InvalidArgumentError(f"{name} {getattr(self, name)!r} must be an integer >= 1")
+        for name in ("success_reward", "pick_cost", "order_penalty"):  # NaN or inf would poison every return
+            check_finite(name, getattr(self, name))
+        check_threshold("occluded_ratio", self.occluded_ratio)
+        for name in ("allow_duplicates", "privileged"):
+            check_bool(name, getattr(self, name))
         if self.reward not in REWARDS:
             raise UnknownNameError(f"unknown reward {self.reward!r}; expected one of {REWARDS}")
         if self.reward == "shaped" and not self.privileged:
@@ -204,8 +214,24 @@ class PilePickEnv(gym.Env):
     the arm's motion since the last ``render()``, one every ``render_every`` control ticks, and
     the end of each pick: a video of the picks, e.g. for ``RecordVideo``).
 
-    ``reset(seed=..., options={...})`` options: ``num_objects``, ``classes`` (names or ids),
-    ``target`` (a class name or id among the pile's), ``difficulty`` (``any`` | ``occluded``).
+    ``reset(seed=..., options={...})`` options:
+
+    * ``classes``: the pile's objects, one class name or id per object in drop order (a list or
+      tuple; one name or id alone is a one-object pile). The pile is exactly these: the
+      config's ``num_objects`` does not apply; ``num_objects`` given in the same options must
+      equal their number, else :class:`InvalidArgumentError`. A class listed twice needs
+      ``allow_duplicates``.
+    * ``num_objects``: objects of a random pile (an integer >= 1), instead of the config's.
+    * ``target``: a class name or id; the pile must hold it exactly once
+      (:class:`InvalidArgumentError` otherwise).
+    * ``difficulty``: ``any`` | ``occluded``.
+
+    Target: one object whose class the pile holds exactly once, since the observation names
+    only a class (with ``allow_duplicates``, a class held twice is never the target); visible
+    at the start (``any``), or occluded by at least ``occluded_ratio`` (``occluded``). A pile
+    without such an object is dropped and another drawn, up to ``max_pile_tries``, then
+    :class:`~pilepick.core.errors.PileGenerationError`; ``classes`` that hold no class once
+    are refused at once.
 
     ``info``: ``is_success`` (the target is in the box; what SB3's Monitor and EvalCallback read),
     ``ground_truth`` (a :class:`StateTruth`: privileged state of the objects still in the source
@@ -262,21 +288,24 @@ class PilePickEnv(gym.Env):
         difficulty = options.get("difficulty", self.config.difficulty)
         if difficulty not in DIFFICULTIES:
             raise UnknownNameError(f"unknown difficulty {difficulty!r}; expected one of {DIFFICULTIES}")
+        num_objects, classes = self._pile_request(options)
+        wanted = self._wanted_target(options.get("target"))
         self.close()
         robot_config = ArmConfig() if self.config.robot == "arm" else FloatingCupConfig()
         for _ in range(self.config.max_pile_tries):
             pile_seed = int(self.np_random.integers(2**31 - 1))
-            pile = make_pile(pile_seed, None if options.get("classes") else options.get("num_objects",
-                             self.config.num_objects), options.get("classes"), catalog=self.catalog,
+            pile = make_pile(pile_seed, num_objects, classes, catalog=self.catalog,
                              robot=robot_config, allow_duplicates=self.config.allow_duplicates)
             renderer = SceneRenderer(pile.scene, self.config.width, self.config.height)
             truth = render_ground_truth(renderer)
-            target = self._choose_target(truth, options.get("target"), difficulty)
+            target = choose_target(truth.instances, self.np_random, wanted=wanted, wanted_label=options.get("target"),
+                                   difficulty=difficulty, occluded_ratio=self.config.occluded_ratio)
             if target is not None:
                 break
             renderer.close()
         else:
-            raise PileGenerationError(f"no pile in {self.config.max_pile_tries} tries had a target meeting "
+            held_once = " whose class the pile held once" if self.config.allow_duplicates else ""
+            raise PileGenerationError(f"no pile in {self.config.max_pile_tries} tries had a target{held_once} meeting "
                                       f"difficulty {difficulty!r}")
         budget = self.config.pick_budget or len(pile.scene.instances)
         bin_mask = truth.camera.polygon_mask(pile.scene.layout.source_bin.floor_corners()).astype(np.int8)
@@ -287,22 +316,44 @@ class PilePickEnv(gym.Env):
             self._episode.frames.append(renderer.rgb("oblique"))
         return self._observation(), self._info()
 
-    def _choose_target(self, truth: GroundTruth, wanted: str | int | None, difficulty: str) -> int | None:
-        """Scene index of the target, or None when this pile has no suitable one."""
-        eligible = [i for i in truth.instances if i.visible.any() or difficulty == "occluded"]
-        if difficulty == "occluded":
-            eligible = [i for i in eligible if i.amodal.any() and i.occlusion_ratio >= self.config.occluded_ratio]
-        if wanted is not None:
-            cid = self.catalog.get(wanted).class_id if isinstance(wanted, str) else int(wanted)
-            if cid not in {i.class_id for i in truth.instances}:
-                raise InvalidArgumentError(f"target {wanted!r} is not among the pile's classes "
-                                           f"{sorted({i.name for i in truth.instances})}")
-            eligible = [i for i in eligible if i.class_id == cid]
-        if not eligible:
-            return None
-        return int(eligible[int(self.np_random.integers(len(eligible)))].index)
+    def _pile_request(self, options: dict) -> tuple[int | None, list[str | int] | None]:
+        """(num_objects, classes) for :func:`make_pile` from the reset options, checked.
 
-    # ------------------------------------------------------------------ step
+        ``classes`` make the pile (the config's ``num_objects`` does not apply); a
+        ``num_objects`` option next to them must agree.
+        """
+        classes = class_list(options.get("classes"))
+        num_objects = options.get("num_objects")
+        if num_objects is not None and (not _is_int(num_objects) or num_objects < 1):
+            raise InvalidArgumentError(f"reset option num_objects {num_objects!r} must be an integer >= 1")
+        if classes is None:
+            num_objects = self.config.num_objects if num_objects is None else int(num_objects)
+            if num_objects > 1 and len(self.catalog) == 1:
+                raise InvalidArgumentError(f"a pile of {num_objects} objects of a 1-class set holds its class more than "
+                                           "once, and the target's class must be in the pile once")
+            return num_objects, None
+        if num_objects is not None and num_objects != len(classes):
+            raise InvalidArgumentError(f"reset options num_objects {num_objects} and classes ({len(classes)} given: "
+                                       f"{classes!r:.200}) disagree; the classes make the pile, give num_objects "
+                                       "equal to their number or leave it out")
+        ids = [self._class_id(c, "classes") for c in classes]
+        if self.config.allow_duplicates and not unique_classes(ids):  # (without, make_pile refuses duplicates)
+            raise InvalidArgumentError(f"reset option classes {classes!r:.200} hold no class once; the target's class "
+                                       "must be in the pile once (the observation names only a class)")
+        return None, classes
+
+    def _class_id(self, value: Any, option: str) -> int:
+        """The class id of a class name or id in a reset option (UnknownNameError if not in the catalog)."""
+        if isinstance(value, str):
+            return self.catalog.get(value).class_id
+        if _is_int(value):
+            return self.catalog.by_class_id(int(value)).class_id
+        raise InvalidArgumentError(f"reset option {option}: {value!r} is neither a class name nor a class id")
+
+    def _wanted_target(self, wanted: Any) -> int | None:
+        return None if wanted is None else self._class_id(wanted, "target")
+
+        # ------------------------------------------------------------------ step
     def step(self, action: Any) -> tuple[dict, float, bool, bool, dict]:
         ep = self._require_episode()
         if ep.ended:

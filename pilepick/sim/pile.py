@@ -99,9 +99,30 @@ class Pile:
         return tuple(obj.name for obj in self.objects)
 
 
+def class_list(classes: str | int | Sequence[str | int] | None) -> list[str | int] | None:
+    """``classes`` as a list: one class name or id is a one-element list; None stays None.
+
+    Raises InvalidArgumentError for an empty sequence, or a value that is neither a name, an id
+    nor an ordered sequence of them (a set has no drop order; a dict is not a list of classes).
+    """
+    if classes is None:
+        return None
+    if isinstance(classes, (str, int, np.integer)) and not isinstance(classes, (bool, np.bool_)):
+        return [classes]
+    if isinstance(classes, np.ndarray) and classes.ndim == 1:
+        classes = classes.tolist()
+    if not isinstance(classes, (list, tuple)):
+        raise InvalidArgumentError(f"classes must be a class name or id, or a list of them (one per object, in drop "
+                                   f"order), got {type(classes).__name__} {classes!r:.100}")
+    if not classes:
+        raise InvalidArgumentError("classes is empty; give at least one class name or id (or None for a random draw)")
+    return list(classes)
+
+
 def choose_objects(rng: np.random.Generator, catalog: Catalog, num_objects: int | None,
-                   classes: Sequence[str | int] | None, allow_duplicates: bool) -> list[ObjectModel]:
-    """The catalog entries of a pile: ``classes`` (names or class ids) or a random draw."""
+                   classes: str | int | Sequence[str | int] | None, allow_duplicates: bool) -> list[ObjectModel]:
+    """The catalog entries of a pile: ``classes`` (names or class ids, see :func:`class_list`) or a random draw."""
+    classes = class_list(classes)
     if classes is None:
         if num_objects is None:
             raise InvalidArgumentError("give num_objects or classes")
@@ -257,7 +278,7 @@ def objects_outside(scene: Scene) -> list[int]:
 def make_pile(
     seed: int,
     num_objects: int | None = None,
-    classes: Sequence[str | int] | None = None,
+    classes: str | int | Sequence[str | int] | None = None,
     *,
     catalog: Catalog | None = None,
     layout: WorkspaceLayout | None = None,
@@ -272,7 +293,8 @@ def make_pile(
     Args:
         seed: Seed of the class draw and the drop poses (non-negative int).
         num_objects: How many objects, when ``classes`` is None.
-        classes: Class names or ids, one per instance, in drop order.
+        classes: Class names or ids, one per instance, in drop order (one name or id: a
+            one-object pile). With ``num_objects`` too, the two must agree.
         catalog: Object catalog; the committed default catalog when None (and ``objects`` is None).
         layout: Workspace geometry.
         physics: Solver settings.
