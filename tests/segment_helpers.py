@@ -70,7 +70,9 @@ def write_dataset(folder, scenes: list[Scene]) -> None:
     """Write ``scenes`` as an annotations.json + PNG dataset folder (one reader/writer)."""
     from pathlib import Path
 
-    from pilepick.data.coco import AnnotationSet, Category, ImageRecord, InstanceRecord, write_annotations, write_rgb
+    from pilepick.core.io import write_rgb
+    from pilepick.data.annotations import write_annotations
+    from pilepick.data.records import AnnotationSet, Category, ImageRecord, InstanceRecord
 
     folder = Path(folder)
     (folder / "images").mkdir(parents=True, exist_ok=True)

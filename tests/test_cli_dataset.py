@@ -7,8 +7,9 @@ import pytest
 from pycocotools.coco import COCO
 
 from pilepick.cli import main
-from pilepick.data.coco import read_annotations, read_rgb
-from pilepick.data.items import read_items, read_mask
+from pilepick.core.io import read_mask, read_rgb
+from pilepick.data.annotations import read_annotations
+from pilepick.data.items import read_items
 
 pytestmark = pytest.mark.filterwarnings("ignore:__array__ implementation:DeprecationWarning")
 

@@ -4,7 +4,8 @@ import numpy as np
 from pycocotools.coco import COCO
 
 from pilepick.cli import main
-from pilepick.data.coco import read_annotations, read_depth, read_rgb
+from pilepick.core.io import read_depth, read_rgb
+from pilepick.data.annotations import read_annotations
 
 
 def test_pile_command_writes_a_readable_scene(tmp_path, capsys):

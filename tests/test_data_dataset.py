@@ -10,8 +10,9 @@ import torch
 from torch.utils.data import DataLoader
 
 from pilepick.data import dataset as dataset_mod
-from pilepick.data.coco import (AnnotationSet, Category, ImageRecord, InstanceRecord, write_annotations,
-                                write_rgb)
+from pilepick.core.io import write_rgb
+from pilepick.data.annotations import write_annotations
+from pilepick.data.records import AnnotationSet, Category, ImageRecord, InstanceRecord
 from pilepick.data.dataset import (PileDataset, RandomHorizontalFlip, SyntheticPileDataset, collate_fn,
                                    resolve_annotations)
 from pilepick.data.items import ItemObject, ItemSet, ItemView
@@ -71,7 +72,7 @@ def test_samples_have_the_documented_format(root):
 
 
 def test_records_are_decoded_per_sample_and_equal_the_files(root):
-    from pilepick.data.coco import read_annotations
+    from pilepick.data.annotations import read_annotations
 
     ds = PileDataset(root, split="train")
     on_disk = read_annotations(root / "train" / "annotations.json").images

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from pilepick.assets import Catalog
-from pilepick.data.coco import write_rgb
+from pilepick.core.io import read_mask, write_rgb
 from pilepick.data.foreground import (CNNConfig, ThresholdConfig, clean_mask,
                                       extract_folder_masks, extract_masks, mask_iou, threshold_mask,
                                       train_foreground_cnn)
-from pilepick.data.items import ItemsConfig, evaluate_extraction, read_mask, render_items
+from pilepick.data.items import ItemsConfig, evaluate_extraction, render_items
 from pilepick.core.errors import AssetFileError, InvalidArgumentError
 
 # A small, quick network: enough to show it learns the foreground, not the default's quality.

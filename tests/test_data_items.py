@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 
 from pilepick.assets import Catalog
-from pilepick.data.coco import write_rgb
-from pilepick.data.items import (ItemsConfig, items_from_photos, read_items, read_mask, render_items, write_items,
-                                 write_mask)
+from pilepick.core.io import read_mask, write_mask, write_rgb
+from pilepick.data.items import ItemsConfig, items_from_photos, read_items, render_items, write_items
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 NAMES = ["avery_binder", "black_fashion_gloves", "duct_tape", "toilet_brush"]

@@ -9,7 +9,8 @@ import pytest
 from pycocotools.coco import COCO
 
 from pilepick.assets import Catalog
-from pilepick.data.coco import read_annotations, read_depth, read_rgb
+from pilepick.core.io import read_depth, read_rgb
+from pilepick.data.annotations import read_annotations
 from pilepick.data.sim_dataset import (SPLITS, TEST_SEED_BASE, RenderPool, SimDatasetConfig, build_sim_dataset,
                                        split_seeds, split_sizes)
 from pilepick.core.errors import InvalidArgumentError

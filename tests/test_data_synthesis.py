@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from pycocotools.coco import COCO
 
-from pilepick.data.coco import read_annotations, read_rgb
+from pilepick.core.io import read_rgb
+from pilepick.data.annotations import read_annotations
 from pilepick.data.items import ItemObject, ItemSet, ItemView
 from pilepick.data.synthesis import (AugmentConfig, BinView, SynthConfig, Synthesizer, build_synth_dataset,
                                      render_empty_bin)

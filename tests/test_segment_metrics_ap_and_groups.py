@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pilepick.data.coco import AnnotationSet, Category, ImageRecord, InstanceRecord
+from pilepick.data.records import AnnotationSet, Category, ImageRecord, InstanceRecord
 from pilepick.core.errors import InvalidArgumentError
 from pilepick.core.instance import Instance
 from pilepick.segment.matching import mask_class_iou, match_instances

@@ -10,7 +10,7 @@ import pytest
 import torch
 import torchvision
 
-from pilepick.data.coco import ImageRecord, InstanceRecord
+from pilepick.data.records import ImageRecord, InstanceRecord
 from pilepick.data.dataset import record_to_target
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.perception.base import Perceived

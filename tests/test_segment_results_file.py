@@ -11,7 +11,7 @@ import pytest
 from segment_helpers import make_scene, write_dataset
 
 from pilepick.cli import main
-from pilepick.data.coco import encode_rle
+from pilepick.data.rle import encode_rle
 from pilepick.data.dataset import PileDataset
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.segment.evaluation import score_predictions

@@ -12,7 +12,8 @@ import torch
 from segment_helpers import H, W, Scene, make_scene, tiny_config, two_scenes, write_dataset, write_splits
 
 from pilepick.cli import main
-from pilepick.data.coco import read_annotations, write_annotations, write_depth
+from pilepick.core.io import write_depth
+from pilepick.data.annotations import read_annotations, write_annotations
 from pilepick.data.dataset import PileDataset, hflip, rgbd_to_tensor
 from pilepick.core.errors import AssetFileError, InvalidArgumentError
 from pilepick.perception.learned import LearnedPerception

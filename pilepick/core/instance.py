@@ -2,7 +2,7 @@
 
 Masks are in the visible + occluded convention (the occluded mask is the hidden part of the
 silhouette, disjoint from the visible one); the amodal mask is derived. The on-disk format stores
-amodal + visible masks: :mod:`pilepick.data.coco` converts at the file boundary.
+amodal + visible masks: :class:`pilepick.data.records.InstanceRecord` converts at the file boundary.
 """
 
 from __future__ import annotations

@@ -32,7 +32,8 @@ from torch.utils.data import Dataset, IterableDataset, get_worker_info
 
 from pilepick.core.checks import check_threshold
 from pilepick.core.io import read_json, read_rgb
-from pilepick.data.coco import AnnotationSet, Category, ImageRecord, read_annotation_index
+from pilepick.data.annotations import read_annotation_index
+from pilepick.data.records import AnnotationSet, Category, ImageRecord
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 __all__ = [
@@ -152,7 +153,7 @@ class PileDataset(Dataset):
             must have a depth file (a dataset built with ``--no-depth`` raises AssetFileError).
 
     The annotation file is read (and validated) at construction; images are read, and masks
-    decoded from the file's RLE, per sample (:class:`~pilepick.data.coco.AnnotationIndex`), so a
+    decoded from the file's RLE, per sample (:class:`~pilepick.data.annotations.AnnotationIndex`), so a
     dataset costs a few kilobytes of memory a pile, not the 1.5 MB of its decoded masks.
     ``annotations`` holds the images without their instances (paths, sizes, extras); use
     :meth:`record` for an image with its instances. Errors name the offending file:

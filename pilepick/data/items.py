@@ -33,7 +33,7 @@ from tqdm import tqdm
 from pilepick.assets import ObjectModel
 from pilepick.core.checks import IMAGE_SUFFIXES
 from pilepick.core.io import atomic_write_bytes, read_mask, read_rgb, write_mask, write_rgb
-from pilepick.data.coco import Category
+from pilepick.data.records import Category
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.sim.scene import PhysicsConfig, add_object
 
@@ -51,10 +51,8 @@ __all__ = [
     "items_from_photos",
     "photo_files",
     "read_items",
-    "read_mask",
     "render_items",
     "write_items",
-    "write_mask",
 ]
 
 ITEMS_INDEX = "items.json"

@@ -1,4 +1,4 @@
-"""Ground truth of a simulated view -> records of the on-disk format (:mod:`pilepick.data.coco`).
+"""Ground truth of a simulated view -> records of the on-disk format (:mod:`pilepick.data.records`).
 
 Annotation ids of an image are ``first_id + instance position`` (unique across a file when each
 image's ``first_id`` follows the previous image's ids), so ``occluded_by`` and ``rests_on`` refer to
@@ -11,8 +11,9 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from pilepick.assets import ObjectModel
-from pilepick.data.coco import (AnnotationSet, Category, ImageRecord, InstanceRecord, write_annotations,
-                                write_depth, write_rgb)
+from pilepick.core.io import write_depth, write_rgb
+from pilepick.data.annotations import write_annotations
+from pilepick.data.records import AnnotationSet, Category, ImageRecord, InstanceRecord
 from pilepick.sim.ground_truth import GroundTruth
 
 

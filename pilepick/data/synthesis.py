@@ -35,7 +35,8 @@ from tqdm import tqdm
 
 from pilepick.core.instance import Instance
 from pilepick.core.io import atomic_write_bytes, write_rgb
-from pilepick.data.coco import AnnotationSet, Category, ImageRecord, InstanceRecord, write_annotations
+from pilepick.data.annotations import write_annotations
+from pilepick.data.records import AnnotationSet, Category, ImageRecord, InstanceRecord
 from pilepick.data.items import ItemSet
 from pilepick.core.errors import InvalidArgumentError
 from pilepick.sim.layout import WorkspaceLayout

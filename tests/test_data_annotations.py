@@ -1,4 +1,4 @@
-"""Tests for pilepick.data.coco."""
+"""Tests for pilepick.data.annotations: the on-disk format's one writer and one reader."""
 
 from __future__ import annotations
 
@@ -9,31 +9,17 @@ import os
 from dataclasses import replace
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pytest
 from pycocotools import mask as mask_utils
 from pycocotools.coco import COCO
 from pycocotools.cocoeval import COCOeval
 
-from pilepick.data import coco as coco_mod
-from pilepick.data.coco import (
-    AnnotationSet,
-    Category,
-    ImageRecord,
-    InstanceRecord,
-    annotations_to_coco,
-    assign_ids,
-    decode_rle,
-    encode_rle,
-    read_annotation_index,
-    read_annotations,
-    read_depth,
-    read_rgb,
-    write_annotations,
-    write_depth,
-    write_rgb,
-)
+from pilepick.core.io import write_rgb
+from pilepick.data.annotations import (annotations_to_coco, assign_ids, read_annotation_index, read_annotations,
+                                       write_annotations)
+from pilepick.data.records import AnnotationSet, Category, ImageRecord, InstanceRecord
+from pilepick.data.rle import encode_rle
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 H, W = 24, 32
@@ -92,76 +78,7 @@ def _sample(with_ids: bool = True) -> AnnotationSet:
     )
 
 
-# --- RLE -------------------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("seed", range(5))
-def test_rle_matches_pycocotools(seed: int) -> None:
-    rng = np.random.default_rng(seed)
-    h, w = int(rng.integers(1, 60)), int(rng.integers(1, 60))
-    mask = rng.random((h, w)) < rng.random()
-    if seed == 0:
-        mask = np.ones((h, w), bool)
-    rle = encode_rle(mask)
-    assert isinstance(rle["counts"], str) and rle["size"] == [h, w]
-    json.dumps(rle)
-    assert np.array_equal(decode_rle(rle, h, w), mask)
-    reference = mask_utils.decode({"size": [h, w], "counts": rle["counts"].encode()})
-    assert np.array_equal(reference.astype(bool), mask)
-
-
-def test_rle_large_runs_round_trip() -> None:
-    mask = np.zeros((480, 640), bool)
-    mask[100:400, 50:600] = True
-    mask[0, 0] = True
-    assert np.array_equal(decode_rle(encode_rle(mask), 480, 640), mask)
-    assert np.array_equal(decode_rle(encode_rle(~mask), 480, 640), ~mask)
-
-
-def test_decode_uncompressed_rle() -> None:
-    mask = decode_rle({"size": [2, 3], "counts": [1, 2, 3]}, 2, 3)
-    # column-major: pixels (0,0) off, (1,0) and (0,1) on, rest off
-    assert mask.tolist() == [[False, True, False], [True, False, False]]
-
-
-@pytest.mark.parametrize(
-    ("rle", "match"),
-    [
-        ({"size": [5, 7], "counts": ""}, "sum to 0"),
-        ({"size": [5, 7], "counts": "0"}, "sum to 0"),
-        ({"size": [5, 7], "counts": "zzzz"}, "outside"),
-        ({"size": [5, 7], "counts": "3"}, "sum to 3"),
-        ({"size": [5, 7], "counts": "P"}, "middle of a number"),
-        ({"size": [5, 7], "counts": [3, -1, 33]}, "negative"),
-        ({"size": [5, 7], "counts": [3, 4]}, "sum to 7"),
-        ({"size": [5, 7], "counts": 12}, "str or a list"),
-        ({"size": [7, 5], "counts": [35]}, r"\[7, 5\].*\[5, 7\]"),
-        ({"counts": [35]}, "'size'"),
-        ([1, 2, 3], "RLE dict"),
-    ],
-)
-def test_decode_rejects_malformed_rle(rle: object, match: str) -> None:
-    with pytest.raises(InvalidArgumentError, match=match):
-        decode_rle(rle, 5, 7)  # type: ignore[arg-type]
-
-
-def test_encode_rejects_bad_masks() -> None:
-    with pytest.raises(InvalidArgumentError, match=r"\(3, 4, 5\)"):
-        encode_rle(np.zeros((3, 4, 5), bool))
-    with pytest.raises(InvalidArgumentError, match="float"):
-        encode_rle(np.zeros((3, 4), np.float32))
-    with pytest.raises(InvalidArgumentError, match="value 2"):
-        encode_rle(np.full((3, 4), 2, np.uint8))
-
-
-# --- records ---------------------------------------------------------------------------------
-
-
-def test_instance_record_properties() -> None:
-    inst = _instance(_rect(0, 10, 0, 10), _rect(0, 10, 0, 4))
-    assert inst.occluded.sum() == 60 and inst.occluded.dtype == np.bool_
-    assert inst.occlusion_ratio == 0.6
-    assert _instance(np.zeros((H, W), bool), np.zeros((H, W), bool)).occlusion_ratio == 0.0
+# --- ids ---------------------------------------------------------------------------------------
 
 
 def test_assign_ids_fills_gaps_without_mutating() -> None:
@@ -295,7 +212,7 @@ def test_failing_write_leaves_old_file_intact(
     def broken_replace(src: object, dst: object) -> None:
         raise OSError("disk full")
 
-    monkeypatch.setattr(coco_mod.os, "replace", broken_replace)
+    monkeypatch.setattr(os, "replace", broken_replace)
     with pytest.raises(OSError, match="disk full"):
         write_annotations(path, _sample(with_ids=False))
     with pytest.raises(OSError, match="disk full"):
@@ -437,92 +354,3 @@ def test_reader_rejects_non_object_top_level(tmp_path: Path) -> None:
     path.write_text("[]")
     with pytest.raises(CorruptFileError, match="list.json.*top level is a list"):
         read_annotations(path)
-
-
-# --- images ----------------------------------------------------------------------------------
-
-
-def test_rgb_round_trip_exact(tmp_path: Path) -> None:
-    rgb = np.random.default_rng(0).integers(0, 256, (H, W, 3), dtype=np.uint8)
-    path = tmp_path / "rgb" / "0.png"
-    write_rgb(path, rgb)
-    back = read_rgb(path)
-    assert back.dtype == np.uint8 and np.array_equal(back, rgb)
-    # channel order on disk is the usual PNG RGB (cv2 reads it as BGR)
-    assert np.array_equal(cv2.imread(str(path))[..., ::-1], rgb)
-
-
-def test_depth_round_trip(tmp_path: Path) -> None:
-    rng = np.random.default_rng(0)
-    depth = rng.uniform(0.0, 65.535, (H, W))
-    depth[0, 0] = np.nan
-    depth[0, 1] = np.inf
-    depth[0, 2] = 65.535
-    path = tmp_path / "d.png"
-    write_depth(path, depth.astype(np.float32))
-    back = read_depth(path)
-    assert back.dtype == np.float32 and back.shape == (H, W)
-    assert back[0, 0] == 0 and back[0, 1] == 0
-    assert back[0, 2] == pytest.approx(65.535)
-    finite = np.isfinite(depth)
-    assert np.abs(back[finite] - depth[finite]).max() <= 0.5e-3 + 1e-5
-    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    assert raw.dtype == np.uint16 and raw[0, 2] == 65535
-
-
-@pytest.mark.parametrize(
-    ("depth", "match"),
-    [
-        (np.full((2, 2), -0.1), "-0.1"),
-        (np.full((2, 2), -np.inf), ">= 0"),
-        (np.full((2, 2), 70.0), "65.535.*70.0"),
-        (np.zeros((2, 2, 1)), r"\(2, 2, 1\)"),
-        (np.zeros((2, 2), np.uint16), "uint16"),
-    ],
-)
-def test_write_depth_rejects_bad_values(tmp_path: Path, depth: np.ndarray, match: str) -> None:
-    with pytest.raises(InvalidArgumentError, match=match):
-        write_depth(tmp_path / "d.png", depth)
-    assert not (tmp_path / "d.png").exists()
-
-
-def test_write_rgb_rejects_bad_input(tmp_path: Path) -> None:
-    with pytest.raises(InvalidArgumentError, match="float64"):
-        write_rgb(tmp_path / "a.png", np.zeros((2, 2, 3)))
-    with pytest.raises(InvalidArgumentError, match=r"\(2, 2\)"):
-        write_rgb(tmp_path / "a.png", np.zeros((2, 2), np.uint8))
-    with pytest.raises(InvalidArgumentError, match="a.jpg.*'.png'"):
-        write_rgb(tmp_path / "a.jpg", np.zeros((2, 2, 3), np.uint8))
-
-
-def test_image_readers_missing_and_corrupt(tmp_path: Path) -> None:
-    with pytest.raises(AssetFileError, match="missing.png"):
-        read_rgb(tmp_path / "missing.png")
-    with pytest.raises(AssetFileError, match="missing.png"):
-        read_depth(tmp_path / "missing.png")
-    junk = tmp_path / "junk.png"
-    junk.write_bytes(b"not a png at all")
-    with pytest.raises(CorruptFileError, match="junk.png"):
-        read_rgb(junk)
-    with pytest.raises(CorruptFileError, match="junk.png"):
-        read_depth(junk)
-    empty = tmp_path / "empty.png"
-    empty.write_bytes(b"")
-    with pytest.raises(CorruptFileError, match="empty.png"):
-        read_rgb(empty)
-
-
-def test_image_readers_reject_wrong_kind(tmp_path: Path) -> None:
-    write_rgb(tmp_path / "rgb.png", np.zeros((4, 4, 3), np.uint8))
-    write_depth(tmp_path / "depth.png", np.ones((4, 4)))
-    with pytest.raises(CorruptFileError, match="depth.png.*uint16"):
-        read_rgb(tmp_path / "depth.png")
-    with pytest.raises(CorruptFileError, match="rgb.png.*uint8 with 3 channel"):
-        read_depth(tmp_path / "rgb.png")
-
-
-def test_read_rgb_converts_grey(tmp_path: Path) -> None:
-    grey = np.arange(16, dtype=np.uint8).reshape(4, 4)
-    cv2.imwrite(str(tmp_path / "g.png"), grey)
-    rgb = read_rgb(tmp_path / "g.png")
-    assert rgb.shape == (4, 4, 3) and np.array_equal(rgb[..., 1], grey)

@@ -1,4 +1,4 @@
-"""RLE round trips of pilepick.data.coco on random masks (hypothesis), checked against
+"""RLE round trips of pilepick.data.rle on random masks (hypothesis), checked against
 pycocotools and against the run lengths counted by hand."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from hypothesis.extra.numpy import arrays
 import pytest
 from pycocotools import mask as mask_utils
 
-from pilepick.data.coco import decode_rle, encode_rle
+from pilepick.data.rle import decode_rle, encode_rle
 
 masks = st.tuples(st.integers(1, 17), st.integers(1, 23)).flatmap(
     lambda shape: arrays(np.bool_, shape, elements=st.booleans()))
