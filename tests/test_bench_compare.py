@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from pilepick.bench.compare import compare_runs, read_results
+from pilepick.bench.compare import compare_runs, machines_differ, read_results
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 
@@ -78,16 +78,17 @@ def test_read_results_names_a_missing_or_corrupt_file(tmp_path):
         read_results(bad)
 
 
-def test_the_script_prints_both_tables(tmp_path):
-    import subprocess
-    import sys
-    from pathlib import Path
+def _machine(cpu: str = "AMD EPYC 7B13", mujoco: str = "4.0.1") -> dict:
+    return {"cpu": cpu, "cpu_flags": ["avx2", "fma"], "cores": 2, "commit": "abc",
+            "versions": {"mujoco": mujoco, "torch": "2.9.0", "numpy": "2.3.0"}}
 
-    a, b = tmp_path / "a.json", tmp_path / "b.json"
-    a.write_text(json.dumps(_run("occlusion", [(True, False, 3)] * 5)))
-    b.write_text(json.dumps(_run("occlusion", [(True, True, 2)] * 5)))
-    script = Path(__file__).resolve().parent.parent / "benchmarks" / "compare_bench.py"
-    proc = subprocess.run([sys.executable, str(script), str(a), str(b)], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    assert "5 paired episodes" in proc.stdout and "| order_correct | 0% | 100% | 0 | 5 | 0.06 |" in proc.stdout
-    assert "| num_picks | 3.00 | 2.00 | -1.00 [-1.00, -1.00] |" in proc.stdout
+
+def test_a_note_names_what_differs_between_the_runs_machines():
+    a, b = _run("greedy", [(True, True, 1)]), _run("greedy", [(True, True, 1)])
+    assert machines_differ(a, b) is None  # neither records its machine (runs from before provenance)
+    a["provenance"], b["provenance"] = _machine(), {**_machine(), "commit": "def", "cores": 16}
+    assert machines_differ(a, b) is None  # the commit and the core count do not change a rollout
+    b["provenance"] = _machine("Intel(R) Xeon(R) Platinum", mujoco="4.2.0")
+    note = machines_differ(a, b)
+    assert "'AMD EPYC 7B13' / 'Intel(R) Xeon(R) Platinum'" in note and "mujoco 4.0.1 / 4.2.0" in note
+    assert "torch" not in note and "\n" not in note

@@ -11,8 +11,9 @@ unpaired 95 % intervals of a rate are about +-10 points wide; the paired test se
 differences when the runs agree on most episodes.
 
 Episodes are matched by their reset seed; the runs' results files are those ``pilepick bench``
-writes (``OUT/results.json``). ``python benchmarks/compare_bench.py A/results.json B/results.json``
-prints the table.
+writes (``OUT/results.json``). ``pilepick compare A/results.json B/results.json`` prints the table,
+and a note when the runs' :func:`~pilepick.core.provenance.provenance` records differ
+(:func:`machines_differ`): rollouts differ in the last bits between CPUs and MuJoCo releases.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from pilepick.core.io import read_json
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
 __all__ = ["COUNTS", "RATES", "MeanComparison", "PairedComparison", "RateComparison", "compare_runs",
-           "read_results"]
+           "machines_differ", "read_results"]
 
 #: Per-episode scores compared as rates (booleans).
 RATES = ("success", "order_correct")
@@ -146,3 +147,24 @@ def compare_runs(a: dict[str, Any], b: dict[str, Any], policy_a: str | None = No
         means.append(MeanComparison(metric, float(x.mean()), float(y.mean()), diff, (low, high)))
     return PairedComparison(f"{labels[0]} ({name_a})", f"{labels[1]} ({name_b})", len(seeds), tuple(rates),
                             tuple(means))
+
+
+#: The parts of a run's provenance that change its rollouts (the commit and core count do not).
+_MACHINE_KEYS = ("cpu", "cpu_flags")
+_LIBRARIES = ("mujoco", "torch", "numpy")
+
+
+def machines_differ(a: dict[str, Any], b: dict[str, Any]) -> str | None:
+    """A one-line note naming what differs between the machines of two runs (CPU model, its vector
+    extensions, the MuJoCo, torch and numpy versions; each run's ``provenance``), or None when they
+    agree or either run has no provenance (written before it was recorded)."""
+    pa, pb = a.get("provenance"), b.get("provenance")
+    if not isinstance(pa, dict) or not isinstance(pb, dict):
+        return None
+    va, vb = pa.get("versions") or {}, pb.get("versions") or {}
+    parts = [f"{key} {pa.get(key)!r} / {pb.get(key)!r}" for key in _MACHINE_KEYS if pa.get(key) != pb.get(key)]
+    parts += [f"{name} {va.get(name)} / {vb.get(name)}" for name in _LIBRARIES if va.get(name) != vb.get(name)]
+    if not parts:
+        return None
+    return (f"the runs come from different machines or libraries (A / B: {'; '.join(parts)}); episodes can differ "
+            "for that alone, so compare runs of one machine")

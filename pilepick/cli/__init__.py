@@ -4,6 +4,7 @@ Subcommands:
     pile       build one pile, write its images, annotations and an overlay, print its instances.
     pick-demo  pick the top-most object of a pile several times; write picks.json and pick.gif.
     bench      compare picking policies on the same seeded piles (the main job).
+    compare    two bench runs on the same seeds, episode by episode (paired sign tests).
     sweep      benchmark a grid of policies x piles x perceptions x robots, resumable, local or Ray.
     dataset    build training data: sim piles, instance images, foreground masks, synthetic piles.
     show       draw one image of a dataset with its visible and occluded masks.
@@ -19,10 +20,10 @@ import sys
 from collections.abc import Sequence
 
 import pilepick  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
-from pilepick.cli import bench, dataset, eval, pick_demo, pile, show, sweep, train, weights
+from pilepick.cli import bench, compare, dataset, eval, pick_demo, pile, show, sweep, train, weights
 from pilepick.core.errors import PilepickError
 
-COMMANDS = (pile, pick_demo, bench, sweep, dataset, show, train, eval, weights)
+COMMANDS = (pile, pick_demo, bench, compare, sweep, dataset, show, train, eval, weights)
 
 
 def build_parser() -> argparse.ArgumentParser:
