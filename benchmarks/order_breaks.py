@@ -49,8 +49,9 @@ from common import rollout  # benchmarks/common.py
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.env.scoring import judge_pick
 from pilepick.perception.registry import make_perception
-from pilepick.policies import make_policy
-from pilepick.policies.base import OcclusionPolicy, Policy
+from pilepick.policies.base import Policy
+from pilepick.policies.planner import OcclusionPolicy
+from pilepick.policies.registry import make_policy
 from pilepick.policies.pixels import depth_image
 
 CAUSES = ("failed pick", "target tried while occluded, occluders unseen", "target tried while occluded, other",

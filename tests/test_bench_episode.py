@@ -6,7 +6,7 @@ from pilepick.bench.episode import BenchConfig, EpisodeFailure, EpisodeTask, Epi
 from pilepick.bench.report import GifRecorder
 from pilepick.env.pilepick_env import PilePickEnv
 from pilepick.perception.oracle import OraclePerception
-from pilepick.policies import make_policy
+from pilepick.policies.registry import make_policy
 
 CONFIG = BenchConfig(episodes=1, policies=("occlusion",), robot="floating", num_objects=5, seed=2, workers=1)
 

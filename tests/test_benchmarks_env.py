@@ -70,7 +70,7 @@ def test_order_breaks_splits_a_wrong_obstacle_by_why_the_planner_chose_it():
     # no edge to B: another reason
     assert _judge(info, 7, perceived(0.8, 0.5, empty), at_b, pick_b) == CAUSES[11]
     # a doubtful target (score 0.5 < the default doubt 0.7) beside B standing higher: B named by the rule
-    from pilepick.policies.base import OcclusionPolicy
+    from pilepick.policies.planner import OcclusionPolicy
 
     depth = np.full((h, w), 1.0, np.float32)
     depth[visible[0]], depth[visible[1]], depth[visible[2]] = 0.95, 0.90, 0.92

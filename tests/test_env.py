@@ -12,7 +12,7 @@ import pilepick  # noqa: F401  (registers PilePick-v0)
 from pilepick.env import EnvConfig, PilePickEnv
 from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.oracle import OraclePerception
-from pilepick.policies import POLICIES, make_policy
+from pilepick.policies.registry import POLICIES, make_policy
 
 FAST = dict(robot="floating", num_objects=6)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from pilepick.perception.base import perceived_from_masks
-from pilepick.policies import make_policy
+from pilepick.policies.registry import make_policy
 
 H, W = 40, 60
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pilepick.core.errors import InvalidArgumentError, UnknownNameError
+from pilepick.core.errors import InvalidArgumentError
 from pilepick.perception.base import perceived_from_masks
-from pilepick.policies import authors_filter, make_policy, parse_policy_spec
-from pilepick.policies.base import OcclusionPolicy
+from pilepick.policies.filters import authors_filter
+from pilepick.policies.planner import OcclusionPolicy
+from pilepick.policies.registry import make_policy
 
 H, W = 30, 40
 
@@ -123,32 +124,6 @@ def test_doubt_clears_the_higher_neighbour_of_a_low_scoring_target():
     assert make_policy("occlusion:doubt=none").doubt is None
     with pytest.raises(InvalidArgumentError, match="doubt"):
         OcclusionPolicy(doubt=1.5)
-
-
-def test_policy_specs_parse_and_bad_ones_are_named():
-    assert parse_policy_spec("occlusion:surface=top,filters=1,target_gate=0.3") == (
-        "occlusion", {"surface": "top", "filters": True, "target_gate": 0.3})
-    policy = make_policy("occlusion:max_depth=2,filters=0")
-    assert isinstance(policy, OcclusionPolicy) and policy.max_depth == 2 and not policy.filters
-    assert make_policy("greedy:surface=top").surface == "top"
-    with pytest.raises(UnknownNameError, match="nope"):
-        make_policy("nope")
-    with pytest.raises(UnknownNameError, match="colour"):
-        make_policy("occlusion:colour=red")
-    with pytest.raises(InvalidArgumentError, match="max_depth"):
-        make_policy("occlusion:max_depth=two")
-    with pytest.raises(InvalidArgumentError, match="greedy"):
-        make_policy("greedy:target_gate=0.3")
-    with pytest.raises(InvalidArgumentError, match="surface"):
-        make_policy("height:surface=lowest")
-
-
-def test_a_policy_list_splits_where_a_policy_name_follows():
-    from pilepick.policies import split_policy_list
-
-    assert split_policy_list("random, greedy,height,occlusion") == ("random", "greedy", "height", "occlusion")
-    assert split_policy_list("greedy,occlusion:surface=top,filters=1,occlusion") == (
-        "greedy", "occlusion:surface=top,filters=1", "occlusion")
 
 
 def test_the_auto_surface_picks_a_spilled_predicted_mask_on_the_object_and_exact_masks_at_their_top():

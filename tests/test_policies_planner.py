@@ -16,8 +16,8 @@ import pytest
 
 from pilepick.core.errors import InvalidArgumentError
 from pilepick.perception.base import perceived_from_masks
-from pilepick.policies import make_policy
-from pilepick.policies.base import OcclusionPolicy
+from pilepick.policies.planner import OcclusionPolicy
+from pilepick.policies.registry import make_policy
 
 H, W = 60, 100
 FLOOR = 1.0  # m, depth of the bin floor
@@ -147,7 +147,7 @@ def test_the_largest_dig_rule_takes_the_largest_unoccluded_object():
 
 
 def test_the_largest_dig_rule_falls_back_to_occluded_objects_and_leaves_a_seen_target_alone():
-    from pilepick.policies.base import largest_free
+    from pilepick.policies.choices import largest_free
     # A (large) lies under B's corner; C (medium) apart; B small on top
     boxes = [Box("A", 1, 5, 55, 5, 50, 0, 0.9), Box("B", 2, 5, 30, 35, 60, 1, 0.8),
              Box("C", 3, 10, 40, 65, 95, 0, 0.9)]
@@ -202,12 +202,6 @@ def test_a_target_hidden_by_nothing_perceived_makes_the_planner_dig():
                                       "T", TARGET, 45, 55, 10, 20, 0, 1.0).amodal()]))
     row, col = make_policy("occlusion:dig=highest").act(obs, hidden)
     assert hidden.instances[1].visible[row, col]  # Y, the highest
-
-
-def test_unknown_policy_names_the_name_and_the_choices():
-    from pilepick.core.errors import UnknownNameError
-    with pytest.raises(UnknownNameError, match=r"'sideways'.*\['greedy', 'height', 'occlusion', 'random'\]"):
-        make_policy("sideways")
 
 
 def test_the_random_policy_picks_visible_objects_only_and_repeats_with_its_seed():

@@ -16,7 +16,7 @@ from pilepick.bench.episode import BenchConfig, EpisodeRow, run_episode
 from pilepick.core.io import atomic_write_bytes
 from pilepick.env.pilepick_env import PilePickEnv
 from pilepick.perception.registry import make_perception
-from pilepick.policies.base import make_policy
+from pilepick.policies.registry import make_policy
 from pilepick.robot.recording import FrameRecorder, write_gif
 
 Z95 = 1.959964

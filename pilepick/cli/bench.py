@@ -74,9 +74,9 @@ def run(args: argparse.Namespace) -> int:
     from pilepick.bench.report import markdown_table, write_report
     from pilepick.bench.benchmark import run_benchmark
     from pilepick.bench.episode import BenchConfig
-    from pilepick.policies import split_policy_list
+    from pilepick.core.spec import split_spec_list
 
-    config = BenchConfig(episodes=args.episodes, policies=split_policy_list(args.policies),
+    config = BenchConfig(episodes=args.episodes, policies=split_spec_list(args.policies),
                          perception=args.perception, weights=args.weights, score_threshold=args.score_threshold,
                          target_threshold=args.target_threshold,
                          precision=args.precision, find_target=args.find_target, proposals=args.proposals,

@@ -25,7 +25,7 @@ class Perceived:
     ``exact`` is True for masks that are the ground truth (an oracle) and False for masks a model
     predicted, whose occluded parts run small and which may spill onto a neighbour (policies read
     those differently: :class:`~pilepick.policies.base.Policy`'s ``surface`` and
-    :class:`~pilepick.policies.base.OcclusionPolicy`'s ``occluded_share``).
+    :class:`~pilepick.policies.planner.OcclusionPolicy`'s ``occluded_share``).
     """
 
     instances: tuple[Instance, ...]
