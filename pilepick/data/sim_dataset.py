@@ -44,7 +44,8 @@ from tqdm import tqdm
 
 from pilepick.assets import Catalog, ObjectModel, load_catalog
 from pilepick.core.io import atomic_write_bytes, write_depth, write_rgb
-from pilepick.data.coco import AnnotationSet, ImageRecord, read_annotations, write_annotations
+from pilepick.data.annotations import read_annotations, write_annotations
+from pilepick.data.records import AnnotationSet, ImageRecord
 from pilepick.data.scenes import categories_of, truth_to_record
 from pilepick.core.errors import CorruptFileError, InvalidArgumentError, PileGenerationError
 from pilepick.sim.ground_truth import GroundTruth, render_ground_truth

@@ -69,7 +69,7 @@ import numpy as np
 
 from pilepick.core.errors import InvalidArgumentError
 from pilepick.core.instance import Instance
-from pilepick.data.coco import AnnotationSet, InstanceRecord
+from pilepick.data.records import AnnotationSet, InstanceRecord
 from pilepick.segment.mask_ap import ImageForAP, visible_mask_ap, voc_amodal_ap50
 from pilepick.segment.matching import (Background, ImageMatching, Variant, check_background, check_iou_threshold,
                                        check_variant, checked_instances, match_instances)

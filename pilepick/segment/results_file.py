@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from pilepick.core.io import atomic_write_bytes
-from pilepick.data.coco import decode_rle, encode_rle
+from pilepick.data.rle import decode_rle, encode_rle
 from pilepick.data.dataset import PileDataset
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.segment.evaluation import ImagePredictions

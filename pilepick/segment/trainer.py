@@ -37,7 +37,7 @@ from torch.utils.data import ConcatDataset
 from tqdm import tqdm
 
 from pilepick.core.io import atomic_write_bytes
-from pilepick.data.coco import Category
+from pilepick.data.records import Category
 from pilepick.data.dataset import PileDataset, Target, hflip, jitter_color, keep_seen
 from pilepick.core.errors import CorruptFileError, InvalidArgumentError
 from pilepick.core.checks import check_positive_int, check_threshold
