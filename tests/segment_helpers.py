@@ -9,7 +9,8 @@ import torch
 
 from pilepick.segment.config import SegmenterConfig
 from pilepick.core.instance import Instance
-from pilepick.segment.model import image_to_tensor, target_from_masks
+from pilepick.data.dataset import image_to_tensor
+from pilepick.segment.model import target_from_masks
 
 H, W = 64, 64
 COLORS = np.array([[230, 40, 40], [40, 200, 60], [50, 80, 230]], np.uint8)

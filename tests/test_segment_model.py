@@ -11,7 +11,7 @@ import torch
 import torchvision
 
 from pilepick.data.records import ImageRecord, InstanceRecord
-from pilepick.data.dataset import record_to_target
+from pilepick.data.dataset import image_to_tensor, record_to_target
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.perception.base import Perceived
 from pilepick.perception.learned import predict_perceived
@@ -20,13 +20,7 @@ from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.masks import instance_density_map, mask_targets, paste_mask_labels
 from pilepick.core.instance import Instance
 from pilepick.segment.metrics import evaluate
-from pilepick.segment.model import (
-    OcclusionMaskRCNN,
-    build_model,
-    image_to_tensor,
-    predict_image,
-    target_from_masks,
-)
+from pilepick.segment.model import OcclusionMaskRCNN, build_model, predict_image, target_from_masks
 from pilepick.segment.training import train_step
 from pilepick.segment.weights import load_weights, save_weights
 

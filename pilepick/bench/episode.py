@@ -15,7 +15,8 @@ from typing import Protocol
 
 from pilepick.assets.sources import load_objects
 from pilepick.core.checks import check_threshold
-from pilepick.env.pilepick_env import DEFAULT_SIZE, EnvConfig, PilePickEnv
+from pilepick.core.image_size import DEFAULT_SIZE
+from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
 from pilepick.perception.registry import PERCEPTIONS, check_perception, make_perception

@@ -28,7 +28,7 @@ from pilepick.bench.episode import EpisodeFailure, EpisodeRow, EpisodeTask, Epis
 from pilepick.core.cluster import CONNECT_TIMEOUT_S, ActorOwner, check_reachable, connect
 from pilepick.core.errors import InvalidArgumentError
 
-__all__ = ["CONNECT_TIMEOUT_S", "RayBackend", "check_reachable", "connect"]
+__all__ = ["RayBackend"]
 
 #: Tasks in flight per actor (the next one waits in the actor's queue).
 IN_FLIGHT = 2

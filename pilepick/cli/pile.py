@@ -31,7 +31,8 @@ def run(args: argparse.Namespace) -> int:
     from pilepick.core.io import write_rgb
     from pilepick.sim.ground_truth import render_ground_truth
     from pilepick.sim.pile import make_pile
-    from pilepick.sim.render import DEFAULT_SIZE, SceneRenderer
+    from pilepick.core.image_size import DEFAULT_SIZE
+    from pilepick.sim.render import SceneRenderer
 
     catalog = load_objects_arg(args)
     classes = [c.strip() for c in args.classes.split(",")] if args.classes else None

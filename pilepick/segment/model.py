@@ -43,13 +43,10 @@ from pilepick.segment.rpn import ProposalNetwork, RPNHiddenHead
 __all__ = [
     "ImagePrediction",
     "OcclusionMaskRCNN",
-    "RPNHiddenHead",
     "build_model",
-    "image_to_tensor",
     "input_tensor",
     "predict_image",
     "prepare_images",
-    "rgbd_to_tensor",
     "target_from_masks",
 ]
 
