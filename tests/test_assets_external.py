@@ -286,3 +286,108 @@ def test_two_objects_with_one_name_are_an_error(ext_set: Path) -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             load_external(ext_set)
+
+
+@pytest.mark.parametrize("key, value", [("friction", 1e9), ("friction", 0.001), ("mass", 500.0), ("mass", 1e-6),
+                                        ("density", 1e6), ("scale", 1000.0)])
+def test_metadata_outside_its_physical_range_names_the_file_key_and_range(ext_set: Path, key: str,
+                                                                          value: float) -> None:
+    meta = ext_set / "a_box" / "metadata.json"
+    meta.write_text(json.dumps({key: value}))
+    with pytest.raises(CorruptFileError, match=rf"{meta}: '{key}' {value!r} is outside the physical range \["):
+        load_external(ext_set)
+
+
+def test_metadata_at_the_ends_of_its_ranges_loads(ext_set: Path) -> None:
+    from pilepick.assets.external import METADATA_RANGES
+
+    for key in ("friction", "mass"):
+        for value in METADATA_RANGES[key][:2]:
+            (ext_set / "a_box" / "metadata.json").write_text(json.dumps({key: value}))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                load_external(ext_set)
+
+
+@pytest.mark.parametrize("bad", ["nan", "inf", "-Infinity", "1e999"])
+def test_a_non_finite_vertex_is_named_with_its_line(tmp_path: Path, bad: str) -> None:
+    obj = tmp_path / "ext" / "spiky" / "spiky.obj"
+    obj.parent.mkdir(parents=True)
+    obj.write_text(f"# scan\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 {bad} 1\nv 0 0 1\nf 1 2 3\nf 1 2 5\nf 1 3 5\nf 2 3 5\n")
+    with pytest.raises(CorruptFileError) as info:
+        load_external(tmp_path / "ext")
+    message = str(info.value)
+    assert "\n" not in message
+    assert f"{obj}: vertex 4 (line 5: 'v 0 {bad} 1') does not have three finite coordinates" in message
+
+
+@pytest.mark.parametrize("text, problem", [
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "no usable convex hull"),  # 3 points: qhull's long report
+    ("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n", "encloses no volume"),  # flat
+    ("v 0 0 0\nv 1 0 0\nv 2 0 0\nv 3 0 0\nf 1 2 3\nf 2 3 4\n", "encloses no volume"),  # on a line
+])
+def test_a_degenerate_mesh_is_one_line_naming_the_file(tmp_path: Path, capfd: pytest.CaptureFixture,
+                                                       text: str, problem: str) -> None:
+    obj = tmp_path / "ext" / "flat" / "flat.obj"
+    obj.parent.mkdir(parents=True)
+    obj.write_text(text)
+    with pytest.raises(CorruptFileError, match=problem) as info:
+        load_external(tmp_path / "ext")
+    assert str(obj) in str(info.value) and "\n" not in str(info.value)
+    out, err = capfd.readouterr()
+    assert "qhull" not in out.lower() + err.lower() and "RuntimeWarning" not in err
+
+
+def test_one_collision_warning_for_the_whole_set_at_the_users_line(tmp_path: Path) -> None:
+    root = tmp_path / "ext"
+    for k in range(5):
+        _export(trimesh.creation.box((0.05, 0.04, 0.03)), root / f"obj{k}" / f"obj{k}.obj")
+        (root / f"obj{k}" / "metadata.json").write_text('{"mass": 0.1}')
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        load_external(root)
+    assert len(record) == 1
+    assert "obj0, obj1, obj2, obj3, obj4 have no collision parts" in str(record[0].message)
+    assert record[0].filename == __file__
+
+
+def test_the_warning_points_at_the_users_line_through_the_env_and_pile(tmp_path: Path) -> None:
+    """Loaded by pilepick on the user's behalf (make_pile, the env, gymnasium.make), the warning
+    names the user's line, not pilepick's or gymnasium's."""
+    import gymnasium as gym
+
+    import pilepick  # noqa: F401  (registers PilePick-v0)
+    from pilepick.env import PilePickEnv
+    from pilepick.sim.pile import make_pile
+
+    root = tmp_path / "ext"
+    for k in range(3):
+        _export(trimesh.creation.box((0.05, 0.04, 0.03)), root / f"obj{k}" / f"obj{k}.obj")
+        (root / f"obj{k}" / "metadata.json").write_text('{"mass": 0.1}')
+    for make in (lambda: make_pile(0, 2, objects=root),
+                 lambda: PilePickEnv(objects=root, robot="floating"),
+                 lambda: gym.make("PilePick-v0", objects=str(root), robot="floating")):
+        with warnings.catch_warnings(record=True) as record:
+            warnings.simplefilter("always")
+            make()
+        assert [w.filename for w in record] == [__file__], [(w.filename, str(w.message)) for w in record]
+
+
+def test_size_warning_is_one_for_the_set(tmp_path: Path) -> None:
+    root = tmp_path / "ext"
+    for name in ("huge", "tiny"):
+        size = 2.0 if name == "huge" else 0.002
+        _export(trimesh.creation.box((size, size, size)), root / name / f"{name}.obj")
+        _export(trimesh.creation.box((size, size, size)), root / name / "collision_0.obj")
+        (root / name / "metadata.json").write_text('{"mass": 0.1}')
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        load_external(root)
+    assert len(record) == 1
+    assert "huge (2 m), tiny (0.002 m)" in str(record[0].message) and "check the units" in str(record[0].message)
+
+
+@pytest.mark.parametrize("value", [0, -5, 2.5, True, "1024"])
+def test_bad_max_texture_size(ext_set: Path, value: object) -> None:
+    with pytest.raises(InvalidArgumentError, match="max_texture_size"):
+        load_external(ext_set, max_texture_size=value)

@@ -1,0 +1,184 @@
+"""The cache of derived files: its location, capped textures keyed by content, cached hulls, races."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import warnings
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import trimesh
+
+from pilepick.assets import load_external
+from pilepick.assets.cache import CACHE_ENV_VAR, cache_dir, cached_file
+from pilepick.assets.derived import (DEFAULT_MAX_TEXTURE_SIZE, HULL_CACHE_MIN_VERTICES, cached_hull,
+                                     capped_texture)
+from pilepick.core.errors import CorruptFileError, InvalidArgumentError
+
+
+@pytest.fixture()
+def cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    folder = tmp_path / "cache"
+    monkeypatch.setenv(CACHE_ENV_VAR, str(folder))
+    return folder
+
+
+def _noise_png(path: Path, width: int, height: int, seed: int = 0) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    cv2.imwrite(str(path), rng.integers(0, 256, (height, width, 3), dtype=np.uint8))
+    return path
+
+
+def _scan_folder(root: Path, name: str, texture_size: int, subdivisions: int = 4) -> Path:
+    """One object without collision parts: a dense textured sphere (2562 vertices at 4 subdivisions)."""
+    folder = root / name
+    folder.mkdir(parents=True)
+    mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.04)
+    v = mesh.vertices
+    lines = ["mtllib material.mtl", "usemtl skin"] + [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v]
+    lines += [f"vt {0.5 + x * 10:.4f} {0.5 + y * 10:.4f}" for x, y, _ in v]
+    lines += [f"f {a}/{a} {b}/{b} {c}/{c}" for a, b, c in mesh.faces + 1]
+    (folder / f"{name}.obj").write_text("\n".join(lines) + "\n")
+    (folder / "material.mtl").write_text("newmtl skin\nmap_Kd texture.png\n")
+    _noise_png(folder / "texture.png", texture_size, texture_size)
+    (folder / "metadata.json").write_text('{"mass": 0.2}')
+    return folder
+
+
+def _load(root: Path, **kw: object):  # noqa: ANN202
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return load_external(root, **kw)
+
+
+def test_cache_dir_follows_the_variable_then_xdg_then_home(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setenv(CACHE_ENV_VAR, str(tmp_path / "mine"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache_dir() == tmp_path / "mine"
+    monkeypatch.delenv(CACHE_ENV_VAR)
+    assert cache_dir() == tmp_path / "xdg" / "pilepick"
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative/path")  # the XDG spec: ignore relative paths
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert cache_dir() == tmp_path / "home" / ".cache" / "pilepick"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    assert cache_dir() == tmp_path / "home" / ".cache" / "pilepick"
+
+
+def test_a_large_texture_is_resampled_once_into_the_cache_keyed_by_content(cache: Path, tmp_path: Path) -> None:
+    src = _noise_png(tmp_path / "set" / "big.png", 400, 200)
+    before = src.read_bytes()
+    capped = capped_texture(src, 100)
+    assert capped.parent == cache / "textures"
+    assert cv2.imread(str(capped)).shape == (50, 100, 3)  # longer side 100, aspect ratio kept
+    assert src.read_bytes() == before and sorted(p.name for p in src.parent.iterdir()) == ["big.png"]
+    stamp = capped.stat().st_mtime_ns
+    copy = tmp_path / "elsewhere" / "same.png"
+    copy.parent.mkdir()
+    copy.write_bytes(before)
+    assert capped_texture(copy, 100) == capped  # same bytes, same entry, not made again
+    assert capped.stat().st_mtime_ns == stamp
+    assert capped_texture(src, 200) != capped  # the cap is in the key
+    _noise_png(src, 400, 200, seed=1)  # edited: a new entry
+    assert capped_texture(src, 100) != capped
+    assert not list((cache / "textures").glob(".*"))  # no temporary files left
+
+
+def test_small_png_is_used_as_is_and_jpeg_becomes_png(cache: Path, tmp_path: Path) -> None:
+    small = _noise_png(tmp_path / "small.png", 64, 64)
+    assert capped_texture(small, DEFAULT_MAX_TEXTURE_SIZE) == small
+    assert capped_texture(small, None) == small
+    jpeg = tmp_path / "photo.jpg"
+    cv2.imwrite(str(jpeg), cv2.imread(str(small)))
+    converted = capped_texture(jpeg, None)  # MuJoCo reads PNG only
+    assert converted.suffix == ".png" and cv2.imread(str(converted)).shape == (64, 64, 3)
+
+
+def test_unreadable_texture_is_named(cache: Path, tmp_path: Path) -> None:
+    bad = tmp_path / "broken.png"
+    bad.write_bytes(b"not a png at all")
+    with pytest.raises(CorruptFileError, match=r"texture .*broken\.png is not a readable image"):
+        capped_texture(bad, 16)
+
+
+def test_unwritable_cache_is_one_clear_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    monkeypatch.setenv(CACHE_ENV_VAR, str(blocker / "cache"))  # a folder below a file cannot be made
+    with pytest.raises(InvalidArgumentError, match=f"cannot write the pilepick cache folder.*{CACHE_ENV_VAR}"):
+        cached_file("textures", "x.png", lambda: b"data")
+
+
+def test_load_external_caps_textures_and_caches_the_hull(cache: Path, tmp_path: Path) -> None:
+    from pilepick.sim.scene import build_scene
+
+    root = tmp_path / "scans"
+    folder = _scan_folder(root, "ball", 256)
+    full = _load(root, max_texture_size=None).get("ball")
+    assert full.texture == folder / "texture.png"
+    capped = _load(root, max_texture_size=64).get("ball")
+    assert capped.texture.parent == cache / "textures"
+    assert cv2.imread(str(capped.texture)).shape == (64, 64, 3)
+    assert capped.rgba == pytest.approx(full.rgba, abs=0.01)  # the mean colour survives area averaging
+    # 2562 vertices: the collision mesh is MuJoCo's 48-vertex hull, made once and cached.
+    assert len(trimesh.load(folder / "ball.obj", force="mesh").vertices) > HULL_CACHE_MIN_VERTICES
+    (hull,) = capped.collision_meshes
+    assert hull.parent == cache / "hulls" and capped.collision_is_hull
+    scene = build_scene([capped])
+    mesh_id = scene.model.mesh("ball_1/col0").id
+    assert int(scene.model.mesh_graph[scene.model.mesh_graphadr[mesh_id]]) == 48
+    assert scene.model.tex_height[0] == 64
+    assert sorted(p.name for p in folder.iterdir()) == ["ball.obj", "material.mtl", "metadata.json", "texture.png"]
+
+
+def test_cached_hull_is_the_hull_mujoco_computes(cache: Path, tmp_path: Path) -> None:
+    """The collision shape is unchanged: same support points (to float precision) in every direction."""
+    import mujoco
+
+    root = tmp_path / "scans"
+    folder = _scan_folder(root, "ball", 16)
+    path = folder / "ball.obj"
+
+    def world_hull(mesh_file: Path, cap: int | None) -> np.ndarray:
+        spec = mujoco.MjSpec()
+        mesh = spec.add_mesh(name="m", file=str(mesh_file))
+        if cap is not None:
+            mesh.maxhullvert = cap
+        body = spec.worldbody.add_body(pos=(0.1, -0.2, 0.3))
+        body.add_freejoint()
+        body.explicitinertial, body.mass, body.inertia = True, 1.0, (1e-3, 1e-3, 1e-3)
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname="m", density=0.0)
+        model = spec.compile()
+        data = mujoco.MjData(model)
+        mujoco.mj_forward(model, data)
+        graph = model.mesh_graph[model.mesh_graphadr[0]:]
+        ids = graph[2 + int(graph[0]):2 + 2 * int(graph[0])]
+        local = model.mesh_vert[ids].astype(np.float64)
+        return local @ data.geom_xmat[0].reshape(3, 3).T + data.geom_xpos[0]
+
+    directions = np.random.default_rng(0).normal(size=(200, 3))
+    for cap in (48, None):
+        original, cached = world_hull(path, cap), world_hull(cached_hull(path, cap), cap)
+        assert len(original) == len(cached)
+        np.testing.assert_allclose((directions @ cached.T).max(axis=1), (directions @ original.T).max(axis=1),
+                                   atol=1e-6)
+
+
+def _write_entry(args: tuple[str, int]) -> str:
+    folder, seed = args
+    os.environ[CACHE_ENV_VAR] = folder
+    payload = bytes([seed % 7]) * 200_000  # every racer makes the same bytes for one key
+    return str(cached_file("race", "entry.bin", lambda: payload))
+
+
+def test_racing_processes_leave_one_complete_entry(tmp_path: Path) -> None:
+    folder = str(tmp_path / "cache")
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        paths = pool.map(_write_entry, [(folder, 0)] * 8)
+    assert len(set(paths)) == 1
+    entry = Path(paths[0])
+    assert entry.read_bytes() == bytes([0]) * 200_000
+    assert [p.name for p in entry.parent.iterdir()] == ["entry.bin"]  # no temporary file left behind
