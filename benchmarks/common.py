@@ -1,4 +1,10 @@
-"""Helpers shared by the benchmark scripts (imported from the scripts' folder)."""
+"""Helpers shared by the benchmark scripts (imported from the scripts' folder) and by the studies in
+``experiments/`` that import this file by path (``proposals.py``, ``occluded_bias.py``: the segmenter
+on a dataset split; ``unseen_occluders.py``: :func:`rollout`).
+
+``pilepick bench`` itself judges each pick's order (:mod:`pilepick.bench.order_breaks`); :func:`rollout`
+is for a study that asks something else of each state.
+"""
 
 from __future__ import annotations
 

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field
 from typing import Protocol
 
 from pilepick.assets.sources import load_objects
+from pilepick.bench.order_breaks import pick_judgement
 from pilepick.core.checks import check_threshold
 from pilepick.core.image_size import DEFAULT_SIZE
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
@@ -181,6 +182,9 @@ def run_episode(env: PilePickEnv, policy: Policy, perception: Perception, seed: 
                 recorder: EpisodeRecorder | None = None) -> EpisodeRow:
     """Run one episode to its end and return its row (the one episode loop of the benchmark).
 
+    Each pick's entry in ``row.picks`` also holds its order judgement on the ground truth before it
+    (:func:`pilepick.bench.order_breaks.pick_judgement`: ``order_break``, ``target_occlusion``).
+
     Args:
         recorder: Optional hook (e.g. a GIF recorder); it only observes, the episode is the same.
     """
@@ -195,13 +199,16 @@ def run_episode(env: PilePickEnv, policy: Policy, perception: Perception, seed: 
                      initial_occlusion=float(gt.occlusion.occlusion_ratio[target_pos]), scores={}, wall_time=0.0)
     done = False
     while not done:
-        action = policy.act(obs, perception.perceive(obs, info))
+        perceived = perception.perceive(obs, info)
+        action = policy.act(obs, perceived)
+        before_obs, before_info = obs, info
         obs, _, terminated, truncated, info = env.step(action)
         if recorder is not None:
             recorder.on_step(env)
         pick = info["pick"]
         row.picks.append({"picked": pick.picked_name, "destination": pick.destination, "placed_in": pick.placed_in,
-                          "failure": pick.failure, "pixel": list(pick.pixel), "dragged": len(pick.dragged)})
+                          "failure": pick.failure, "pixel": list(pick.pixel), "dragged": len(pick.dragged),
+                          **pick_judgement(before_obs, before_info, perceived, action, pick, policy)})
         done = terminated or truncated
     if recorder is not None:
         recorder.on_end(env)

@@ -1,5 +1,10 @@
 """Summaries with 95 % confidence intervals, and the benchmark's files: results.json, results.md,
-a bar chart and one GIF per policy."""
+a bar chart and one GIF per policy.
+
+results.json holds the config, the summaries, every episode's row and the machine the figures
+came from (:func:`pilepick.core.provenance.provenance`: the CPU and its vector extensions, the
+library versions, the commit); results.md names the machine in one line (:func:`machine_line`).
+"""
 
 from __future__ import annotations
 
@@ -13,7 +18,9 @@ import numpy as np
 
 from pilepick.core.errors import InvalidArgumentError
 from pilepick.bench.episode import BenchConfig, EpisodeRow, run_episode
+from pilepick.bench.order_breaks import order_breaks_table, summarise_order_breaks
 from pilepick.core.io import atomic_write_bytes
+from pilepick.core.provenance import provenance
 from pilepick.env.pilepick_env import PilePickEnv
 from pilepick.perception.registry import make_perception
 from pilepick.policies.registry import make_policy
@@ -169,16 +176,43 @@ def record_episode_gif(path: Path, config: BenchConfig, policy_name: str, episod
         env.close()
 
 
-def write_report(out: Path, config: BenchConfig, rows: list[EpisodeRow], gifs: bool = True) -> list[PolicySummary]:
-    """Write results.json, results.md, success.png and (optionally) one GIF per policy into ``out``."""
+def machine_line(record: dict) -> str:
+    """One line naming a :func:`~pilepick.core.provenance.provenance` record's machine, e.g.
+    ``AMD EPYC 7B13 (avx2, fma), 2 cores; mujoco 4.0.1, torch 2.9.0, numpy 2.3.0; commit 1a2b3c4d``."""
+    flags = ", ".join(record.get("cpu_flags") or []) or "none of the vector extensions recorded"
+    versions = record.get("versions") or {}
+    libraries = ", ".join(f"{name} {versions.get(name)}" for name in ("mujoco", "torch", "numpy"))
+    commit = record.get("commit")
+    if commit is None:
+        where = "no git checkout"
+    else:
+        where = f"commit {commit[:8]}" + (" with local changes" if commit.endswith("-dirty") else "")
+    return f"{record.get('cpu')} ({flags}), {record.get('cores')} cores; {libraries}; {where}"
+
+
+def write_report(out: Path, config: BenchConfig, rows: list[EpisodeRow], gifs: bool = True,
+                 order_breaks: bool = False) -> list[PolicySummary]:
+    """Write results.json, results.md, success.png and (optionally) one GIF per policy into ``out``.
+
+    ``order_breaks``: also each policy's order-breaking picks by cause
+    (:func:`~pilepick.bench.order_breaks.summarise_order_breaks`), in results.json's
+    ``order_breaks`` and as a table in results.md.
+    """
     out.mkdir(parents=True, exist_ok=True)
     summaries = [summarise(rows, p) for p in config.policies]
+    machine = provenance()
+    breaks = [summarise_order_breaks(rows, p) for p in config.policies] if order_breaks else []
     _atomic_text(out / "results.json", json.dumps(
-        {"config": asdict(config), "summary": [asdict(s) for s in summaries], "episodes": [r.to_dict() for r in rows]},
+        {"config": asdict(config), "provenance": machine, "summary": [asdict(s) for s in summaries],
+         **({"order_breaks": [b.to_dict() for b in breaks]} if order_breaks else {}),
+         "episodes": [r.to_dict() for r in rows]},
         indent=1))
     title = (f"{config.episodes} episodes per policy, {config.difficulty} targets, {config.num_objects} objects, "
              f"{config.perception} perception, {config.robot}, {config.width} x {config.height} images")
-    _atomic_text(out / "results.md", f"# pilepick bench\n\n{title}\n\n{markdown_table(summaries)}\n")
+    text = f"# pilepick bench\n\n{title}\n\nMachine: {machine_line(machine)}\n\n{markdown_table(summaries)}\n"
+    if order_breaks:
+        text += f"\n## Where the order breaks\n\n{order_breaks_table(breaks)}\n"
+    _atomic_text(out / "results.md", text)
     bar_chart(out / "success.png", summaries, title)
     if gifs:
         for policy in config.policies:

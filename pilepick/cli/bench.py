@@ -54,6 +54,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_objects_option(p)
     add_backend_options(p)
     p.add_argument("--no-gifs", action="store_true", help="skip the per-policy GIFs")
+    p.add_argument("--order-breaks", action="store_true",
+                   help="also print where the order breaks: each policy's order-breaking picks by cause, judged on "
+                        "the ground truth before each pick (pilepick.bench.order_breaks); written to results.json "
+                        "and results.md too")
     p.add_argument("--out", type=Path, default=Path("out/bench"), help="output folder (default out/bench)")
     p.set_defaults(func=run)
 
@@ -88,8 +92,13 @@ def run(args: argparse.Namespace) -> int:
                          allow_duplicates=args.allow_duplicates)
     t0 = time.perf_counter()
     rows = run_benchmark(config, backend=args.backend, address=args.address)
-    summaries = write_report(args.out, config, rows, gifs=not args.no_gifs)
+    summaries = write_report(args.out, config, rows, gifs=not args.no_gifs, order_breaks=args.order_breaks)
     print(markdown_table(summaries))
+    if args.order_breaks:
+        from pilepick.bench.order_breaks import order_breaks_table, summarise_order_breaks
+
+        print("\nwhere the order breaks (picks by their first cause, judged on the ground truth before each pick):\n")
+        print(order_breaks_table([summarise_order_breaks(rows, p) for p in config.policies]))
     print(f"\n{len(rows)} episodes in {time.perf_counter() - t0:.0f} s; wrote {args.out}/results.json, results.md, "
           f"success.png{'' if args.no_gifs else ' and one GIF per policy'}")
     return 0
