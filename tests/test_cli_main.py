@@ -112,3 +112,120 @@ def test_bench_and_eval_take_an_occluded_bias_that_reaches_the_perception(monkey
 
     with pytest.raises(InvalidArgumentError, match="occluded_bias"):
         BenchConfig(perception="relook", occluded_bias=float("nan"))
+
+
+# --- bounds (pilepick.core.limits), checked before any work -------------------------------------
+
+def test_threads_and_workers_above_the_cores_exit_2_before_any_work(capsys):
+    from pilepick.core.limits import available_cores
+
+    too_many = str(available_cores() + 1)
+    for argv in (["eval", "--threads", "100000", "--weights", "missing.pt", "--data", "missing"],
+                 ["train", "--threads", "100000", "--synthetic", "--out", "x"],
+                 ["eval", "--threads", too_many, "--weights", "missing.pt", "--data", "missing"],
+                 ["bench", "--workers", "5000"], ["sweep", "--workers", too_many],
+                 ["dataset", "sim", "--num-scenes", "3", "--backend", "ray", "--workers", "5000", "--out", "x"]):
+        assert main(argv) == 2, argv
+        err = _error(capsys)
+        assert f"must be at most {available_cores()}: this machine gives this process" in err, err
+        assert "missing" not in err  # refused before any file is read
+
+
+def test_workers_of_a_ray_cluster_are_left_to_the_cluster():
+    args = cli.build_parser().parse_args(["bench", "--backend", "ray", "--address", "10.0.0.1:6379",
+                                          "--workers", "5000"])
+    assert cli.check_ranges(args) is None  # the backend takes at most the cluster's CPUs
+
+
+def test_episode_and_batch_counts_above_their_caps_exit_2_with_the_reason(capsys):
+    assert main(["bench", "--episodes", "1000000000000"]) == 2
+    assert "--episodes 1000000000000 must be at most 100,000: every episode's row is kept" in _error(capsys)
+    assert main(["sweep", "--episodes", "1000000000000"]) == 2
+    assert "must be at most 100,000" in _error(capsys)
+    assert main(["train", "--batch-size", "100000", "--synthetic", "--out", "x"]) == 2
+    assert "--batch-size 100000 must be at most 64: a step holds every image of its batch" in _error(capsys)
+
+
+@pytest.mark.parametrize("argv", [["bench", "--out", ""], ["pile", "--out", " "], ["show", "", "--out", "x.png"],
+                                  ["dataset", "sim", "--num-scenes", "3", "--out", ""],
+                                  ["weights", "w.pt", "--half", ""]])
+def test_an_empty_path_is_a_usage_error_not_the_current_folder(tmp_path: Path, monkeypatch, capsys, argv):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert "is an empty path; name a file or folder" in _error(capsys)
+    assert list(tmp_path.iterdir()) == []  # nothing written into the current folder
+
+
+# --- interrupts, warnings, OS errors without a path ---------------------------------------------
+
+def test_ctrl_c_prints_one_line_and_exits_130(monkeypatch, capsys):
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli.bench, "run", interrupted)
+    assert main(["bench"]) == 130
+    assert _error(capsys) == "pilepick bench: interrupted\n"
+
+
+def test_pilepicks_warnings_are_one_line(monkeypatch, capsys):
+    import warnings
+
+    def warns(args):
+        from pilepick.data import sim_dataset  # any pilepick module: the warning's origin
+
+        warnings.warn_explicit("the warm-up is longer than the run", UserWarning, sim_dataset.__file__, 1)
+        return 0
+
+    monkeypatch.setattr(cli.bench, "run", warns)
+    assert main(["bench"]) == 0
+    assert _error(capsys) == "pilepick bench: warning: the warm-up is longer than the run\n"
+
+
+def test_an_os_error_without_a_path_names_the_output(monkeypatch, capsys):
+    import errno
+
+    def disk_full(args):
+        raise OSError(errno.ENOSPC, "No space left on device")  # what a failed write() raises: no file name
+
+    monkeypatch.setattr(cli.bench, "run", disk_full)
+    assert main(["bench", "--out", "out/b"]) == 2
+    assert "pilepick bench: error: No space left on device (while writing out/b)" in _error(capsys)
+
+
+def _interrupt(argv: list[str], ready, stderr: Path, timeout: float = 120) -> int:
+    """Run ``pilepick ARGV`` (stderr to the file ``stderr``) in a fresh process group, wait until
+    ``ready()``, send SIGINT to the whole group as a terminal's Ctrl-C does; its exit status."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    with stderr.open("w") as log:
+        proc = subprocess.Popen([sys.executable, "-m", "pilepick.cli", *argv], stdout=subprocess.DEVNULL,
+                                stderr=log, start_new_session=True)
+    try:
+        deadline = time.monotonic() + timeout
+        while proc.poll() is None and not ready() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert proc.poll() is None and ready(), f"the command did not start its work in time: {stderr.read_text()}"
+        os.killpg(proc.pid, signal.SIGINT)
+        return proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+
+
+def test_ctrl_c_on_a_dataset_build_exits_130_and_leaves_no_partial_file(tmp_path: Path):
+    out, log = tmp_path / "data", tmp_path / "stderr"
+    images = out / "train" / "images"
+    rc = _interrupt(["dataset", "sim", "--num-scenes", "400", "--out", str(out), "--no-progress"],
+                    lambda: images.is_dir() and any(images.iterdir()), log)
+    err = log.read_text()
+    assert rc == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "pilepick dataset: interrupted"
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]  # atomic writes: no half-written file
+    assert not (out / "dataset.json").exists() and (out / "building.json").is_file()  # resumable (--resume)

@@ -41,11 +41,18 @@ def _catalog(args: argparse.Namespace):  # -> Catalog
 
 
 def _cnn_iterations(p: argparse.ArgumentParser) -> None:
+    # The default stays CNNConfig's, read when the command runs: importing pilepick.data.foreground
+    # here would import torch for every command's parser (seconds before any check could run).
+    p.add_argument("--cnn-iterations", type=int, default=None,
+                   help="training steps of the foreground CNN (default: those of pilepick.data.foreground.CNNConfig)")
+
+
+def _cnn_config(args: argparse.Namespace):  # -> CNNConfig
+    """The foreground CNN's settings: ``--cnn-iterations`` (if given) and ``--seed``."""
     from pilepick.data.foreground import CNNConfig
 
-    default = CNNConfig.__dataclass_fields__["iterations"].default
-    p.add_argument("--cnn-iterations", type=int, default=default,
-                   help=f"training steps of the foreground CNN (default {default})")
+    iterations = {} if args.cnn_iterations is None else {"iterations": args.cnn_iterations}
+    return CNNConfig(seed=args.seed, **iterations)
 
 
 def _register_sim(inner: argparse._SubParsersAction) -> None:
@@ -118,16 +125,12 @@ def run_items(args: argparse.Namespace) -> int:
     from pilepick.data.items import ItemsConfig, items_from_photos, render_items, write_items
 
     if args.from_photos is not None:
-        from pilepick.data.foreground import CNNConfig
-
         if args.classes is not None:
             from pilepick.core.errors import InvalidArgumentError
 
             raise InvalidArgumentError("--classes selects catalog objects; it cannot be used with --from-photos")
 
-        items = items_from_photos(args.from_photos, args.method, cnn=CNNConfig(iterations=args.cnn_iterations,
-                                                                                seed=args.seed),
-                                  progress=args.progress)
+        items = items_from_photos(args.from_photos, args.method, cnn=_cnn_config(args), progress=args.progress)
     else:
         objects = _catalog(args)
         config = ItemsConfig(views=args.views, size=args.size, seed=args.seed)
@@ -150,10 +153,9 @@ def _register_masks(inner: argparse._SubParsersAction) -> None:
 
 
 def run_masks(args: argparse.Namespace) -> int:
-    from pilepick.data.foreground import CNNConfig, extract_folder_masks
+    from pilepick.data.foreground import extract_folder_masks
 
-    cnn = CNNConfig(iterations=args.cnn_iterations, seed=args.seed)
-    paths = extract_folder_masks(args.images, args.out, args.method, cnn=cnn, progress=args.progress)
+    paths = extract_folder_masks(args.images, args.out, args.method, cnn=_cnn_config(args), progress=args.progress)
     print(f"wrote {len(paths)} {args.method} masks to {args.out}/")
     return 0
 

@@ -51,19 +51,31 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    import os
+def check_weights_name_data_classes(weights: Path, metadata: dict, dataset) -> None:  # dataset: PileDataset
+    """CatalogMismatchError when the weights (their ``metadata``'s classes) and ``dataset`` name a
+    class id differently, as ``pilepick bench`` checks the weights against its objects. Classes
+    only one of them has are fine: a dataset of a few of the set's classes scores a model of all."""
+    from pilepick.perception.learned import check_weights_classes
+    from pilepick.segment.weights import weights_classes
 
+    own = weights_classes(metadata)
+    if own is not None:
+        shared = {k: name for k, name in own.items() if k in dataset.class_names}
+        check_weights_classes(weights, shared, dataset.class_names, f"the dataset {dataset.path}")
+
+
+def run(args: argparse.Namespace) -> int:
     import torch
 
     from pilepick.core.io import atomic_write_bytes
+    from pilepick.core.limits import available_cores
     from pilepick.data.dataset import PileDataset, split_if_any
     from pilepick.core.errors import InvalidArgumentError
     from pilepick.segment.breakdown import detection_breakdown
     from pilepick.segment.evaluation import DEFAULT_SCORE_THRESHOLD, score_predictions, stored_score_threshold
     from pilepick.segment.results_file import read_predictions, write_predictions
 
-    torch.set_num_threads(args.threads or os.cpu_count() or 1)
+    torch.set_num_threads(args.threads or available_cores())  # at most the cores (pilepick.cli.check_bounds)
     if args.max_images is not None and args.max_images < 1:
         raise InvalidArgumentError(f"--max-images {args.max_images} must be >= 1")
     if args.save_predictions is not None and args.weights is None:
@@ -90,6 +102,8 @@ def run(args: argparse.Namespace) -> int:
     count = len(dataset) if args.max_images is None else min(args.max_images, len(dataset))
     if args.objects is not None:
         check_data_classes(load_objects_arg(args), dataset.class_names, f"the dataset {dataset.path}")
+    if args.weights is not None:
+        check_weights_name_data_classes(args.weights, metadata, dataset)
     if args.weights is not None:
         threshold = stored_score_threshold(metadata) if args.score_threshold is None else args.score_threshold
         images = predict_dataset(model, dataset, range(count), args.progress, args.precision)

@@ -96,11 +96,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import os
-
     import torch
 
     from pilepick.core.errors import InvalidArgumentError
+    from pilepick.core.limits import available_cores
     from pilepick.segment.config import SegmenterConfig
     from pilepick.segment.trainer import TrainConfig, train
     from pilepick.segment.training import SGDConfig
@@ -112,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     if args.input == "rgbd" and args.synthetic:
         raise InvalidArgumentError("--input rgbd needs depth images, and --synthetic (2D synthesis) has none; "
                                    "train on a sim dataset with depth (--data DIR of `pilepick dataset sim`)")
-    torch.set_num_threads(args.threads or os.cpu_count() or 1)
+    torch.set_num_threads(args.threads or available_cores())  # at most the cores (pilepick.cli.check_bounds)
     catalog = None if args.objects is None else load_objects_arg(args)
     source, val = _sources(args, catalog)
     overrides = {k: v for k, v in (("backbone", args.backbone), ("base_width", args.base_width),
