@@ -182,3 +182,19 @@ def test_racing_processes_leave_one_complete_entry(tmp_path: Path) -> None:
     entry = Path(paths[0])
     assert entry.read_bytes() == bytes([0]) * 200_000
     assert [p.name for p in entry.parent.iterdir()] == ["entry.bin"]  # no temporary file left behind
+
+
+def test_a_scans_geometry_is_cached_and_a_warm_load_needs_no_trimesh(cache: Path, tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    root = tmp_path / "scans"
+    _scan_folder(root, "ball", 32, subdivisions=5)  # 10k vertices: a 1 MB OBJ
+    cold = _load(root)
+    assert len(list((cache / "geometry").glob("*.json"))) == 1
+    assert list(_load(root)) == list(cold)  # the very same values from the cache
+    script = ("import sys, warnings; warnings.simplefilter('ignore'); from pilepick.assets import load_external; "
+              f"m = load_external({str(root)!r}).get('ball'); print(m.mass, 'trimesh' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True,
+                         env={**os.environ, CACHE_ENV_VAR: str(cache)})
+    assert out.stdout.split() == [repr(cold.get("ball").mass), "False"]

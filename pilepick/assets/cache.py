@@ -1,7 +1,7 @@
 """The cache of files pilepick derives from an object set's files (never written into the set's folder).
 
 Location: ``$PILEPICK_CACHE`` if set, else ``$XDG_CACHE_HOME/pilepick``, else
-``~/.cache/pilepick``. Entries live in one subfolder per kind (``textures/``, ``hulls/``) and are
+``~/.cache/pilepick``. Entries live in one subfolder per kind (``textures/``, ``hulls/``, ``geometry/``) and are
 named by the SHA-256 of the source file's bytes and the settings that made them, so an edited
 source gets a new entry and a moved or copied one reuses the old. Entries are written through
 :func:`~pilepick.core.io.atomic_write_bytes`: processes that race on one entry each write a

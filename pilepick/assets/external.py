@@ -18,7 +18,9 @@ anew each time. Textures larger than ``max_texture_size`` (default
 :data:`~pilepick.assets.derived.DEFAULT_MAX_TEXTURE_SIZE`) and the hulls of collision meshes of
 more than :data:`~pilepick.assets.derived.HULL_CACHE_MIN_VERTICES` vertices are made once and
 kept in the cache (:mod:`pilepick.assets.cache`, keyed by the files' contents); the
-``ObjectModel`` then names the cached files. Nothing is written to the set's folder.
+``ObjectModel`` then names the cached files. So is the geometry (volume, centre of mass,
+inertia, extents) of visual meshes over 256 KB, so that loading a set of scans again takes
+neither trimesh nor a parse of its meshes. Nothing is written to the set's folder.
 
 Metadata values must lie in physical ranges (:data:`METADATA_RANGES`).
 """
@@ -27,18 +29,20 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import math
 import os
 import re
 import sys
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from pilepick.assets.cache import cached_file, content_hash
 from pilepick.assets.catalog import Catalog, ObjectModel, Vec3
 from pilepick.assets.derived import DEFAULT_MAX_TEXTURE_SIZE, HULL_CACHE_MIN_VERTICES, cached_hull, capped_texture
 from pilepick.core.checks import IMAGE_SUFFIXES
@@ -65,11 +69,14 @@ METADATA_RANGES: dict[str, tuple[float, float, str]] = {
 }
 
 _PREFERRED_VISUAL_STEMS = ("visual", "textured", "model")
+# Visual meshes larger than this (about 3k faces) have their geometry cached (see _visual_geometry).
+_GEOMETRY_CACHE_MIN_BYTES = 256 * 1024
 _PACKAGE_DIR = str(Path(__file__).resolve().parents[1]) + os.sep
 _DEFAULT_RGBA = (0.6, 0.6, 0.6, 1.0)
 _MTLLIB = re.compile(r"^\s*mtllib\s+(.+?)\s*$", re.MULTILINE)
-# A vertex line that may hold a non-finite value: nan, inf(inity), or an exponent of 3+ digits.
-_SUSPECT_VERTEX = re.compile(r"^v[ \t][^\n]*?(nan|inf|e\+?\d{3})", re.MULTILINE | re.IGNORECASE)
+# Text that may spell a non-finite coordinate: nan, inf(inity), or an exponent of 3+ digits (a
+# plain search: anchoring it to vertex lines makes it 50x slower on a 16k-face scan).
+_SUSPECT_VERTEX = re.compile(r"nan|inf|e\+?\d{3}", re.IGNORECASE)
 
 
 @dataclass(frozen=True)
@@ -267,32 +274,70 @@ def _load_object(folder: Path, class_id: int, options: _Options) -> _Loaded:
     """The object of one subfolder, with its collision hull and texture swapped for cached ones when heavy."""
     meta = read_metadata(folder)
     visual_path = _pick_visual(folder)
-    mesh = _load_mesh(visual_path)
-    if meta.scale != 1.0:
-        mesh.apply_scale(meta.scale)
+    geometry = _visual_geometry(visual_path, meta.scale)
     parts = sorted((p for p in folder.rglob("*.obj") if "collision" in p.name.lower()), key=_rel_key(folder))
     collision = [_collision_mesh(part, len(_load_mesh(part).vertices), options) for part in parts]
     if not parts:
-        collision = [_collision_mesh(visual_path, len(mesh.vertices), options)]
-    with np.errstate(all="ignore"):  # trimesh divides by a zero volume before we can refuse it
-        mass, body = _mass_and_body(mesh, visual_path, meta, options.density)
-        inertia = np.diag(body.moment_inertia) * (mass / float(body.volume))
-        com = _vec3_of(body.center_mass)
-    size = _vec3_of(mesh.extents)
+        collision = [_collision_mesh(visual_path, geometry.vertices, options)]
+    mass = meta.mass if meta.mass is not None else (meta.density or options.density) * geometry.hull_volume
+    inertia = np.array(geometry.body_inertia) * (mass / geometry.body_volume)
     texture, kd = _find_texture(visual_path, folder)
     if texture is not None:
         texture = capped_texture(texture, options.max_texture_size)
     model = ObjectModel(
-        name=meta.display_name or folder.name, class_id=class_id, mass=float(mass), size=size,
+        name=meta.display_name or folder.name, class_id=class_id, mass=float(mass), size=geometry.extents,
         inertia=_vec3_of(inertia), visual_mesh=visual_path, texture=texture,
         collision_meshes=tuple(collision), rgba=_external_rgba(texture, kd),
-        collision_is_hull=not parts, com=com, kind="external",
+        collision_is_hull=not parts, com=geometry.body_com, kind="external",
         friction=meta.friction, scale=meta.scale, max_hull_vertices=options.max_hull_vertices)
-    return _Loaded(model, meta.mass is not None, bool(parts), max(size))
+    return _Loaded(model, meta.mass is not None, bool(parts), max(geometry.extents))
 
 
-def _mass_and_body(mesh, path: Path, meta: ObjectMetadata, density: float):  # noqa: ANN001, ANN202 - trimesh
-    """(mass in kg, the mesh whose inertia is used: the visual one when watertight, else its hull)."""
+@dataclass(frozen=True)
+class _Geometry:
+    """What the loader needs of a visual mesh, scaled to metres (mesh frame).
+
+    ``body_*`` are of the visual mesh when it is watertight, else of its convex hull; the inertia
+    is ``diag(moment_inertia)`` at unit density (kg m^2 per kg/m^3), so ``body_inertia * mass /
+    body_volume`` is the object's.
+    """
+
+    vertices: int
+    extents: Vec3
+    hull_volume: float  # m^3
+    body_volume: float  # m^3
+    body_com: Vec3
+    body_inertia: Vec3
+
+
+def _visual_geometry(path: Path, scale: float) -> _Geometry:
+    """The geometry of a visual mesh; a large one's is computed once and kept in the cache (keyed by
+    its bytes and ``scale``), so loading a set of scans again needs neither trimesh nor a parse."""
+    if path.stat().st_size <= _GEOMETRY_CACHE_MIN_BYTES:
+        return _compute_geometry(path, scale)
+    entry = cached_file("geometry", f"{content_hash(path)}-{scale!r}.json",
+                        lambda: json.dumps(asdict(_compute_geometry(path, scale))).encode())
+    data = read_json(entry, f"cache file {entry}", dict, "a JSON object")
+    try:
+        return _Geometry(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in data.items()})
+    except TypeError:
+        raise CorruptFileError(f"cache file {entry} is not a mesh's geometry; delete it (it is made again)") from None
+
+
+def _compute_geometry(path: Path, scale: float) -> _Geometry:
+    mesh = _load_mesh(path)
+    if scale != 1.0:
+        mesh.apply_scale(scale)
+    with np.errstate(all="ignore"):  # trimesh divides by a zero volume before we can refuse it
+        hull_volume, body = _hull_volume_and_body(mesh, path)
+        return _Geometry(vertices=len(mesh.vertices), extents=_vec3_of(mesh.extents), hull_volume=hull_volume,
+                         body_volume=float(body.volume), body_com=_vec3_of(body.center_mass),
+                         body_inertia=_vec3_of(np.diag(body.moment_inertia)))
+
+
+def _hull_volume_and_body(mesh, path: Path):  # noqa: ANN001, ANN202 - trimesh
+    """(volume of the convex hull in m^3, the mesh whose inertia is used: the visual one when
+    watertight, else its hull)."""
     try:
         hull = mesh.convex_hull
         hull_volume = float(hull.volume)
@@ -302,9 +347,7 @@ def _mass_and_body(mesh, path: Path, meta: ObjectMetadata, density: float):  # n
                                f"vertices): {reason}") from None
     if not hull_volume > 0.0:
         raise CorruptFileError(f"mesh file {path} encloses no volume (flat or degenerate mesh)")
-    mass = meta.mass if meta.mass is not None else (meta.density or density) * hull_volume
-    body = mesh if mesh.is_watertight and mesh.volume > 0.0 else hull
-    return mass, body
+    return hull_volume, (mesh if mesh.is_watertight and mesh.volume > 0.0 else hull)
 
 
 def _collision_mesh(path: Path, num_vertices: int, options: _Options) -> Path:
