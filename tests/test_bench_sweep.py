@@ -58,3 +58,26 @@ def test_a_sweep_writes_one_table_and_one_plot_and_resumes(tmp_path):
                      progress=False)
     assert more.ran == ["greedy_n4_occluded_oracle_floating", "greedy_n5_occluded_oracle_floating"]
     assert [s["episodes"] for s in more.summaries] == [2, 2]
+
+
+def test_every_value_of_a_grid_is_typed_and_counted_before_anything_runs(tmp_path):
+    from pilepick.bench.sweep import check_distinct_policies
+    from pilepick.core.errors import CorruptFileError
+
+    for bad, words in (({"num_objects": (3.5,)}, "num_objects must be a whole number >= 1, got 3.5"),
+                       ({"num_objects": (True,)}, "got True"), ({"seed": "zero"}, "seed must be a whole number"),
+                       ({"episodes": 0}, "episodes must be a whole number >= 1"),
+                       ({"difficulty": (1,)}, "difficulty must be names (text), got 1"),
+                       ({"policies": ()}, "policies must list one or more values"),
+                       ({"episodes": 100_000}, "the grid's 200,000 episodes (2 cells x 100,000) exceed 100,000")):
+        with pytest.raises(InvalidArgumentError, match="grid") as err:
+            SweepGrid(**bad)
+        assert words in str(err.value)
+    with pytest.raises(InvalidArgumentError, match="hold one policy twice"):
+        check_distinct_policies("policies", ("occlusion:surface=top,filters=1", "occlusion:filters=1,surface=top"))
+    (tmp_path / "bad.yaml").write_text("episodes: [1\n")
+    with pytest.raises(CorruptFileError, match=r"bad.yaml cannot be read: .*\(line 2, column 1\)"):
+        load_grid(tmp_path / "bad.yaml")
+    (tmp_path / "seed.yaml").write_text("seed: zero\n")
+    with pytest.raises(InvalidArgumentError, match="seed.yaml: grid seed must be a whole number >= 0, got 'zero'"):
+        load_grid(tmp_path / "seed.yaml")

@@ -25,10 +25,13 @@ from pilepick.bench.backends import make_backend
 from pilepick.bench.episode import BenchConfig, EpisodeRow, EpisodeTask, episode_tasks
 from pilepick.bench.report import summarise
 from pilepick.bench.benchmark import run_tasks
-from pilepick.core.io import atomic_write_bytes
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
+from pilepick.core.io import atomic_write_bytes
+from pilepick.core.limits import MAX_EPISODES
+from pilepick.policies.registry import parse_policy_spec
 
-__all__ = ["SweepCell", "SweepGrid", "load_grid", "run_sweep", "sweep_table"]
+__all__ = ["SweepCell", "SweepGrid", "check_distinct_policies", "grid_from_mapping", "load_grid", "read_grid_mapping",
+           "run_sweep", "sweep_table"]
 
 
 @dataclass(frozen=True)
@@ -44,8 +47,9 @@ class SweepGrid:
         episodes: Episodes per cell.
         seed: Seed of episode 0 of every cell.
 
-    Every value is checked when the grid is made (unknown policy, perception, robot or difficulty,
-    missing weights), so a bad grid is rejected before anything runs.
+    Every value is checked when the grid is made (types, counts, unknown policy, perception, robot
+    or difficulty, missing weights, at most :data:`~pilepick.core.limits.MAX_EPISODES` episodes in
+    all), so a bad grid is rejected before anything runs.
     """
 
     policies: tuple[str, ...] = ("greedy", "occlusion")
@@ -57,10 +61,18 @@ class SweepGrid:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, tuple) and (not value or len(set(value)) != len(value)):
-                raise InvalidArgumentError(f"grid {f.name} {list(value)} must list one or more distinct values")
+        for name in _LISTS:
+            _check_list(name, getattr(self, name))
+        check_distinct_policies("the grid's policies", self.policies)
+        _check_int("episodes", self.episodes, 1)
+        _check_int("seed", self.seed, 0)
+        total = len(self.policies) * len(self.num_objects) * len(self.difficulty) * len(self.perception) \
+            * len(self.robot) * self.episodes
+        if total > MAX_EPISODES:
+            raise InvalidArgumentError(
+                f"the grid's {total:,} episodes ({total // self.episodes:,} cells x {self.episodes:,}) exceed "
+                f"{MAX_EPISODES:,} in one sweep: every episode's row is kept until its cell is saved; split the "
+                "grid or use fewer episodes")
         list(self.configs())  # BenchConfig checks every name and value
 
     def configs(self) -> Iterable[BenchConfig]:
@@ -96,6 +108,42 @@ class SweepCell:
 
 
 _LISTS = ("policies", "num_objects", "difficulty", "perception", "robot")
+#: The element type of each list of a grid.
+_ELEMENT = {"policies": str, "num_objects": int, "difficulty": str, "perception": str, "robot": str}
+
+
+def _check_int(name: str, value: object, lowest: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < lowest:
+        raise InvalidArgumentError(f"grid {name} must be a whole number >= {lowest}, got {value!r}")
+
+
+def _check_list(name: str, values: tuple) -> None:
+    """InvalidArgumentError unless ``values`` are one or more distinct values of the field's type
+    (num_objects: whole numbers >= 1)."""
+    kind = _ELEMENT[name]
+    if not isinstance(values, tuple) or not values:
+        raise InvalidArgumentError(f"grid {name} must list one or more values, got {values!r}")
+    for value in values:
+        if kind is int:
+            _check_int(name, value, 1)
+        elif not isinstance(value, str):
+            raise InvalidArgumentError(f"grid {name} must be names (text), got {value!r} ({type(value).__name__})")
+    if len(set(values)) != len(values):
+        raise InvalidArgumentError(f"grid {name} {list(values)} must list distinct values")
+
+
+def check_distinct_policies(what: str, policies: tuple[str, ...]) -> None:
+    """InvalidArgumentError when two of ``policies`` are the same policy with the same options
+    (they would give identical rows), e.g. ``greedy,greedy``."""
+    seen: dict[tuple, str] = {}
+    for spec in policies:
+        name, options = parse_policy_spec(spec)
+        key = (name, tuple(sorted(options.items())))
+        if key in seen:
+            twice = f"{spec!r} twice" if seen[key] == spec else f"one policy twice ({seen[key]!r} and {spec!r})"
+            raise InvalidArgumentError(f"{what} {list(policies)} hold {twice}: the same policy on the same piles "
+                                       "gives the same rows; list each policy once")
+        seen[key] = spec
 
 
 def grid_from_mapping(data: dict) -> SweepGrid:
@@ -104,33 +152,60 @@ def grid_from_mapping(data: dict) -> SweepGrid:
         raise InvalidArgumentError(f"a sweep grid must be a mapping of {[f.name for f in fields(SweepGrid)]}, "
                                    f"got {type(data).__name__}")
     known = {f.name for f in fields(SweepGrid)}
-    unknown = sorted(set(data) - known)
+    unknown = sorted(str(k) for k in set(data) - known)
     if unknown:
         raise InvalidArgumentError(f"unknown grid keys {unknown}; expected some of {sorted(known)}")
     values = {k: tuple(v) if isinstance(v, (list, tuple)) else (v,) if k in _LISTS else v for k, v in data.items()}
     return SweepGrid(**values)
 
 
-def load_grid(path: Path | str) -> SweepGrid:
-    """A grid from a ``.json``, ``.yaml`` or ``.yml`` file holding a mapping of the grid's fields."""
+def read_grid_mapping(path: Path | str) -> dict:
+    """The mapping in a ``.json``, ``.yaml`` or ``.yml`` grid file, unchecked (see :func:`load_grid`).
+
+    Raises:
+        AssetFileError: no such file.
+        InvalidArgumentError: another suffix.
+        CorruptFileError: not valid JSON / YAML (a syntax error, a tag safe YAML does not load)
+            or not a mapping; the message names the file.
+    """
     path = Path(path)
     if not path.is_file():
         raise AssetFileError(f"sweep grid file {path} does not exist")
-    text = path.read_text()
+    if path.suffix not in (".json", ".yaml", ".yml"):
+        raise InvalidArgumentError(f"sweep grid file {path} must end in .json, .yaml or .yml")
     try:
-        if path.suffix in (".yaml", ".yml"):
-            import yaml
+        text = path.read_text(encoding="utf-8")
+        data = json.loads(text) if path.suffix == ".json" else _yaml_load(text)
+    except ValueError as exc:  # JSON errors, bytes that are not UTF-8
+        raise CorruptFileError(f"sweep grid file {path} cannot be read: {exc}") from None
+    if not isinstance(data, dict):
+        raise CorruptFileError(f"sweep grid file {path} must hold a mapping of {[f.name for f in fields(SweepGrid)]}, "
+                               f"got {type(data).__name__}")
+    return data
 
-            data = yaml.safe_load(text)
-        elif path.suffix == ".json":
-            data = json.loads(text)
-        else:
-            raise InvalidArgumentError(f"sweep grid file {path} must end in .json, .yaml or .yml")
-    except (ValueError, ImportError) as exc:
-        if isinstance(exc, InvalidArgumentError):
-            raise
-        raise CorruptFileError(f"sweep grid file {path} cannot be read: {exc}") from exc
-    return grid_from_mapping(data)
+
+def _yaml_load(text: str) -> object:
+    """Safe YAML; every YAML error (syntax, an unknown tag) becomes a ValueError with its one-line reason."""
+    try:
+        import yaml
+    except ImportError as exc:
+        raise ValueError(f"YAML needs the pyyaml package ({exc}); or write the grid as .json") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ValueError(f"{problem}{where}") from None
+
+
+def load_grid(path: Path | str) -> SweepGrid:
+    """A grid from a ``.json``, ``.yaml`` or ``.yml`` file holding a mapping of the grid's fields."""
+    path = Path(path)
+    try:
+        return grid_from_mapping(read_grid_mapping(path))
+    except InvalidArgumentError as exc:
+        raise InvalidArgumentError(f"sweep grid file {path}: {exc}") from None
 
 
 def _cell_file(out: Path, cell: SweepCell) -> Path:

@@ -74,13 +74,30 @@ def add_backend_options(p: argparse.ArgumentParser) -> None:
                    help="worker processes or Ray actors (default: all cores of the machine or cluster)")
 
 
+def bench_policies(text: str, episodes: int) -> tuple[str, ...]:
+    """The policies of ``--policies``, each listed once, with ``episodes`` each at most
+    :data:`~pilepick.core.limits.MAX_EPISODES` in all (InvalidArgumentError otherwise)."""
+    from pilepick.bench.sweep import check_distinct_policies
+    from pilepick.core.errors import InvalidArgumentError
+    from pilepick.core.limits import MAX_EPISODES
+    from pilepick.core.spec import split_spec_list
+
+    policies = split_spec_list(text)
+    check_distinct_policies("--policies", policies)
+    total = episodes * len(policies)
+    if total > MAX_EPISODES:
+        raise InvalidArgumentError(
+            f"--episodes {episodes} x {len(policies)} policies = {total} episodes must be at most {MAX_EPISODES:,}: "
+            "every episode's row is kept for results.json; run more as several runs with other --seed values")
+    return policies
+
+
 def run(args: argparse.Namespace) -> int:
     from pilepick.bench.report import markdown_table, write_report
     from pilepick.bench.benchmark import run_benchmark
     from pilepick.bench.episode import BenchConfig
-    from pilepick.core.spec import split_spec_list
 
-    config = BenchConfig(episodes=args.episodes, policies=split_spec_list(args.policies),
+    config = BenchConfig(episodes=args.episodes, policies=bench_policies(args.policies, args.episodes),
                          perception=args.perception, weights=args.weights, score_threshold=args.score_threshold,
                          target_threshold=args.target_threshold,
                          precision=args.precision, find_target=args.find_target, proposals=args.proposals,

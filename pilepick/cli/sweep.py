@@ -8,9 +8,29 @@ from pathlib import Path
 
 from pilepick.cli.bench import add_backend_options
 
-# Grid flags: (flag, grid field, element type).
-_GRID_FLAGS = (("--policies", "policies", str), ("--num-objects", "num_objects", int),
-               ("--difficulty", "difficulty", str), ("--perception", "perception", str), ("--robot", "robot", str))
+# Grid fields given as comma-separated flags (each parsed into a tuple by argparse).
+_GRID_FLAGS = ("policies", "num_objects", "difficulty", "perception", "robot")
+
+
+def _names(text: str) -> tuple[str, ...]:
+    """``"any,occluded"`` -> ``("any", "occluded")`` (argparse type; blanks dropped)."""
+    return tuple(item.strip() for item in text.split(",") if item.strip())
+
+
+def _specs(text: str) -> tuple[str, ...]:
+    """Comma-separated policy specs, each optionally with options (argparse type; see
+    :func:`pilepick.core.spec.split_spec_list`): ``"greedy,occlusion:surface=top,filters=1"``."""
+    from pilepick.core.spec import split_spec_list
+
+    return split_spec_list(text)
+
+
+def _counts(text: str) -> tuple[int, ...]:
+    """``"6,10,14"`` -> ``(6, 10, 14)`` (argparse type)."""
+    try:
+        return tuple(int(item) for item in _names(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of whole numbers, got {text!r}") from None
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,11 +39,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--grid", type=Path, default=None,
                    help="a .json/.yaml grid file (keys: policies, num_objects, difficulty, perception, robot, "
                         "episodes, seed); flags given as well override its entries")
-    p.add_argument("--policies", type=str, default=None, help="comma-separated policies (default greedy,occlusion)")
-    p.add_argument("--num-objects", type=str, default=None, help="comma-separated objects per pile (default 10)")
-    p.add_argument("--difficulty", type=str, default=None, help="comma-separated: any, occluded (default occluded)")
-    p.add_argument("--perception", type=str, default=None, help="comma-separated perceptions (default oracle)")
-    p.add_argument("--robot", type=str, default=None, help="comma-separated: arm, floating (default floating)")
+    p.add_argument("--policies", type=_specs, default=None,
+                   help="comma-separated policies (default greedy,occlusion)")
+    p.add_argument("--num-objects", type=_counts, default=None, help="comma-separated objects per pile (default 10)")
+    p.add_argument("--difficulty", type=_names, default=None, help="comma-separated: any, occluded (default occluded)")
+    p.add_argument("--perception", type=_names, default=None, help="comma-separated perceptions (default oracle)")
+    p.add_argument("--robot", type=_names, default=None, help="comma-separated: arm, floating (default floating)")
     p.add_argument("--episodes", type=int, default=None, help="episodes per cell (default 20)")
     p.add_argument("--seed", type=int, default=None, help="seed of episode 0 of every cell (default 0)")
     add_backend_options(p)
@@ -34,23 +55,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def grid_of(args: argparse.Namespace):  # -> SweepGrid
-    """The grid of ``--grid`` (if any) with the flags given on top."""
+    """The grid of ``--grid`` (if any) with the flags given on top; every value is checked here."""
     from dataclasses import asdict
 
-    from pilepick.bench.sweep import SweepGrid, grid_from_mapping, load_grid
-    from pilepick.core.errors import InvalidArgumentError
+    from pilepick.bench.sweep import SweepGrid, grid_from_mapping, read_grid_mapping
 
-    values = asdict(load_grid(args.grid) if args.grid is not None else SweepGrid())
-    for flag, name, kind in _GRID_FLAGS:
-        text = getattr(args, name)
-        if text is None:
-            continue
-        items = [item.strip() for item in text.split(",") if item.strip()]
-        try:
-            values[name] = [kind(item) for item in items]
-        except ValueError:
-            raise InvalidArgumentError(f"{flag} {text!r} must be a comma-separated list of {kind.__name__}") from None
-    for name in ("episodes", "seed"):
+    values = read_grid_mapping(args.grid) if args.grid is not None else asdict(SweepGrid())
+    for name in (*_GRID_FLAGS, "episodes", "seed"):
         if getattr(args, name) is not None:
             values[name] = getattr(args, name)
     return grid_from_mapping(values)
