@@ -32,6 +32,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "detection). mAP uses every detection")
     p.add_argument("--save-predictions", type=Path, default=None,
                    help="with --weights: also write the model's detections as a predictions file")
+    p.add_argument("--recall-stages", action="store_true",
+                   help="with --weights: also where the objects are lost, by visible fraction: an RPN proposal, a "
+                        "detection of the class at any score, at the score threshold (box IoU >= 0.5 with the "
+                        "amodal box; pilepick.segment.recall_stages); read during the same pass")
     p.add_argument("--max-images", type=int, default=None, help="evaluate the first N images (default all)")
     add_objects_option(p, duplicates=False, help="the object set the data and weights are for: checks that the "
                                                  "dataset's classes are its classes (default: no check)")
@@ -80,6 +84,9 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidArgumentError(f"--max-images {args.max_images} must be >= 1")
     if args.save_predictions is not None and args.weights is None:
         raise InvalidArgumentError("--save-predictions needs --weights (a predictions file is already saved)")
+    if args.recall_stages and args.weights is None:
+        raise InvalidArgumentError("--recall-stages needs --weights (a predictions file holds no proposals)")
+    recorder = None  # with --recall-stages: the model's proposals and detections, image by image
     for option, value in (("--proposals", args.proposals), ("--occluded-bias", args.occluded_bias)):
         if value is not None and args.weights is None:
             raise InvalidArgumentError(f"{option} needs --weights (a predictions file's detections are already made)")
@@ -97,6 +104,10 @@ def run(args: argparse.Namespace) -> int:
 
             set_occluded_bias(model, args.occluded_bias)
         config = model.config
+        if args.recall_stages:
+            from pilepick.segment.recall_stages import StageRecorder
+
+            recorder = StageRecorder(model).attach()
     with_depth = args.weights is not None and config.input == "rgbd"  # an RGB-D model reads the depth images
     dataset = PileDataset(args.data, split=split_if_any(args.data, args.split), with_depth=with_depth)
     count = len(dataset) if args.max_images is None else min(args.max_images, len(dataset))
@@ -125,6 +136,13 @@ def run(args: argparse.Namespace) -> int:
         c["name"] = dataset.class_names.get(c["class_id"], str(c["class_id"]))
     report = {**source, "annotations": str(dataset.path), "score_threshold": threshold,
               "model": model_name, **scores, **breakdown.to_dict()}
+    stages = None
+    if recorder is not None:
+        from pilepick.segment.recall_stages import recall_stages
+
+        recorder.detach()
+        stages = recall_stages([im.gt for im in images], recorder.images, threshold)
+        report["recall_stages"] = stages.to_dict()
     text = json.dumps(report, indent=1)
     if args.out is not None:
         atomic_write_bytes(args.out, (text + "\n").encode("utf-8"))
@@ -133,6 +151,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(result.overall.table(dataset.class_names))
     print("\n" + breakdown.table())
+    if stages is not None:
+        print("\n" + stages.table())
     print(f"\n{model_name} on {count} images of {dataset.path} ({args.variant} PQ, score >= "
           f"{threshold}): mPQ {scores['mpq']:.3f}  mSQ {scores['msq']:.3f}  mDQ {scores['mdq']:.3f}  "
           f"mAP {scores['map']:.3f}  mSQ visible {scores['msq_visible']:.3f}  "
