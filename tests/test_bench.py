@@ -117,15 +117,15 @@ def test_relook_perception_runs_from_a_weights_file(tmp_path):
         BenchConfig(perception="relook", weights=str(tmp_path / "missing.pt"))
     with pytest.raises(InvalidArgumentError, match="learned"):
         BenchConfig(perception="oracle", weights=str(tmp_path / "missing.pt"))
-    with pytest.raises(InvalidArgumentError, match="learned"):
-        BenchConfig(perception="oracle", target_threshold=0.1)
+    with pytest.raises(UnknownNameError, match="it takes none"):
+        BenchConfig(perception="oracle:target_score_threshold=0.1")
     config = SegmenterConfig.cpu(40, base_width=8, min_size=96, max_size=128, rpn_hidden_channels=32,
                                  mask_channels=32, rpn_pre_nms_test=200, rpn_post_nms_test=20)
     weights = save_weights(tmp_path / "tiny.pt", build_model(config, seed=0))
-    with pytest.raises(InvalidArgumentError, match="target_threshold"):
-        BenchConfig(perception="relook", weights=str(weights), target_threshold=-0.1)
-    bench = BenchConfig(episodes=1, policies=("occlusion",), perception="relook", weights=str(weights),
-                        target_threshold=0.1, robot="floating", num_objects=4, workers=1)
+    with pytest.raises(InvalidArgumentError, match="target_score_threshold"):
+        BenchConfig(perception="relook:target_score_threshold=-0.1", weights=str(weights))
+    bench = BenchConfig(episodes=1, policies=("occlusion",), perception="relook:target_score_threshold=0.1",
+                        weights=str(weights), robot="floating", num_objects=4, workers=1)
     (row,) = run_benchmark(bench, progress=False)
     assert row.policy == "occlusion" and row.picks and set(row.scores) >= {"success", "order_correct"}
 

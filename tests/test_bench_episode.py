@@ -42,29 +42,25 @@ def test_a_failing_episode_is_retried_once_then_reported_with_its_seed(monkeypat
     assert "broken_step" in result.traceback
 
 
-def test_config_options_reach_the_perception():
+def test_config_settings_reach_the_perception_as_a_spec():
+    from pilepick.core.errors import UnknownNameError
+    from pilepick.perception.registry import parse_perception_spec
+
     assert CONFIG.perception_options() == {}
-    with pytest.raises(ValueError, match="target_threshold"):
-        BenchConfig(perception="relook", target_threshold=1.5)
-    assert BenchConfig(perception="relook", target_threshold=0.2).perception_options() == {
-        "target_score_threshold": 0.2}
-    assert BenchConfig(perception="relook", score_threshold=0.3).perception_options() == {"score_threshold": 0.3}
-    with pytest.raises(ValueError, match="score_threshold"):
-        BenchConfig(perception="relook", score_threshold=-0.3)
-    with pytest.raises(ValueError, match="learned"):
-        BenchConfig(perception="oracle", score_threshold=0.3)  # the oracle has no scores to threshold
-    assert BenchConfig(perception="relook", precision="bf16").perception_options() == {"precision": "bf16"}
-    with pytest.raises(ValueError, match="'fp16'"):
-        BenchConfig(perception="relook", precision="fp16")
-    with pytest.raises(ValueError, match="precision"):
-        BenchConfig(perception="oracle", precision="bf16")  # the oracle runs no model
-    assert BenchConfig(perception="relook", find_target=True).perception_options() == {"find_target": True}
-    with pytest.raises(ValueError, match="find_target"):
-        BenchConfig(perception="relook", find_target="yes")
-    with pytest.raises(ValueError, match="find_target"):
-        BenchConfig(perception="oracle", find_target=True)
-    assert BenchConfig(perception="relook", proposals=200).perception_options() == {"proposals": 200}
-    with pytest.raises(ValueError, match="proposals"):
-        BenchConfig(perception="relook", proposals=0)
-    with pytest.raises(ValueError, match="proposals"):
-        BenchConfig(perception="oracle", proposals=200)
+    assert BenchConfig(perception="relook", weights="assets/weights/relook.pt").perception_options() == {
+        "weights": "assets/weights/relook.pt"}
+    spec = "relook:target_score_threshold=0.2,score_threshold=0.3,precision=bf16,find_target=1,proposals=200"
+    assert BenchConfig(perception=spec).perception_options() == {}  # the settings stay in the spec
+    assert parse_perception_spec(spec)[1] == {"target_score_threshold": 0.2, "score_threshold": 0.3,
+                                              "precision": "bf16", "find_target": True, "proposals": 200}
+    for bad, match in (("relook:target_score_threshold=1.5", "target_score_threshold"),
+                       ("relook:score_threshold=-0.3", "score_threshold"), ("relook:precision=fp16", "'fp16'"),
+                       ("relook:find_target=maybe", "find_target"), ("relook:proposals=0", "proposals"),
+                       ("relook:proposals=many", "proposals='many'"), ("relook:weights=w.pt", "--weights")):
+        with pytest.raises(ValueError, match=match):
+            BenchConfig(perception=bad)
+    for setting in ("score_threshold=0.3", "precision=bf16", "find_target=1", "proposals=200"):
+        with pytest.raises(UnknownNameError, match="it takes none"):  # the oracle runs no model
+            BenchConfig(perception=f"oracle:{setting}")
+    with pytest.raises(UnknownNameError, match="'colour' in 'relook:colour=red'"):
+        BenchConfig(perception="relook:colour=red")

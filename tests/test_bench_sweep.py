@@ -60,6 +60,26 @@ def test_a_sweep_writes_one_table_and_one_plot_and_resumes(tmp_path):
     assert [s["episodes"] for s in more.summaries] == [2, 2]
 
 
+def test_a_grid_takes_perceptions_with_their_settings_as_specs(tmp_path, capsys):
+    (tmp_path / "grid.yaml").write_text("policies: [greedy, 'occlusion:dig=highest']\n"
+                                        "perception: [oracle, 'relook:proposals=200,score_threshold=0.3']\n")
+    grid = load_grid(tmp_path / "grid.yaml")
+    assert grid.perception == ("oracle", "relook:proposals=200,score_threshold=0.3")
+    assert [c.perception for c in grid.cells()] == ["oracle"] * 2 + ["relook:proposals=200,score_threshold=0.3"] * 2
+    with pytest.raises(InvalidArgumentError, match="proposals='many'"):
+        SweepGrid(perception=("relook:proposals=many",))
+    from pilepick.cli import build_parser
+    from pilepick.cli.sweep import grid_of
+
+    args = build_parser().parse_args(["sweep", "--perception", "oracle,relook:proposals=200,score_threshold=0.3",
+                                      "--policies", "greedy,occlusion:surface=top,filters=1"])
+    grid = grid_of(args)
+    assert grid.perception == ("oracle", "relook:proposals=200,score_threshold=0.3")
+    assert grid.policies == ("greedy", "occlusion:surface=top,filters=1")
+    assert main(["sweep", "--perception", "relook:colour=red", "--out", str(tmp_path / "out")]) == 2
+    assert "'colour' in 'relook:colour=red'" in capsys.readouterr().err
+
+
 def test_every_value_of_a_grid_is_typed_and_counted_before_anything_runs(tmp_path):
     from pilepick.bench.sweep import check_distinct_policies
     from pilepick.core.errors import CorruptFileError

@@ -55,15 +55,6 @@ def test_check_ranges_accepts_the_defaults():
         assert cli.check_ranges(cli.build_parser().parse_args(argv)) is None
 
 
-def test_bench_find_target_flag_defaults_to_the_perceptions_choice():
-    from pilepick.cli import build_parser
-
-    parse = build_parser().parse_args
-    assert parse(["bench"]).find_target is None
-    assert parse(["bench", "--find-target"]).find_target is True
-    assert parse(["bench", "--no-find-target"]).find_target is False
-
-
 def _bench_config(monkeypatch, *args: str):
     """The BenchConfig ``pilepick bench ARGS`` builds, caught before any episode runs."""
     from pilepick.bench import benchmark
@@ -81,37 +72,41 @@ def _bench_config(monkeypatch, *args: str):
     return seen["config"]
 
 
-def test_bench_takes_a_score_threshold_that_reaches_the_config(monkeypatch):
+def test_bench_takes_the_relook_settings_as_a_spec(monkeypatch):
+    spec = "relook:score_threshold=0.3,target_score_threshold=0.1,proposals=200,occluded_bias=0.5,find_target=1"
+    config = _bench_config(monkeypatch, "--perception", spec)
+    assert config.perception == spec and config.perception_options() == {}
+
+
+@pytest.mark.parametrize("command,flag", [(["bench"], flag) for flag in (
+    "--score-threshold", "--target-threshold", "--precision", "--proposals", "--occluded-bias", "--find-target")]
+    + [(["eval", "--weights", "w.pt", "--data", "d"], flag) for flag in (
+        "--score-threshold", "--precision", "--proposals", "--occluded-bias")])
+def test_the_relook_flags_gave_way_to_the_spec(capsys, command, flag):
+    with pytest.raises(SystemExit) as exc:
+        main([*command, flag, "1"])
+    assert exc.value.code == 2 and f"unrecognized arguments: {flag}" in _error(capsys)
+
+
+def test_eval_takes_the_relook_settings_as_a_list():
     from pilepick.cli import build_parser
 
-    assert build_parser().parse_args(["bench"]).score_threshold is None
-    config = _bench_config(monkeypatch, "--perception", "relook", "--score-threshold", "0.3")
-    assert config.score_threshold == 0.3
-    assert config.perception_options()["score_threshold"] == 0.3
+    args = build_parser().parse_args(["eval", "--weights", "w.pt", "--data", "d", "--settings", "proposals=50"])
+    assert args.settings == "proposals=50"
 
 
-def test_bench_and_eval_take_a_number_of_proposals():
-    from pilepick.cli import build_parser
-
-    parse = build_parser().parse_args
-    assert parse(["bench"]).proposals is None
-    assert parse(["bench", "--proposals", "200"]).proposals == 200
-    assert parse(["eval", "--weights", "w.pt", "--data", "d", "--proposals", "50"]).proposals == 50
-
-
-def test_bench_and_eval_take_an_occluded_bias_that_reaches_the_perception(monkeypatch):
-    from pilepick.cli import build_parser
-
-    parse = build_parser().parse_args
-    assert parse(["bench"]).occluded_bias is None
-    assert parse(["eval", "--weights", "w.pt", "--data", "d", "--occluded-bias", "0.5"]).occluded_bias == 0.5
-    config = _bench_config(monkeypatch, "--perception", "relook", "--occluded-bias", "0.5")
-    assert config.perception_options()["occluded_bias"] == 0.5
-    from pilepick.bench.episode import BenchConfig
-    from pilepick.core.errors import InvalidArgumentError
-
-    with pytest.raises(InvalidArgumentError, match="occluded_bias"):
-        BenchConfig(perception="relook", occluded_bias=float("nan"))
+@pytest.mark.parametrize("spec,words", [
+    ("relook:proposals=many", "perception option proposals='many' in 'relook:proposals=many' does not parse"),
+    ("relook:colour=red", "perception option 'colour' in 'relook:colour=red' is not one of"),
+    ("relook:proposals", "perception option 'proposals' in 'relook:proposals' is not KEY=VALUE"),
+    ("relook:proposals=0", "proposals must be an int >= 1, got 0"),
+    ("relook:weights=w.pt", "give it as its own argument (--weights)"),
+    ("oracle:proposals=200", "perception option 'proposals' in 'oracle:proposals=200' is not one of its options"),
+])
+def test_bad_relook_settings_exit_2_in_one_line(capsys, spec, words):
+    assert main(["bench", "--perception", spec, "--no-gifs"]) == 2
+    err = _error(capsys)
+    assert words in err and len(err.strip().splitlines()) == 1, err
 
 
 # --- bounds (pilepick.core.limits), checked before any work -------------------------------------

@@ -52,3 +52,72 @@ def test_a_perception_can_be_registered():
         del PERCEPTIONS["blind"]
     with pytest.raises(UnknownNameError):
         make_perception("blind")
+
+
+USER_MODULE = '''
+from pilepick.perception.oracle import OraclePerception
+
+
+class Noisy(OraclePerception):
+    name = "noisy"
+
+    def __init__(self, noise=0.0, label="n"):
+        self.noise, self.label = noise, label
+
+
+class NotAPerception:
+    pass
+'''
+
+
+@pytest.fixture()
+def user_module(tmp_path, monkeypatch):
+    """A module ``userperceptions`` on sys.path, and an installed distribution naming its class ``noisy``."""
+    import sys
+
+    (tmp_path / "userperceptions.py").write_text(USER_MODULE)
+    dist = tmp_path / "userperceptions-1.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: userperceptions\nVersion: 1.0\n")
+    (dist / "entry_points.txt").write_text("[pilepick.perceptions]\nnoisy = userperceptions:Noisy\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "userperceptions", raising=False)
+    return "userperceptions"
+
+
+def test_relook_settings_come_as_a_spec():
+    from pilepick.perception.registry import parse_perception_spec, perception_entry
+
+    spec = "relook:proposals=200,score_threshold=0.3,target_score_threshold=none,precision=bf16,find_target=0"
+    assert parse_perception_spec(spec) == ("relook", {"proposals": 200, "score_threshold": 0.3,
+                                                      "target_score_threshold": None, "precision": "bf16",
+                                                      "find_target": False})
+    check_perception(spec)
+    assert "threads" in perception_entry(spec).options and "threads" not in perception_entry(spec).settings
+    learned = make_perception("relook:score_threshold=0.9,target_score_threshold=0.5", threads=1)
+    assert learned.score_threshold == 0.9 and learned.target_score_threshold == 0.5
+    with pytest.raises(InvalidArgumentError, match=r"\['score_threshold'\] given both in the spec and as arguments"):
+        make_perception("relook:score_threshold=0.9", score_threshold=0.5)
+    with pytest.raises(InvalidArgumentError, match="own argument"):
+        check_perception("relook:threads=4")
+
+
+def test_a_users_perception_by_class_path_and_by_entry_point(user_module):
+    by_path = make_perception(f"{user_module}:Noisy:noise=0.5,label=x")
+    assert type(by_path).__name__ == "Noisy" and by_path.noise == 0.5 and by_path.label == "x"
+    by_name = make_perception("noisy:noise=2")
+    assert type(by_name).__name__ == "Noisy" and by_name.noise == 2
+    check_perception("noisy")
+    with pytest.raises(InvalidArgumentError, match="not a subclass of pilepick.perception.base.Perception"):
+        check_perception(f"{user_module}:NotAPerception")
+    with pytest.raises(UnknownNameError, match="'colour'"):
+        check_perception("noisy:colour=red")
+    with pytest.raises(UnknownNameError, match=r"entry points 'pilepick.perceptions': \['noisy'\]"):
+        check_perception("xray")
+
+
+def test_a_registered_name_must_fit_in_a_spec():
+    with pytest.raises(InvalidArgumentError, match="name"):
+        register_perception("a,b", PerceptionEntry(OraclePerception))
+    with pytest.raises(InvalidArgumentError, match="PerceptionEntry"):
+        register_perception("plain", OraclePerception)  # type: ignore[arg-type]

@@ -48,7 +48,7 @@ def piles(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, PileDat
 
 def _eval(data: Path, predictions: Path, out: Path, *extra: str) -> dict:
     assert main(["eval", "--predictions", str(predictions), "--data", str(data), "--split", "test",
-                 "--score-threshold", "0.5", "--out", str(out), "--no-progress", *extra]) == 0
+                 "--settings", "score_threshold=0.5", "--out", str(out), "--no-progress", *extra]) == 0
     return json.loads(out.read_text())
 
 

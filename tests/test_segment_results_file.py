@@ -60,7 +60,7 @@ def test_eval_command_scores_a_predictions_file(data: Path, tmp_path: Path,
     entries = _perfect_entries(dataset)
     dropped = [e for e in entries if e["image_id"] != int(dataset.record(0).id)]  # image 0 predicted empty
     path = _write(tmp_path / "p.json", dropped)
-    assert main(["eval", "--predictions", str(path), "--data", str(data), "--json", "--score-threshold", "0.05",
+    assert main(["eval", "--predictions", str(path), "--data", str(data), "--json", "--settings", "score_threshold=0.05",
                  "--no-progress"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["predictions"] == str(path) and report["score_threshold"] == 0.05
@@ -73,10 +73,14 @@ def test_eval_command_scores_a_predictions_file(data: Path, tmp_path: Path,
                  "--background", "own-boxes", "--no-progress"]) == 0
     text = capsys.readouterr().out
     assert "detection recall by true visible fraction" in text and "authors PQ" in text
-    assert main(["eval", "--predictions", str(path), "--data", str(data), "--proposals", "50"]) == 2
-    assert "--proposals needs --weights" in capsys.readouterr().err
-    assert main(["eval", "--predictions", str(path), "--data", str(data), "--occluded-bias", "0.5"]) == 2
-    assert "--occluded-bias needs --weights" in capsys.readouterr().err
+    assert main(["eval", "--predictions", str(path), "--data", str(data), "--settings", "proposals=50"]) == 2
+    assert "--settings proposals needs --weights" in capsys.readouterr().err
+    assert main(["eval", "--predictions", str(path), "--data", str(data), "--settings",
+                 "score_threshold=0.1,occluded_bias=0.5"]) == 2
+    assert "--settings occluded_bias needs --weights" in capsys.readouterr().err
+    assert main(["eval", "--predictions", str(path), "--data", str(data), "--settings", "find_target=1"]) == 2
+    err = capsys.readouterr().err
+    assert "--settings option 'find_target' in 'find_target=1' is not one of" in err and len(err.splitlines()) == 1
 
 
 @pytest.mark.parametrize("change, error, words", [

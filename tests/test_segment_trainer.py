@@ -260,10 +260,10 @@ def test_train_and_eval_commands(data: Path, tmp_path: Path, capsys: pytest.Capt
     assert scores["precision"] == "fp32" and scores["proposals"] == 100  # the CPU preset's
     capsys.readouterr()  # the second training run's summary
     assert main(["eval", "--weights", str(out / "best.pt"), "--data", str(data), "--split", "val", "--json",
-                 "--no-progress", "--proposals", "7"]) == 0
+                 "--no-progress", "--settings", "proposals=7"]) == 0
     assert json.loads(capsys.readouterr().out)["proposals"] == 7
     assert main(["eval", "--weights", str(out / "best.pt"), "--data", str(data), "--split", "val", "--json",
-                 "--no-progress", "--precision", "bf16"]) == 0
+                 "--no-progress", "--settings", "precision=bf16"]) == 0
     low = json.loads(capsys.readouterr().out)
     assert low["precision"] == "bf16" and low["num_images"] == 2 and 0.0 <= low["mpq"] <= 1.0
     assert main(["eval", "--weights", str(tmp_path / "missing.pt"), "--data", str(data)]) == 2

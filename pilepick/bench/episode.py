@@ -15,12 +15,11 @@ from typing import Protocol
 
 from pilepick.assets.sources import load_objects
 from pilepick.bench.order_breaks import pick_judgement
-from pilepick.core.checks import check_threshold
 from pilepick.core.image_size import DEFAULT_SIZE
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
-from pilepick.perception.registry import PERCEPTIONS, check_perception, make_perception
+from pilepick.perception.registry import check_perception, make_perception, perception_entry
 from pilepick.policies.base import Policy
 from pilepick.policies.registry import POLICIES, check_policy, make_policy
 from pilepick.robot.pick import PickConfig
@@ -36,21 +35,12 @@ class BenchConfig:
     Attributes:
         episodes: Episodes per policy.
         policies: Policy names.
-        perception: A name of :data:`~pilepick.perception.registry.PERCEPTIONS`: ``oracle`` (ground
-            truth) or ``relook`` (the learned segmenter, RGB only).
+        perception: A perception spec (:mod:`pilepick.perception.registry`): ``oracle`` (ground
+            truth), ``relook`` (the learned segmenter) with its settings, e.g.
+            ``relook:proposals=200,score_threshold=0.3,target_score_threshold=0.1,precision=bf16,
+            find_target=1,occluded_bias=0.5`` (each left out: the perception's default), or a
+            user's ``module.path:ClassName`` or installed name.
         weights: weights file of a learned perception (None: the shipped relook weights).
-        score_threshold: a learned perception drops detections below this score (None: the
-            threshold stored with its weights, chosen for PQ on validation images).
-        target_threshold: a learned perception keeps target-class detections down to this score
-            (None: the perception's default,
-            :data:`~pilepick.perception.learned.TARGET_SCORE_THRESHOLD`).
-        precision: a learned perception's forward pass, ``fp32`` or ``bf16`` (None: its default, fp32).
-        find_target: a relook perception reports its best guess of the target however weak (None:
-            its default, :data:`~pilepick.perception.learned.FIND_TARGET`).
-        proposals: RPN proposals an image a learned perception's box head scores (None: the
-            weights', 100 for the shipped ones).
-        occluded_bias: added to a learned perception's occluded mask logit before the argmax (None:
-            the weights', 0 for the shipped ones).
         difficulty: ``any`` or ``occluded``.
         robot: ``arm`` or ``floating``.
         seed: Seed of episode 0.
@@ -69,12 +59,6 @@ class BenchConfig:
     policies: tuple[str, ...] = ("random", "greedy", "height", "occlusion")
     perception: str = "oracle"
     weights: str | None = None
-    score_threshold: float | None = None
-    target_threshold: float | None = None
-    precision: str | None = None
-    find_target: bool | None = None
-    proposals: int | None = None
-    occluded_bias: float | None = None
     difficulty: str = "occluded"
     robot: str = "arm"
     seed: int = 0
@@ -95,21 +79,15 @@ class BenchConfig:
             check_policy(spec)
         if self.workers is not None and self.workers < 1:
             raise InvalidArgumentError(f"workers {self.workers} must be >= 1 (or None: all cores)")
-        for name in ("score_threshold", "target_threshold"):
-            if getattr(self, name) is not None:
-                check_threshold(name, getattr(self, name))
         catalog = load_objects(self.objects)  # a learned perception must know these classes
         check_perception(self.perception, classes=catalog.classes, source=f"the objects {str(catalog.root)!r}",
                          **self.perception_options())
         self.env_config()  # robot and difficulty names, num_objects, image size
 
     def perception_options(self) -> dict:
-        """Keyword options of :func:`~pilepick.perception.registry.make_perception` (only those set)."""
-        options = {"weights": self.weights, "score_threshold": self.score_threshold,
-                   "target_score_threshold": self.target_threshold,
-                   "precision": self.precision, "find_target": self.find_target, "proposals": self.proposals,
-                   "occluded_bias": self.occluded_bias}
-        return {k: v for k, v in options.items() if v is not None}
+        """Keyword options of :func:`~pilepick.perception.registry.make_perception` beside the spec's
+        settings: ``weights`` when set."""
+        return {} if self.weights is None else {"weights": self.weights}
 
     def env_config(self) -> EnvConfig:
         return EnvConfig(num_objects=self.num_objects, difficulty=self.difficulty, robot=self.robot,
@@ -244,7 +222,7 @@ class EpisodeWorker:
             return
         self.close()
         options = config.perception_options()
-        if "threads" in PERCEPTIONS[config.perception].options:
+        if "threads" in perception_entry(config.perception).options:
             options["threads"] = 1
         self._perception = make_perception(config.perception, **options)
         self._env = PilePickEnv(config.env_config())

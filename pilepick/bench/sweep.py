@@ -42,7 +42,8 @@ class SweepGrid:
         policies: Policy names.
         num_objects: Objects per pile.
         difficulty: ``any`` / ``occluded``.
-        perception: Perception names (registry defaults for their options).
+        perception: Perception specs, each a name with its settings or not (``oracle``,
+            ``relook:proposals=200,score_threshold=0.3``; a setting left out: its default).
         robot: ``arm`` / ``floating``.
         episodes: Episodes per cell.
         seed: Seed of episode 0 of every cell.

@@ -17,30 +17,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="comma-separated policies (default random,greedy,height,occlusion), each optionally "
                         "with options: occlusion:surface=top,filters=1,target_gate=0.3,max_depth=3,dig=largest "
                         "(surface median|top and filters for every policy; dig highest|largest: what the "
-                        "occlusion policy picks while it does not see the target)")
+                        "occlusion policy picks while it does not see the target); a policy of yours as "
+                        "module.path:ClassName[:key=value,...], or by the name its installed package gives it "
+                        "(entry points 'pilepick.policies')")
     p.add_argument("--perception", type=str, default="oracle",
-                   help="a registered perception (pilepick.perception.PERCEPTIONS): oracle: exact masks (default); "
-                        "relook: the learned segmenter on RGB")
+                   help="oracle: exact masks (default); relook: the learned segmenter, optionally with settings: "
+                        "relook:score_threshold=0.3,target_score_threshold=0.1,precision=bf16,find_target=1,"
+                        "proposals=200,occluded_bias=0.5 (each left out: the weights' or the perception's default); "
+                        "maskrcnn (with --weights); a perception of yours as module.path:ClassName[:key=value,...] "
+                        "or by its installed name (entry points 'pilepick.perceptions')")
     p.add_argument("--weights", type=str, default=None,
-                   help="with --perception relook: weights file (default: the shipped assets/weights/relook.pt)")
-    p.add_argument("--score-threshold", type=float, default=None,
-                   help="with --perception relook: drop detections below this score (default: the threshold "
-                        "stored with the weights, chosen for PQ on validation images)")
-    p.add_argument("--target-threshold", type=float, default=None,
-                   help="with --perception relook: keep target-class detections down to this score "
-                        "(default 0.1; the weights' PQ threshold applies to the other classes)")
-    p.add_argument("--precision", choices=("fp32", "bf16"), default=None,
-                   help="with --perception relook: the segmenter's forward pass in float32 (default) or bfloat16 "
-                        "autocast (about twice as fast on a CPU with AVX-512 bf16 / AMX)")
-    p.add_argument("--find-target", action=argparse.BooleanOptionalAction, default=None,
-                   help="with --perception relook: report the segmenter's best guess of the target however low its "
-                        "score (default: off)")
-    p.add_argument("--proposals", type=int, default=None,
-                   help="with --perception relook: RPN proposals an image the box head scores (default: the "
-                        "weights', 100 for the shipped ones; more find more occluded objects and cost time)")
-    p.add_argument("--occluded-bias", type=float, default=None,
-                   help="with --perception relook: add this to the occluded mask logit before each pixel's argmax "
-                        "(default: the weights', 0; > 0 gives larger occluded masks)")
+                   help="with --perception relook or maskrcnn: weights file (default: the shipped "
+                        "assets/weights/relook.pt)")
     p.add_argument("--difficulty", choices=("any", "occluded"), default="occluded",
                    help="occluded: the target starts >= 30 %% occluded (default)")
     p.add_argument("--robot", choices=("arm", "floating"), default="arm", help="arm (default) or floating cup")
@@ -98,11 +86,8 @@ def run(args: argparse.Namespace) -> int:
     from pilepick.bench.episode import BenchConfig
 
     config = BenchConfig(episodes=args.episodes, policies=bench_policies(args.policies, args.episodes),
-                         perception=args.perception, weights=args.weights, score_threshold=args.score_threshold,
-                         target_threshold=args.target_threshold,
-                         precision=args.precision, find_target=args.find_target, proposals=args.proposals,
-                         occluded_bias=args.occluded_bias,
-                         difficulty=args.difficulty, robot=args.robot,
+                         perception=args.perception, weights=args.weights, difficulty=args.difficulty,
+                         robot=args.robot,
                          seed=args.seed, num_objects=args.num_objects, width=args.width, height=args.height,
                          workers=args.workers,
                          objects=None if args.objects is None else str(args.objects.resolve()),

@@ -26,10 +26,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--background", choices=("union-box", "own-boxes"), default="union-box",
                    help="paper variant's background region: the box around both masks (default) or each "
                         "mask's own box")
-    p.add_argument("--score-threshold", type=float, default=None,
-                   help="PQ counts detections with at least this score (default: the one stored with the weights, "
-                        "chosen on validation by pilepick train; 0.5 if none; 0.05 is the authors' count of every "
-                        "detection). mAP uses every detection")
+    p.add_argument("--settings", type=str, default=None,
+                   help="the model's settings, KEY=VALUE,... as pilepick bench --perception relook:KEY=VALUE,... "
+                        "takes them: score_threshold (PQ counts detections with at least this score; default: the "
+                        "one stored with the weights, chosen on validation by pilepick train; 0.5 if none; 0.05 is "
+                        "the authors' count of every detection; mAP uses every detection), precision fp32|bf16 "
+                        "(the forward pass; default fp32; bf16 is faster on a CPU with AVX-512 bf16 / AMX), "
+                        "proposals (RPN proposals an image the box head scores; default: the weights', 100 for the "
+                        "shipped ones), occluded_bias (added to the occluded mask logit before each pixel's argmax; "
+                        "default: the weights', 0); with --predictions, score_threshold only. E.g. "
+                        "--settings proposals=200,score_threshold=0.3")
     p.add_argument("--save-predictions", type=Path, default=None,
                    help="with --weights: also write the model's detections as a predictions file")
     p.add_argument("--recall-stages", action="store_true",
@@ -39,20 +45,39 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-images", type=int, default=None, help="evaluate the first N images (default all)")
     add_objects_option(p, duplicates=False, help="the object set the data and weights are for: checks that the "
                                                  "dataset's classes are its classes (default: no check)")
-    p.add_argument("--precision", choices=("fp32", "bf16"), default="fp32",
-                   help="with --weights: the forward pass in float32 (default) or bfloat16 autocast (faster on "
-                        "a CPU with AVX-512 bf16 / AMX)")
-    p.add_argument("--proposals", type=int, default=None,
-                   help="with --weights: RPN proposals an image the box head scores (default: the weights', 100 "
-                        "for the shipped ones)")
-    p.add_argument("--occluded-bias", type=float, default=None,
-                   help="with --weights: add this to the occluded mask logit before each pixel's argmax (default: "
-                        "the weights', 0 for the shipped ones)")
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: all cores)")
     p.add_argument("--json", action="store_true", help="print the scores as JSON (fractions in [0, 1])")
     p.add_argument("--out", type=Path, default=None, help="also write the JSON scores to this file")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="no progress bar")
     p.set_defaults(func=run)
+
+
+#: The relook settings ``pilepick eval --settings`` takes: those of ``pilepick bench --perception
+#: relook:...`` that apply to scoring a model (the others need an observation's target).
+EVAL_SETTINGS = ("score_threshold", "precision", "proposals", "occluded_bias")
+
+
+def eval_settings(text: str | None, with_weights: bool) -> dict[str, object]:
+    """``--settings`` as checked values (``{}`` when not given); a predictions file (``with_weights``
+    False) takes ``score_threshold`` only.
+
+    Raises:
+        UnknownNameError: a key not in :data:`EVAL_SETTINGS`.
+        InvalidArgumentError: a malformed list, a bad value, or a model setting without weights.
+    """
+    from pilepick.core.errors import InvalidArgumentError
+    from pilepick.core.spec import parse_settings
+    from pilepick.perception.registry import LEARNED_SETTINGS, check_learned_settings
+
+    if text is None:
+        return {}
+    settings = parse_settings(text, {key: LEARNED_SETTINGS[key] for key in EVAL_SETTINGS}, "eval setting")
+    check_learned_settings(**settings)  # type: ignore[arg-type]
+    model_only = sorted(set(settings) - {"score_threshold"})
+    if model_only and not with_weights:
+        raise InvalidArgumentError(f"--settings {model_only[0]} needs --weights (a predictions file's detections "
+                                   "are already made)")
+    return settings
 
 
 def check_weights_name_data_classes(weights: Path, metadata: dict, dataset) -> None:  # dataset: PileDataset
@@ -87,22 +112,21 @@ def run(args: argparse.Namespace) -> int:
     if args.recall_stages and args.weights is None:
         raise InvalidArgumentError("--recall-stages needs --weights (a predictions file holds no proposals)")
     recorder = None  # with --recall-stages: the model's proposals and detections, image by image
-    for option, value in (("--proposals", args.proposals), ("--occluded-bias", args.occluded_bias)):
-        if value is not None and args.weights is None:
-            raise InvalidArgumentError(f"{option} needs --weights (a predictions file's detections are already made)")
+    settings = eval_settings(args.settings, with_weights=args.weights is not None)
+    precision = str(settings.get("precision", "fp32"))
     if args.weights is not None:  # the weights first: a missing file says how to get one
         from pilepick.segment.evaluation import predict_dataset
         from pilepick.segment.weights import load_weights
 
         model, config, metadata = load_weights(args.weights)
-        if args.proposals is not None:
+        if "proposals" in settings:
             from pilepick.segment.factory import set_test_proposals
 
-            set_test_proposals(model, args.proposals)
-        if args.occluded_bias is not None:
+            set_test_proposals(model, settings["proposals"])  # type: ignore[arg-type]
+        if "occluded_bias" in settings:
             from pilepick.segment.factory import set_occluded_bias
 
-            set_occluded_bias(model, args.occluded_bias)
+            set_occluded_bias(model, settings["occluded_bias"])  # type: ignore[arg-type]
         config = model.config
         if args.recall_stages:
             from pilepick.segment.recall_stages import StageRecorder
@@ -116,15 +140,15 @@ def run(args: argparse.Namespace) -> int:
     if args.weights is not None:
         check_weights_name_data_classes(args.weights, metadata, dataset)
     if args.weights is not None:
-        threshold = stored_score_threshold(metadata) if args.score_threshold is None else args.score_threshold
-        images = predict_dataset(model, dataset, range(count), args.progress, args.precision)
+        threshold = settings.get("score_threshold", stored_score_threshold(metadata))
+        images = predict_dataset(model, dataset, range(count), args.progress, precision)
         if args.save_predictions is not None:
             write_predictions(args.save_predictions, images, [int(dataset.annotations.images[k].id) for k in range(count)])
-        source = {"weights": str(args.weights), "precision": args.precision, "proposals": config.rpn_post_nms_test,
+        source = {"weights": str(args.weights), "precision": precision, "proposals": config.rpn_post_nms_test,
                   "occluded_bias": config.occluded_logit_bias}
         model_name = config.variant
     else:
-        threshold = DEFAULT_SCORE_THRESHOLD if args.score_threshold is None else args.score_threshold
+        threshold = settings.get("score_threshold", DEFAULT_SCORE_THRESHOLD)
         images = read_predictions(args.predictions, dataset, range(count))
         source, model_name = {"predictions": str(args.predictions)}, "predictions file"
     background = args.background.replace("-", "_")

@@ -18,7 +18,7 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def _specs(text: str) -> tuple[str, ...]:
-    """Comma-separated policy specs, each optionally with options (argparse type; see
+    """Comma-separated policy or perception specs, each optionally with options (argparse type; see
     :func:`pilepick.core.spec.split_spec_list`): ``"greedy,occlusion:surface=top,filters=1"``."""
     from pilepick.core.spec import split_spec_list
 
@@ -43,7 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="comma-separated policies (default greedy,occlusion)")
     p.add_argument("--num-objects", type=_counts, default=None, help="comma-separated objects per pile (default 10)")
     p.add_argument("--difficulty", type=_names, default=None, help="comma-separated: any, occluded (default occluded)")
-    p.add_argument("--perception", type=_names, default=None, help="comma-separated perceptions (default oracle)")
+    p.add_argument("--perception", type=_specs, default=None,
+                   help="comma-separated perceptions, each optionally with settings: "
+                        "oracle,relook:proposals=200,score_threshold=0.3 (default oracle)")
     p.add_argument("--robot", type=_names, default=None, help="comma-separated: arm, floating (default floating)")
     p.add_argument("--episodes", type=int, default=None, help="episodes per cell (default 20)")
     p.add_argument("--seed", type=int, default=None, help="seed of episode 0 of every cell (default 0)")

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 
 __all__ = ["OptionParser", "Spec", "is_class_path", "parse_bool", "parse_literal", "parse_optional_float",
-           "parse_options", "parse_spec", "split_spec_list"]
+           "parse_options", "parse_settings", "parse_spec", "split_spec_list"]
 
 #: Turns an option's text into its value; raises ValueError (or InvalidArgumentError) on bad text.
 OptionParser = Callable[[str], object]
@@ -129,6 +129,17 @@ def parse_options(spec: Spec, parsers: Mapping[str, OptionParser], kind: str = "
             raise InvalidArgumentError(f"{kind} option {key}={text!r} in {spec.text!r} does not parse{reason}") \
                 from None
     return values
+
+
+def parse_settings(text: str, parsers: Mapping[str, OptionParser], kind: str = "setting") -> dict[str, object]:
+    """A bare option list ``key=value,...`` (a spec's part after its head, as ``pilepick eval
+    --settings`` takes it) as values, through :func:`parse_options`.
+
+    Raises:
+        InvalidArgumentError, UnknownNameError: as :func:`parse_spec` and :func:`parse_options`.
+    """
+    text = str(text).strip()
+    return parse_options(Spec(text=text, head="", options=_raw_options(text, kind, text)), parsers, kind)
 
 
 def split_spec_list(text: str) -> tuple[str, ...]:
