@@ -4,7 +4,7 @@
     python experiments/dig_rules.py --episodes 400 --seed 5000
 
 When perception misses the target, the occlusion-aware planner digs
-(:class:`~pilepick.policies.base.OcclusionPolicy`'s ``dig``). This script takes the first state of
+(:class:`~pilepick.policies.planner.OcclusionPolicy`'s ``dig``). This script takes the first state of
 the benchmark's episodes (occluded targets, 10 objects), leaves the target out of the exact masks
 (as if perception had missed it, every other object perceived perfectly) and asks each rule which
 object it would pick. A pick is *required* when the object is an ancestor of the target in the
@@ -27,7 +27,7 @@ import numpy as np
 import pilepick  # noqa: F401  (MUJOCO_GL)
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.perception.base import Perceived, perceived_from_masks
-from pilepick.policies.base import highest, largest_free
+from pilepick.policies.choices import highest, largest_free
 from pilepick.policies.pixels import depth_image
 
 #: rule name -> (perceived, depth) -> chosen instance (or None)

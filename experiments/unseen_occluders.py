@@ -34,7 +34,10 @@ import pilepick  # noqa: F401  (MUJOCO_GL)
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.perception.base import Perceived
 from pilepick.perception.registry import make_perception
-from pilepick.policies.base import OcclusionPolicy, make_policy, split_policy_list, target_instance
+from pilepick.core.spec import split_spec_list
+from pilepick.policies.choices import target_instance
+from pilepick.policies.planner import OcclusionPolicy
+from pilepick.policies.registry import make_policy
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from common import rollout  # noqa: E402  (benchmarks/common.py)
@@ -77,7 +80,7 @@ def main() -> None:
     perception = make_perception(args.perception, threads=1, weights=args.weights)
     planner = OcclusionPolicy(occluded_share=None, doubt=None)  # "off": the graph alone
     options: dict[object, OcclusionPolicy] = {s: OcclusionPolicy(occluded_share=s, doubt=None) for s in shares}
-    for spec in split_policy_list(args.policies):
+    for spec in split_spec_list(args.policies):
         policy = make_policy(spec)
         if not isinstance(policy, OcclusionPolicy):
             parser.error(f"--policies takes occlusion-policy specs, got {spec!r}")
