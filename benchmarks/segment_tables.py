@@ -1,208 +1,359 @@
-"""Reproduce the paper's two segmentation tables on our data, with a small CPU configuration.
-
-The smaller configuration: the CPU preset (ResNet-18 C4 at half width, 320x240), ``--iters``
-iterations at batch 2 on one thread, and the first ``--classes`` catalog classes (10 by default),
-so that a from-scratch run learns something in about 10 minutes.
+"""The paper's Tables 1 and 2 on this project's data, every row fine-tuned from one pretrained trunk.
 
 Table 1: softmax vs softmax_x2 vs relook, trained on the annotated (sim) train split.
 Table 2: annotated vs synthetic (2D synthesis from instance images) training, softmax and relook.
-Peer (``--peer``): torchvision's stock Mask R-CNN (``--model maskrcnn``) vs relook, visible AP.
-Every row is mean +- std over seeds, scored on the annotated test split with ``pilepick eval``.
+Peer: torchvision's stock Mask R-CNN (``maskrcnn``, conv1 .. res4 from the same trunk: it has no
+res5) against relook, at equal training wall time.
 
-Seeds are paired: seed s gives every model the same data order and flips, so the differences
-relook - softmax, synthetic - annotated and relook - maskrcnn are taken seed by seed and
-reported as mean with a 95 % Student-t interval over the seeds. Every run is scored four ways
-from one predictions file: the paper's PQ and the authors' code's PQ (``--variant authors``),
-each at the validation-chosen score threshold and at 0.05 (the authors' count of every
-detection). A verdict line per table says whether it reproduces the paper's ordering (relook
-above softmax by 1.0 mPQ; synthetic 14.2 vs annotated 14.4, i.e. on par): "reproduced" when
-the interval lies on the paper's side of 0 (for table 2: contains 0), "reversed" when it lies
-on the other side, "inconclusive" otherwise.
+Every run fine-tunes from ``assets/weights/trunk.pt`` (``pilepick train --init-trunk``), the
+stand-in for the paper's ImageNet start: a softmax model trained on sim piles of the 30 catalog
+classes the tables do not use (its model card gives the commands). Seeds are paired: seed s gives
+every row the same RPN / head initialisation, data order and flips, so the differences
+relook - softmax, relook - softmax_x2 and synthetic - annotated are taken seed by seed, as a mean
+with a 95 % Student-t interval. Each run is scored on the annotated test split with the paper's
+PQ and the authors' variant, at the validation-chosen score threshold and at 0.05.
 
-Each run is ``pilepick train`` (CPU preset, ``--iters`` iterations, one thread), then
-``pilepick eval --save-predictions`` and ``pilepick eval --predictions`` for the four scorings;
-runs go ``--jobs`` at a time in subprocesses, and a run whose scores already exist in
-``--work`` is not run again (so the script can be stopped and restarted). The datasets are
-built first when missing (``pilepick dataset sim`` / ``items``).
+**Resumable across machines.** Each finished run writes its scores, settings and machine
+(:func:`pilepick.core.provenance.provenance`) to ``benchmarks/results/segment_tables/NAME.json``
+(a few kB; commit it as it lands, or pass ``--commit``); a run whose file exists is not run
+again, and ``--report`` rebuilds the tables from those files alone, in seconds. Weights and data
+stay under ``--work`` (not in git).
 
-    python benchmarks/segment_tables.py --work out/segment_tables --peer     # both tables + peer, 3 seeds
-    python benchmarks/segment_tables.py --work out/tables_smoke --iters 4 --seeds 0,1 --scenes 30 --classes 3
-    python benchmarks/segment_tables.py --iters 2000 --peer --device cuda --jobs 8   # a GPU machine
+    python benchmarks/segment_tables.py --report                      # the tables from the committed results
+    python benchmarks/segment_tables.py --iters 1500 --commit         # run what is missing, one thread, commit each
+    python benchmarks/segment_tables.py --iters 1500 --peer --device cuda --jobs 4   # a GPU machine
+    python benchmarks/segment_tables.py --work out/tables_smoke --results out/tables_smoke/results \\
+        --iters 2 --seeds 0,1 --scenes 30 --classes 3 --trunk W --peer   # a smoke run
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from pilepick.bench.stats import paired_difference, verdict
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results" / "segment_tables"
+TRUNK = ROOT / "assets" / "weights" / "trunk.pt"
 TABLE1 = [("softmax", "annotated"), ("softmax_x2", "annotated"), ("relook", "annotated")]
 TABLE2 = [("softmax", "annotated"), ("softmax", "synthetic"), ("relook", "annotated"), ("relook", "synthetic")]
 PEER = [("maskrcnn", "annotated"), ("relook", "annotated")]
-KEYS = ("mpq", "msq", "mdq", "map", "ap50", "voc_ap50_amodal", "msq_visible", "msq_occluded")
-#: The four scorings of every run: (name, PQ variant, score threshold; None = validation-chosen).
+KEYS = ("mpq", "msq", "mdq", "map", "voc_ap50_amodal", "msq_visible", "msq_occluded")
+#: The scorings of every run: (name, PQ variant, score threshold; None = validation-chosen).
 SCORINGS = (("paper", "paper", None), ("paper@0.05", "paper", 0.05),
             ("authors", "authors", None), ("authors@0.05", "authors", 0.05))
-#: Two-sided 95 % Student-t quantiles by degrees of freedom (n seeds - 1).
-T95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228}
+#: "On par" (table 2) is reproduced when the paired interval lies within +- this many mPQ points:
+#: the smallest gap the paper reports as a win (relook - softmax, 14.4 - 13.4 = 1.0).
+ON_PAR_MARGIN = 0.010
+#: The paper's numbers (mPQ, percent), for the report.
+PAPER = {("softmax", "annotated"): 13.4, ("softmax_x2", "annotated"): 13.8, ("relook", "annotated"): 14.4,
+         ("relook", "synthetic"): 14.2}
 
 
-def pilepick(*args: str, log: Path | None = None) -> None:
-    cmd = [sys.executable, "-m", "pilepick.cli", *args]
-    if log is None:
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
-        return
+@dataclass(frozen=True)
+class Run:
+    """One training run: a row of a table at one seed."""
+
+    variant: str
+    data: str
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.variant}-{self.data}-s{self.seed}"
+
+
+# --- running ------------------------------------------------------------------------------------
+
+
+def pilepick(*args: str, log: Path) -> None:
+    """Run one ``pilepick`` command in a subprocess, its output to ``log``; exit on failure."""
     with open(log, "w") as out:
-        subprocess.run(cmd, check=True, stdout=out, stderr=subprocess.STDOUT)
+        done = subprocess.run([sys.executable, "-m", "pilepick.cli", *args], stdout=out, stderr=subprocess.STDOUT)
+    if done.returncode != 0:
+        raise SystemExit(f"pilepick {' '.join(args[:2])} failed (exit {done.returncode}); see {log}")
 
 
 def ensure_data(work: Path, scenes: int, classes: int) -> tuple[Path, Path]:
+    """The tables' annotated piles and instance images (built once): the first ``classes``
+    catalog classes, ``scenes`` piles of 8 objects (80 / 10 / 10 split), dataset seed 0."""
     from pilepick.assets import load_catalog
 
     names = ",".join(load_catalog().names[:classes])
     sim, items = work / "data" / "sim", work / "data" / "items"
+    (work / "data").mkdir(parents=True, exist_ok=True)
     if not (sim / "dataset.json").is_file():
         pilepick("dataset", "sim", "--num-scenes", str(scenes), "--out", str(sim), "--classes", names,
-                 "--num-objects", str(min(8, classes)), "--no-depth", "--no-progress", "--overwrite")
+                 "--num-objects", str(min(8, classes)), "--no-depth", "--no-progress", "--overwrite",
+                 log=work / "data" / "sim.log")
     if not items.is_dir():
-        pilepick("dataset", "items", "--out", str(items), "--classes", names, "--no-progress")
+        pilepick("dataset", "items", "--out", str(items), "--classes", names, "--no-progress",
+                 log=work / "data" / "items.log")
     return sim, items
 
 
-def run_one(work: Path, sim: Path, items: Path, variant: str, data: str, seed: int, iters: int,
-            device: str = "cpu") -> dict:
-    name = f"{variant}-{data}-s{seed}"
-    run_dir, scores = work / "runs" / name, work / "runs" / name / "test.json"
-    if scores.is_file():
-        return json.loads(scores.read_text())
+def train_run(run: Run, args: argparse.Namespace, sim: Path, items: Path, iters: int) -> Path:
+    """``pilepick train`` for ``run`` from the trunk (resumable); returns its folder."""
+    run_dir = args.work / "runs" / run.name
     run_dir.mkdir(parents=True, exist_ok=True)
-    source = ["--data", str(sim)] if data == "annotated" else ["--synthetic", "--items", str(items),
-                                                                "--val", str(sim)]
-    t0 = time.perf_counter()
-    pilepick("train", "--model", variant, *source, "--out", str(run_dir), "--iters", str(iters),
-             "--warmup", str(min(50, iters // 5)), "--seed", str(seed), "--val-every", str(max(iters // 2, 1)),
-             "--threads", "1", "--device", device, "--no-progress", "--resume", log=run_dir / "train.log")
-    minutes = (time.perf_counter() - t0) / 60
-    predictions, stored = run_dir / "test_predictions.json", run_dir / "test_stored.json"
-    pilepick("eval", "--weights", str(run_dir / "best.pt"), "--data", str(sim), "--split", "test", "--threads", "1",
-             "--save-predictions", str(predictions), "--out", str(stored), "--no-progress", log=run_dir / "eval.log")
-    threshold = json.loads(stored.read_text())["score_threshold"]
-    result: dict = {"train_minutes": minutes, "score_threshold": threshold}
+    resume = ["--resume"] if (run_dir / "checkpoint.pt").is_file() else ["--overwrite"]
+    source = ["--data", str(sim)] if run.data == "annotated" else ["--synthetic", "--items", str(items),
+                                                                    "--val", str(sim)]
+    pilepick("train", "--model", run.variant, *source, "--out", str(run_dir), "--iters", str(iters),
+             "--warmup", str(min(100, max(iters // 5, 1))), "--seed", str(run.seed),
+             "--val-every", str(max(iters // 3, 1)), "--checkpoint-every", str(max(min(100, iters // 4), 1)),
+             "--init-trunk", str(args.trunk), "--threads", str(args.threads), "--device", args.device,
+             "--precision", "fp32", "--no-progress", *resume, log=run_dir / "train.log")
+    return run_dir
+
+
+def score_run(run_dir: Path, sim: Path, threads: int) -> dict:
+    """The four scorings of ``run_dir/best.pt`` on the annotated test split, and the recall breakdown."""
+    import torch
+
+    from pilepick.data.dataset import PileDataset
+    from pilepick.segment.breakdown import detection_breakdown
+    from pilepick.segment.evaluation import predict_dataset, score_predictions, stored_score_threshold
+    from pilepick.segment.weights import load_weights
+
+    torch.set_num_threads(threads)
+    model, _, metadata = load_weights(run_dir / "best.pt")
+    images = predict_dataset(model, PileDataset(sim, split="test"))
+    chosen = stored_score_threshold(metadata)
+    scores: dict = {"score_threshold": chosen, "iteration": metadata.get("iteration")}
     for scoring, variant, fixed in SCORINGS:
-        out = run_dir / f"test_{scoring}.json"
-        pilepick("eval", "--predictions", str(predictions), "--data", str(sim), "--split", "test", "--variant",
-                 variant, "--score-threshold", str(threshold if fixed is None else fixed), "--out", str(out),
-                 "--no-progress", log=run_dir / f"eval_{scoring}.log")
-        result[scoring] = json.loads(out.read_text())
-    scores.write_text(json.dumps(result, indent=1))
+        result = score_predictions(images, chosen if fixed is None else fixed, variant=variant).overall
+        scores[scoring] = {k: getattr(result, k) for k in KEYS} | {
+            "classes": {str(c.class_id): round(c.pq, 6) for c in result.classes}}
+    kept = [(im.gt, [p for p in im.pred if p.score >= chosen]) for im in images]
+    scores["breakdown"] = detection_breakdown(kept).to_dict()
+    return scores
+
+
+def run_one(run: Run, args: argparse.Namespace, sim: Path, items: Path) -> dict:
+    """Train and score ``run`` unless its results file exists; write that file (atomically)."""
+    from pilepick.core.io import atomic_write_bytes
+    from pilepick.core.provenance import provenance
+
+    path = args.results / f"{run.name}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    iters = peer_iters(args, sim, items) if run.variant == "maskrcnn" else args.iters
+    t0 = time.perf_counter()
+    run_dir = train_run(run, args, sim, items, iters)
+    minutes = (time.perf_counter() - t0) / 60
+    record = json.loads((run_dir / "train.json").read_text())
+    result = {"run": run.name, "variant": run.variant, "data": run.data, "seed": run.seed, "iters": iters,
+              "train_minutes": round(minutes, 2), "threads": args.threads, "device": args.device,
+              "trunk": record["init"]["trunk"]["sha256"], "dataset": {"scenes": args.scenes, "classes": args.classes},
+              **score_run(run_dir, sim, args.threads), "provenance": provenance()}
+    atomic_write_bytes(path, (json.dumps(result, indent=1) + "\n").encode())
     paper = result["paper"]
-    print(f"{name}: mPQ {paper['mpq']:.3f} (authors {result['authors']['mpq']:.3f}) mAP {paper['map']:.3f} "
-          f"({minutes:.1f} min)", flush=True)
+    print(f"{run.name}: mPQ {100 * paper['mpq']:.1f} (authors {100 * result['authors']['mpq']:.1f}), "
+          f"{iters} iterations, {minutes:.1f} min", flush=True)
+    if args.commit:
+        commit(path, f"segment_tables: {run.name} (mPQ {100 * paper['mpq']:.1f})")
     return result
 
 
-def table(title: str, rows: list[tuple[str, str]], results: dict, seeds: list[int], scoring: str = "paper") -> str:
+def peer_iters(args: argparse.Namespace, sim: Path, items: Path) -> int:
+    """The peer's iterations at relook's training wall time: ``--iters`` x (relook's seconds per
+    iteration / the peer's), both timed here over ``PROBE`` iterations from the trunk, once
+    (``peer_timing.json`` keeps the ratio)."""
+    path = args.results / "peer_timing.json"
+    if not path.is_file():
+        per_iter = {}
+        for variant in ("relook", "maskrcnn"):
+            probe = argparse.Namespace(**{**vars(args), "work": args.work / "probe"})
+            run = Run(variant, "annotated", 0)
+            t0 = time.perf_counter()
+            train_run(run, probe, sim, items, PROBE)
+            per_iter[variant] = (time.perf_counter() - t0) / PROBE
+        from pilepick.core.io import atomic_write_bytes
+        from pilepick.core.provenance import provenance
+
+        timing = {"probe_iters": PROBE, "seconds_per_iter": per_iter, "provenance": provenance()}
+        atomic_write_bytes(path, (json.dumps(timing, indent=1) + "\n").encode())
+        if args.commit:
+            commit(path, "segment_tables: the peer's timing probe")
+    timing = json.loads(path.read_text())["seconds_per_iter"]
+    return max(1, round(args.iters * timing["relook"] / timing["maskrcnn"]))
+
+
+PROBE = 30
+
+
+def commit(path: Path, message: str) -> None:
+    """Commit one results file alone (retried while another git command holds the index)."""
+    for _ in range(10):
+        added = subprocess.run(["git", "-C", str(ROOT), "add", str(path)], capture_output=True)
+        done = subprocess.run(["git", "-C", str(ROOT), "commit", "-q", "-m", message, "--", str(path)],
+                              capture_output=True)
+        if added.returncode == 0 and done.returncode == 0:
+            return
+        time.sleep(3)
+    print(f"could not commit {path}: {done.stderr.decode().strip()}", file=sys.stderr)
+
+
+# --- the report ---------------------------------------------------------------------------------
+
+
+def load_results(results: Path) -> dict[Run, dict]:
+    """Every finished run's results file under ``results``."""
+    out = {}
+    for path in sorted(results.glob("*-s*.json")):
+        data = json.loads(path.read_text())
+        out[Run(data["variant"], data["data"], int(data["seed"]))] = data
+    return out
+
+
+def _seeds(results: dict[Run, dict], rows: list[tuple[str, str]]) -> list[int]:
+    """The seeds every row of ``rows`` has finished."""
+    sets = [{r.seed for r in results if (r.variant, r.data) == row} for row in rows]
+    return sorted(set.intersection(*sets)) if sets else []
+
+
+def table(title: str, rows: list[tuple[str, str]], results: dict[Run, dict], scoring: str) -> str:
     """Mean +- std (population std over the seeds) of every key, in percent, for one scoring."""
-    head = "| model | training data | " + " | ".join(KEYS) + " | min/run |"
-    lines = [f"**{title}**, {scoring} PQ (mean +- std over seeds {seeds}, percent)", "", head,
-             "|" + "---|" * (len(KEYS) + 3)]
-    for variant, data in rows:
-        runs = [results[(variant, data, s)][scoring] for s in seeds]
-        cells = [f"{100 * np.mean([r[k] for r in runs]):.1f} +- {100 * np.std([r[k] for r in runs]):.1f}"
+    seeds = _seeds(results, rows)
+    head = "| model | training data | " + " | ".join(KEYS) + " | iterations | min/run | paper mPQ |"
+    lines = [f"**{title}**, {scoring} (mean +- std over seeds {seeds}, percent)", "", head,
+             "|" + "---|" * (len(KEYS) + 5)]
+    if not seeds:
+        return "\n".join(lines[:1] + ["", "(no seed has finished every row yet)"])
+    for row in rows:
+        runs = [results[Run(*row, s)] for s in seeds]
+        cells = [f"{100 * np.mean([r[scoring][k] for r in runs]):.1f} +- {100 * np.std([r[scoring][k] for r in runs]):.1f}"
                  for k in KEYS]
-        minutes = np.mean([results[(variant, data, s)].get("train_minutes", float("nan")) for s in seeds])
-        lines.append(f"| {variant} | {data} | " + " | ".join(cells) + f" | {minutes:.1f} |")
+        iters = sorted({r["iters"] for r in runs})
+        minutes = np.mean([r["train_minutes"] for r in runs])
+        paper = PAPER.get(row, "")
+        lines.append(f"| {row[0]} | {row[1]} | " + " | ".join(cells) +
+                     f" | {','.join(map(str, iters))} | {minutes:.0f} | {paper} |")
     return "\n".join(lines)
 
 
-def paired_difference(a: list[float], b: list[float]) -> tuple[float, float, float]:
-    """Mean of ``a[s] - b[s]`` over paired seeds and its 95 % Student-t interval ``(mean, low, high)``
-    (an interval of +-inf with one seed)."""
-    d = np.asarray(a, float) - np.asarray(b, float)
-    if len(d) < 2:
-        return float(d.mean()), float("-inf"), float("inf")
-    half = T95.get(len(d) - 1, 1.96) * float(d.std(ddof=1)) / np.sqrt(len(d))
-    return float(d.mean()), float(d.mean()) - half, float(d.mean()) + half
-
-
-def verdict(low: float, high: float, expect: str) -> str:
-    """``expect`` "positive": reproduced when the interval is above 0; "on par": when it holds 0
-    (one seed has no interval: inconclusive)."""
-    if not (np.isfinite(low) and np.isfinite(high)):
-        return "inconclusive (one seed: no interval)"
-    if expect == "on par":
-        return "reproduced (on par)" if low <= 0.0 <= high else ("differs: higher" if low > 0 else "differs: lower")
-    return "reproduced" if low > 0.0 else ("reversed" if high < 0.0 else "inconclusive")
-
-
-def differences(pairs: list[tuple[str, tuple[str, str], tuple[str, str], str]], results: dict, seeds: list[int],
-                keys: tuple[str, ...] = ("mpq",)) -> list[str]:
-    """Lines ``a - b: key mean [low, high] pp`` per scoring, and a verdict line per pair (paper PQ)."""
+def differences(pairs: list[tuple[str, tuple[str, str], tuple[str, str], str]], results: dict[Run, dict],
+                key: str = "mpq") -> list[str]:
+    """A line per pair and scoring ``a - b: mean [low, high]`` (percentage points), and the verdict
+    on the paper's PQ and the authors'."""
     lines = []
     for label, a, b, expect in pairs:
-        for key in keys:
-            cells = []
-            for scoring, _, _ in SCORINGS:
-                mean, low, high = paired_difference([results[(*a, s)][scoring][key] for s in seeds],
-                                                    [results[(*b, s)][scoring][key] for s in seeds])
-                cells.append(f"{scoring} {100 * mean:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}]")
-            mean, low, high = paired_difference([results[(*a, s)]["paper"][key] for s in seeds],
-                                                [results[(*b, s)]["paper"][key] for s in seeds])
-            lines.append(f"- {label}, {key} (paired over seeds {seeds}, pp, 95 % interval): " + "; ".join(cells))
-            if key == keys[0]:
-                lines.append(f"  - verdict ({key}, paper PQ): {verdict(low, high, expect)}")
+        seeds = _seeds(results, [a, b])
+        if not seeds:
+            lines.append(f"- {label}: no paired seed yet")
+            continue
+        cells, verdicts = [], []
+        for scoring, variant, fixed in SCORINGS:
+            mean, low, high = paired_difference([results[Run(*a, s)][scoring][key] for s in seeds],
+                                                [results[Run(*b, s)][scoring][key] for s in seeds])
+            cells.append(f"{scoring} {100 * mean:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}]")
+            if fixed is None:
+                verdicts.append(f"{variant} PQ: {verdict(low, high, expect, ON_PAR_MARGIN)}")
+        lines.append(f"- {label}, {key} (paired over seeds {seeds}, points, 95 % interval): " + "; ".join(cells))
+        lines.append("  - verdict: " + "; ".join(verdicts))
     return lines
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--work", type=Path, default=Path("out/segment_tables"), help="data, runs and scores")
-    parser.add_argument("--iters", type=int, default=250, help="iterations per run (default 250)")
-    parser.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default 0,1,2)")
-    parser.add_argument("--scenes", type=int, default=600, help="sim piles (80/10/10 split; default 600)")
-    parser.add_argument("--classes", type=int, default=10,
-                        help="use the first N catalog classes (default 10; 40 = the whole catalog)")
-    parser.add_argument("--jobs", type=int, default=2, help="runs at a time, one thread each (default 2)")
-    parser.add_argument("--peer", action="store_true", help="also train the stock Mask R-CNN peer (maskrcnn)")
-    parser.add_argument("--device", default="cpu",
-                        help="torch device of the training runs (default cpu; cuda: --jobs runs share the GPU); "
-                             "evaluation stays on the CPU")
-    args = parser.parse_args()
-    seeds = [int(s) for s in args.seeds.split(",")]
-    sim, items = ensure_data(args.work, args.scenes, args.classes)
-    rows = TABLE1 + TABLE2 + (PEER if args.peer else [])
-    wanted = sorted({(v, d, s) for v, d in rows for s in seeds}, key=lambda r: (r[2], r[1], r[0]))
-    with ThreadPoolExecutor(args.jobs) as pool:
-        futures = {key: pool.submit(run_one, args.work, sim, items, *key, args.iters, args.device)
-                   for key in wanted}
-        results = {key: f.result() for key, f in futures.items()}
+def provenance_lines(results: dict[Run, dict]) -> list[str]:
+    """Which machines and how much training time the results hold."""
+    cpus: dict[str, int] = {}
+    for data in results.values():
+        cpu = data["provenance"]["cpu"] + " (" + ", ".join(data["provenance"]["cpu_flags"]) + ")"
+        cpus[cpu] = cpus.get(cpu, 0) + 1
+    minutes = sum(d["train_minutes"] for d in results.values())
+    trunks = sorted({d["trunk"][:12] for d in results.values()})
+    return [f"{len(results)} runs, {minutes / 60:.1f} h of training in all; trunk sha256 {', '.join(trunks)}; "
+            "machines: " + "; ".join(f"{cpu}: {n} runs" for cpu, n in sorted(cpus.items()))]
+
+
+def report(results: dict[Run, dict], peer: bool = True) -> str:
+    """Both tables (paper and authors' PQ), the paired differences with verdicts, and the peer."""
+    if not results:
+        return "no finished run yet"
     ann, syn = "annotated", "synthetic"
-    parts = []
-    for scoring, _, _ in SCORINGS:
-        parts.append(table("Table 1: mask loss and relook, trained on annotated sim piles", TABLE1, results, seeds,
-                           scoring))
+    parts = provenance_lines(results)
+    for scoring in ("paper", "authors"):
+        parts.append(table("Table 1: mask loss and relook, trained on annotated sim piles", TABLE1, results, scoring))
     parts.append("\n".join(differences([("relook - softmax", ("relook", ann), ("softmax", ann), "positive"),
                                         ("relook - softmax_x2", ("relook", ann), ("softmax_x2", ann), "positive")],
-                                       results, seeds)))
-    for scoring, _, _ in SCORINGS:
-        parts.append(table("Table 2: annotated vs synthetic training data", TABLE2, results, seeds, scoring))
+                                       results)))
+    for scoring in ("paper", "authors"):
+        parts.append(table("Table 2: annotated vs synthetic training data", TABLE2, results, scoring))
     parts.append("\n".join(differences([("softmax: synthetic - annotated", ("softmax", syn), ("softmax", ann), "on par"),
                                         ("relook: synthetic - annotated", ("relook", syn), ("relook", ann), "on par")],
-                                       results, seeds)))
-    if args.peer:
-        parts.append(table("Peer: torchvision's stock Mask R-CNN vs relook", PEER, results, seeds))
+                                       results)))
+    if peer and any(r.variant == "maskrcnn" for r in results):
+        parts.append(table("Peer: torchvision's stock Mask R-CNN vs relook, equal training wall time", PEER, results,
+                           "paper"))
         parts.append("\n".join(differences([("relook - maskrcnn", ("relook", ann), ("maskrcnn", ann), "positive")],
-                                           results, seeds, keys=("map", "ap50"))))
-    text = "\n\n".join(parts)
-    (args.work / "tables.md").write_text(text + "\n")
-    print(text)
+                                           results, key="map")))
+    return "\n\n".join(parts)
+
+
+# --- the command line ---------------------------------------------------------------------------
+
+
+def wanted_runs(seeds: list[int], peer: bool) -> list[Run]:
+    """Every run, seed by seed (so that paired seeds complete early), relook first within a seed."""
+    rows = [("relook", "annotated"), ("softmax", "annotated"), ("softmax_x2", "annotated"),
+            ("relook", "synthetic"), ("softmax", "synthetic")] + ([("maskrcnn", "annotated")] if peer else [])
+    return [Run(v, d, s) for s in seeds for v, d in rows]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--report", action="store_true", help="print the tables from the results files and stop")
+    parser.add_argument("--results", type=Path, default=RESULTS, help=f"results folder (default {RESULTS})")
+    parser.add_argument("--work", type=Path, default=Path("out/segment_tables"), help="data and runs (not in git)")
+    parser.add_argument("--trunk", type=Path, default=TRUNK, help="the pretrained trunk (default assets/weights/trunk.pt)")
+    parser.add_argument("--iters", type=int, default=1500, help="fine-tuning iterations per run (default 1500)")
+    parser.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default 0,1,2)")
+    parser.add_argument("--scenes", type=int, default=600, help="sim piles (80/10/10 split; default 600)")
+    parser.add_argument("--classes", type=int, default=10, help="the first N catalog classes (default 10)")
+    parser.add_argument("--peer", action="store_true", help="also train the stock Mask R-CNN peer (maskrcnn)")
+    parser.add_argument("--only", default=None, help="run only these runs (comma-separated names, e.g. relook-annotated-s0)")
+    parser.add_argument("--jobs", type=int, default=1, help="runs at a time (default 1)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads per run (default 1)")
+    parser.add_argument("--device", default="cpu", help="training device (default cpu; scoring stays on the CPU)")
+    parser.add_argument("--commit", action="store_true", help="git-commit each results file as it lands")
+    args = parser.parse_args()
+    if args.report:
+        print(report(load_results(args.results)))
+        return 0
+    cores = os.cpu_count() or 1
+    if not 1 <= args.jobs * args.threads <= cores:
+        parser.error(f"--jobs {args.jobs} x --threads {args.threads} must be between 1 and the {cores} cores")
+    if not args.trunk.is_file():
+        parser.error(f"no trunk at {args.trunk}: build it first (assets/weights/MODEL_CARD.md, 'The trunk')")
+    args.results.mkdir(parents=True, exist_ok=True)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    runs = wanted_runs(seeds, args.peer)
+    if args.only:
+        names = set(args.only.split(","))
+        runs = [r for r in runs if r.name in names]
+    sim, items = ensure_data(args.work, args.scenes, args.classes)
+    with ThreadPoolExecutor(args.jobs) as pool:
+        futures = [pool.submit(run_one, run, args, sim, items) for run in runs]
+        try:
+            for future in futures:
+                future.result()
+        except BaseException:  # a failed run stops the rest (SystemExit names its log)
+            pool.shutdown(cancel_futures=True)
+            raise
+    print(report(load_results(args.results), peer=args.peer))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

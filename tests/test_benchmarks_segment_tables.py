@@ -1,0 +1,43 @@
+"""``benchmarks/segment_tables.py --report``: the tables and verdicts rebuilt from results files alone."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "benchmarks" / "segment_tables.py"
+KEYS = ("mpq", "msq", "mdq", "map", "voc_ap50_amodal", "msq_visible", "msq_occluded")
+
+
+def _result(variant: str, data: str, seed: int, mpq: float) -> dict:
+    scores = {k: mpq for k in KEYS}
+    return {"run": f"{variant}-{data}-s{seed}", "variant": variant, "data": data, "seed": seed, "iters": 1500,
+            "train_minutes": 60.0, "trunk": "ab" * 32,
+            "provenance": {"cpu": "Test CPU", "cpu_flags": ["avx2"]},
+            **{s: scores for s in ("paper", "paper@0.05", "authors", "authors@0.05")}}
+
+
+def _report(results: Path) -> str:
+    done = subprocess.run([sys.executable, str(SCRIPT), "--report", "--results", str(results)], capture_output=True,
+                          text=True, timeout=120, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def test_the_report_pairs_seeds_and_gives_the_verdicts(tmp_path: Path) -> None:
+    assert _report(tmp_path) == "no finished run yet\n"
+    gaps = {0: 0.010, 1: 0.012, 2: 0.014}  # relook - softmax, seed by seed: +1.2 [+0.7, +1.7] points
+    for seed, gap in gaps.items():
+        for variant, mpq in (("softmax", 0.30), ("softmax_x2", 0.31 + gap), ("relook", 0.30 + gap)):
+            (tmp_path / f"{variant}-annotated-s{seed}.json").write_text(json.dumps(_result(variant, "annotated",
+                                                                                           seed, mpq + seed / 100)))
+    text = _report(tmp_path)
+    assert "9 runs, 9.0 h of training in all" in text and "Test CPU (avx2): 9 runs" in text
+    assert "| relook | annotated | 32.2 +- 1.0 |" in text  # 30 + gap + seed: 31.0, 32.2, 33.4
+    assert "relook - softmax, mpq (paired over seeds [0, 1, 2], points, 95 % interval): paper +1.2 [+0.7, +1.7]" in text
+    assert "verdict: paper PQ: reproduced; authors PQ: reproduced" in text
+    assert "relook - softmax_x2" in text and "paper -1.0 [-1.0, -1.0]" in text
+    assert "(no seed has finished every row yet)" in text  # table 2 has no synthetic run
