@@ -71,7 +71,7 @@ def eval_settings(text: str | None, with_weights: bool) -> dict[str, object]:
 
     if text is None:
         return {}
-    settings = parse_settings(text, {key: LEARNED_SETTINGS[key] for key in EVAL_SETTINGS}, "eval setting")
+    settings = parse_settings(text, {key: LEARNED_SETTINGS[key] for key in EVAL_SETTINGS}, "--settings")
     check_learned_settings(**settings)  # type: ignore[arg-type]
     model_only = sorted(set(settings) - {"score_threshold"})
     if model_only and not with_weights:
