@@ -44,12 +44,17 @@ def test_patch_weight_grad_is_the_convolution_weight_gradient() -> None:
         torch.testing.assert_close(_patch_weight_grad(x, grad), expected, rtol=0, atol=1e-10)
 
 
-def test_conv_under_bf16_autocast_matches_the_stock_layer() -> None:
+def _bf16_pair() -> tuple[torch.Tensor, torch.Tensor, tuple, tuple]:
+    """A 64 -> 32 channel RoI batch through the stock and the fast 3x3 convolution under bf16
+    autocast: the input, the output gradient, and each layer's ``(y, input grad, [weight grad])``."""
     gen = torch.Generator().manual_seed(1)
     stock, fast = _pair_conv(64, 32)
     x, grad = _rois(gen, 40, 64), _rois(gen, 40, 32)
-    y0, gx0, (gw0,) = _forward_backward(stock, x, grad, bf16=True)
-    y1, gx1, (gw1,) = _forward_backward(fast, x, grad, bf16=True)
+    return x, grad, _forward_backward(stock, x, grad, bf16=True), _forward_backward(fast, x, grad, bf16=True)
+
+
+def test_conv_under_bf16_autocast_matches_the_stock_layer() -> None:
+    x, grad, (y0, gx0, (gw0,)), (y1, gx1, (gw1,)) = _bf16_pair()
     assert y1.dtype == torch.bfloat16 and y1.is_contiguous(memory_format=CL)
     torch.testing.assert_close(y1, y0, rtol=0, atol=0)          # the same oneDNN forward
     assert (gx1 - gx0).abs().max() <= 1e-3 * gx0.abs().max()   # and its input gradient
@@ -68,11 +73,7 @@ def _exact_weight_grad(x: torch.Tensor, grad: torch.Tensor, shape: torch.Size) -
 @pytest.mark.skipif(not bf16_supported("cpu"), reason="needs native bf16 (AVX-512 bf16 or AMX): the stock layer's "
                     "emulated bf16 weight gradient is itself off by about 1.6 % of its largest entry on an AVX2 CPU")
 def test_conv_weight_grad_under_bf16_matches_the_native_stock_layer() -> None:
-    gen = torch.Generator().manual_seed(1)
-    stock, fast = _pair_conv(64, 32)
-    x, grad = _rois(gen, 40, 64), _rois(gen, 40, 32)
-    _, _, (gw0,) = _forward_backward(stock, x, grad, bf16=True)
-    _, _, (gw1,) = _forward_backward(fast, x, grad, bf16=True)
+    _, _, (_, _, (gw0,)), (_, _, (gw1,)) = _bf16_pair()
     assert (gw1 - gw0).abs().max() <= 1e-2 * gw0.abs().max()
 
 
