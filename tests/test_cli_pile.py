@@ -52,3 +52,29 @@ def test_pile_objects_folder_errors_name_the_folder(tmp_path, capsys):
     assert main(["pile", "--objects", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "missing does not exist; expected an external set" in err and "pilepick.assets generate" not in err
+
+
+def test_a_full_disk_names_the_output_and_leaves_no_partial_pile(tmp_path, capsys, monkeypatch):
+    import errno
+    import os
+
+    real_fsync, calls = os.fsync, []
+
+    def fsync(fd):  # the second file written fails as on a full disk (a write error names no file)
+        calls.append(fd)
+        if len(calls) == 2:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    out = tmp_path / "pile"
+    assert main(["pile", "--num-objects", "3", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"pilepick pile: error: No space left on device (while writing {out})" in err and "Traceback" not in err
+    assert len(calls) == 2 and not out.exists()  # neither the first file nor the hidden staging folder is left
+    monkeypatch.setattr(os, "fsync", real_fsync)
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")  # an existing folder keeps its files, and gets the pile's
+    assert main(["pile", "--num-objects", "3", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["annotations.json", "depth.png", "notes.txt", "overlay.png",
+                                                    "rgb.png"]

@@ -144,3 +144,29 @@ def test_bad_configs_are_rejected(catalog: Catalog, tmp_path):
         SimDatasetConfig(val_fraction=0.6, test_fraction=0.5)
     with pytest.raises(InvalidArgumentError, match="num_objects 41"):
         build_sim_dataset(tmp_path, SimDatasetConfig(num_objects=41), catalog=catalog, progress=False)
+
+
+def test_images_beyond_the_offscreen_buffer_or_the_image_cap_are_refused_at_once():
+    with pytest.raises(InvalidArgumentError, match="image size 5000x4000 must be at most 640x480"):
+        SimDatasetConfig(width=5000, height=4000)
+    SimDatasetConfig(width=640, height=480)  # the env's largest
+    with pytest.raises(InvalidArgumentError, match=r"num_scenes 1000000000000 x frames_per_scene 1 = "
+                                                   r"1000000000000 images must be at most 100,000: "):
+        SimDatasetConfig(num_scenes=10**12)  # before any seed is drawn (numpy could not: ValueError)
+    with pytest.raises(InvalidArgumentError, match="50000 x frames_per_scene 3 = 150000 images"):
+        SimDatasetConfig(num_scenes=50_000, frames_per_scene=3)
+
+
+def test_a_build_refused_by_its_backend_leaves_the_folder_untouched(catalog: Catalog, tmp_path):
+    out = tmp_path / "data"
+    with pytest.raises(InvalidArgumentError, match="only used by the ray backend"):
+        build_sim_dataset(out, CONFIG, catalog=catalog, workers=2, progress=False)
+    assert not out.exists()
+    pytest.importorskip("ray")
+    from pilepick.core.errors import ClusterUnreachableError
+
+    with pytest.raises(ClusterUnreachableError):  # nothing listens on port 1
+        build_sim_dataset(out, CONFIG, catalog=catalog, backend="ray", address="127.0.0.1:1", progress=False)
+    assert not out.exists()
+    summary = build_sim_dataset(out, CONFIG, catalog=catalog, progress=False)  # not "already holds a dataset"
+    assert summary.num_scenes == 3

@@ -90,6 +90,8 @@ def test_eval_command_scores_a_predictions_file(data: Path, tmp_path: Path,
      "visible_mask"),
     (lambda e: e.pop("occluded_mask"), InvalidArgumentError, "lacks ['occluded_mask']"),
     (lambda e: e.update(score=float("nan")), InvalidArgumentError, "score nan"),
+    (lambda e: e.update(score=1.5), InvalidArgumentError, "score 1.5 must be a number in [0, 1]"),
+    (lambda e: e.update(score=-0.1), InvalidArgumentError, "score -0.1 must be a number in [0, 1]"),
     (lambda e: e.update(occluded_mask=e["visible_mask"]), InvalidArgumentError, "both visible and occluded"),
 ])
 def test_bad_entries_raise_named_errors(data: Path, tmp_path: Path, change, error, words: str) -> None:

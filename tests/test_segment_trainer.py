@@ -447,3 +447,31 @@ def test_the_training_images_size_is_recorded_with_the_weights(data: Path, tmp_p
     out = tmp_path / "sized"
     run(data, out, quick(1, val_every=0))
     assert load_weights(out / "best.pt")[2]["data"]["image_size"] == [image.width, image.height]
+
+
+def test_resume_in_a_folder_without_a_checkpoint_is_refused(data: Path, tmp_path: Path) -> None:
+    with pytest.raises(InvalidArgumentError, match="holds no checkpoint.pt; no run was started there"):
+        run(data, tmp_path / "empty", quick(1, val_every=0), resume=True)
+    assert not (tmp_path / "empty").exists()  # nothing started
+    stopped = tmp_path / "stopped"  # a run killed before its first checkpoint: its train.json only
+    run(data, stopped, quick(1, val_every=0))
+    (stopped / "checkpoint.pt").unlink()
+    with pytest.raises(InvalidArgumentError, match="before its first checkpoint: start it again with overwrite"):
+        run(data, stopped, quick(1, val_every=0), resume=True)
+
+
+def test_a_warm_up_longer_than_the_run_warns_once_with_the_learning_rate_reached(data: Path, tmp_path: Path) -> None:
+    with pytest.warns(UserWarning) as caught:
+        run(data, tmp_path / "short", quick(2, val_every=0, sgd=SGDConfig(lr=0.01, warmup_iters=100)))
+    short = [w for w in caught if "warm-up" in str(w.message)]
+    assert len(short) == 1
+    assert "warm-up (100 iterations) is longer than the run (2 iterations)" in str(short[0].message)
+    assert "only reaches 0.0002 of its 0.01" in str(short[0].message) and "--warmup" in str(short[0].message)
+
+
+def test_train_command_warns_of_the_short_warm_up_in_one_line(data: Path, tmp_path: Path, capsys) -> None:
+    assert main(["train", "--data", str(data), "--out", str(tmp_path / "cli"), "--iters", "1", "--val-every", "1",
+                 "--base-width", "8", "--rois-per-image", "16", "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "pilepick train: warning: the warm-up (100 iterations) is longer than the run (1 iterations)" in err
+    assert "Traceback" not in err and "warnings.warn" not in err

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import io
+import pickle
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -142,3 +146,60 @@ def test_bench_refuses_weights_of_other_classes_before_running(saved) -> None:
     with pytest.raises(CatalogMismatchError, match="red_thing"):
         BenchConfig(episodes=1, policies=("occlusion",), perception="relook", weights=str(path))
     check_perception("relook", classes={**CLASSES, 4: "extra"}, weights=str(path))  # same ids: fine
+
+
+def _crafted(saved, tmp_path, change) -> Path:
+    """A copy of the saved file whose payload ``change`` edits (its checksum recomputed: only the edit is wrong)."""
+    path, _ = saved
+    payload = torch.load(path, weights_only=True)
+    change(payload)
+    payload["tensor_sha256"] = state_sha256({k: v for k, v in payload["state_dict"].items()
+                                             if isinstance(v, torch.Tensor)})
+    bad = tmp_path / "crafted.pt"
+    torch.save(payload, bad)
+    return bad
+
+
+@pytest.mark.parametrize("change, expected", [
+    (lambda p: p["state_dict"].update(extra=3), "state_dict entry 'extra' holding a int, expected a tensor"),
+    (lambda p: p["metadata"].update(score_threshold="high"), "metadata score_threshold 'high', expected a number"),
+    (lambda p: p["metadata"].update(score_threshold=1.5), "metadata score_threshold 1.5"),
+    (lambda p: p["metadata"].update(classes="nonsense"), "metadata classes 'nonsense', expected a mapping"),
+    (lambda p: p["metadata"].update(classes={"one": "a"}), "metadata classes {'one': 'a'}"),
+    (lambda p: p["metadata"].update(val=[0.5]), "metadata val [0.5], expected a mapping"),
+    (lambda p: p["metadata"].update(data={"image_size": "big"}), "metadata data.image_size 'big'"),
+])
+def test_crafted_state_and_metadata_are_refused_as_corrupt(saved, tmp_path, change, expected) -> None:
+    bad = _crafted(saved, tmp_path, change)
+    with pytest.raises(CorruptFileError, match="crafted.pt") as err:
+        load_weights(bad)
+    assert expected in str(err.value)
+
+
+def test_eval_and_bench_refuse_crafted_metadata_in_one_line(saved, tmp_path, capsys) -> None:
+    high = _crafted(saved, tmp_path, lambda p: p["metadata"].update(score_threshold="high"))
+    assert main(["eval", "--weights", str(high), "--data", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err
+    assert "score_threshold 'high'" in err and "Traceback" not in err
+    nonsense = _crafted(saved, tmp_path, lambda p: p["metadata"].update(classes="nonsense"))
+    assert main(["bench", "--perception", "relook", "--weights", str(nonsense), "--episodes", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "classes 'nonsense'" in err and "Traceback" not in err
+
+
+def test_an_unloadable_file_is_never_advised_to_load_with_weights_only_false(tmp_path) -> None:
+    class Code:  # a pickle that would call a function on loading
+        def __reduce__(self):
+            return (print, ("ran",))
+
+    cases = {"random.pt": np.random.default_rng(0).bytes(5000), "code.pt": pickle.dumps({"x": Code()})}
+    buffer = io.BytesIO()
+    torch.save({"x": Code()}, buffer)
+    cases["torch_code.pt"] = buffer.getvalue()
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(CorruptFileError) as err:
+            load_weights(tmp_path / name)
+        message = str(err.value)
+        assert "weights_only" not in message and "safe_globals" not in message, message
+        assert name in message and "never code" in message

@@ -38,3 +38,14 @@ def check_data_classes(catalog: Catalog, classes: dict[int, str], what: str) -> 
     if wrong:
         raise InvalidArgumentError(f"the classes of {what} are not those of --objects {catalog.root}: "
                                    f"{', '.join(wrong[:5])}; expected data built from the same set")
+
+
+def check_pile_fits(catalog: Catalog, num_objects: int, allow_duplicates: bool) -> None:
+    """InvalidArgumentError, before any pile is built, when ``--num-objects`` exceeds the set's
+    classes and ``--allow-duplicates`` is not given (a pile holds each class once by default)."""
+    from pilepick.core.errors import InvalidArgumentError
+
+    if num_objects > len(catalog) and not allow_duplicates:
+        raise InvalidArgumentError(
+            f"--num-objects {num_objects} exceeds the {len(catalog)} classes of the object set {catalog.root}: give "
+            f"--num-objects {len(catalog)} or fewer, or --allow-duplicates to let a class appear more than once")

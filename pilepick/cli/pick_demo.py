@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from pilepick.cli.objects import add_objects_option, load_objects_arg
+from pilepick.cli.objects import add_objects_option, check_pile_fits, load_objects_arg
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -35,8 +35,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.picks < 1:
         raise InvalidArgumentError(f"--picks {args.picks} must be >= 1")
+    catalog = load_objects_arg(args)
+    check_pile_fits(catalog, args.num_objects, args.allow_duplicates)  # before the robot and the pile are built
     pile = make_pile(args.seed, args.num_objects, robot=ArmConfig() if args.robot == "arm" else FloatingCupConfig(),
-                     catalog=load_objects_arg(args), allow_duplicates=args.allow_duplicates)
+                     catalog=catalog, allow_duplicates=args.allow_duplicates)
     robot = make_robot(pile.scene)
     results = []
     with SceneRenderer(pile.scene) as renderer:

@@ -11,14 +11,36 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("path", type=Path, help="weights file (OUT/best.pt of pilepick train)")
     p.add_argument("--half", type=Path, default=None, metavar="OUT",
                    help="write a copy with float16 tensors to OUT (half the size; config, classes and metadata "
-                        "kept, and the source's sha256 recorded)")
+                        "kept, and the source's sha256 recorded); refused where OUT exists or is the source")
+    p.add_argument("--overwrite", action="store_true",
+                   help="with --half: replace an existing OUT (even the source itself: its float32 weights are lost)")
     p.set_defaults(func=run)
 
 
+def check_half_destination(source: Path, destination: Path, overwrite: bool) -> None:
+    """InvalidArgumentError unless the float16 copy may be written to ``destination``: a file that
+    exists (the source itself above all, whose float32 weights would be lost) needs ``overwrite``."""
+    from pilepick.core.errors import InvalidArgumentError
+
+    if overwrite or not destination.exists():
+        return
+    if destination.resolve() == source.resolve():
+        raise InvalidArgumentError(f"--half {destination} is the source file: its float32 weights would be replaced "
+                                   "by their float16 copy; write the copy elsewhere, or pass --overwrite to replace "
+                                   "them")
+    raise InvalidArgumentError(f"--half {destination} already exists; choose another file or pass --overwrite to "
+                               "replace it")
+
+
 def run(args: argparse.Namespace) -> int:
+    from pilepick.core.errors import InvalidArgumentError
     from pilepick.segment.backbone import count_parameters
     from pilepick.segment.weights import half_copy, load_weights
 
+    if args.overwrite and args.half is None:
+        raise InvalidArgumentError("--overwrite is only used with --half OUT")
+    if args.half is not None:
+        check_half_destination(args.path, args.half, args.overwrite)
     model, config, metadata = load_weights(args.path)
     mpq = (metadata.get("val") or {}).get("mpq")
     print(f"{args.path}: {config.variant} {config.backbone} width {config.base_width}, res5 "

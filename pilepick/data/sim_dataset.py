@@ -48,6 +48,7 @@ from pilepick.data.annotations import read_annotations, write_annotations
 from pilepick.data.records import AnnotationSet, ImageRecord
 from pilepick.data.scenes import categories_of, truth_to_record
 from pilepick.core.errors import CorruptFileError, InvalidArgumentError, PileGenerationError
+from pilepick.core.limits import MAX_SIM_IMAGES
 from pilepick.sim.ground_truth import GroundTruth, render_ground_truth
 from pilepick.sim.layout import WorkspaceLayout
 from pilepick.sim.pile import Pile, make_pile, settle
@@ -83,8 +84,9 @@ class SimDatasetConfig:
         frames_per_scene: Frames per pile; frame k shows the pile with k objects removed from
             the top (fewer frames when the pile runs out of objects).
         num_objects: Objects per pile.
-        width: Image width, pixels.
-        height: Image height, pixels.
+        width: Image width, pixels (at most :data:`~pilepick.sim.scene.OFFSCREEN_SIZE`'s 640, as
+            for the env).
+        height: Image height, pixels (at most 480).
         seed: Seed of the pile seeds (and so of everything).
         val_fraction: Share of the piles in the val split.
         test_fraction: Share of the piles in the test split.
@@ -92,6 +94,8 @@ class SimDatasetConfig:
         write_depth: Write depth images.
         allow_duplicates: Whether a class may appear more than once in a pile (so that a set
             with fewer classes than ``num_objects`` can fill one).
+
+    ``num_scenes x frames_per_scene`` is at most :data:`~pilepick.core.limits.MAX_SIM_IMAGES`.
     """
 
     num_scenes: int = 10
@@ -113,6 +117,16 @@ class SimDatasetConfig:
                 raise InvalidArgumentError(f"{name} {value!r} must be an int >= 1")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise InvalidArgumentError(f"seed {self.seed!r} must be a non-negative int")
+        if self.width > OFFSCREEN_SIZE[0] or self.height > OFFSCREEN_SIZE[1]:
+            raise InvalidArgumentError(f"image size {self.width}x{self.height} must be at most {OFFSCREEN_SIZE[0]}x"
+                                       f"{OFFSCREEN_SIZE[1]} (the scene's offscreen buffer, as for every env)")
+        images = self.num_scenes * self.frames_per_scene
+        if images > MAX_SIM_IMAGES:
+            raise InvalidArgumentError(
+                f"num_scenes {self.num_scenes} x frames_per_scene {self.frames_per_scene} = {images} images must be "
+                f"at most {MAX_SIM_IMAGES:,}: a split's annotations are kept in memory until its annotations.json "
+                "is written (about 11 KB an image); build several datasets with other seeds and train on them "
+                "together (pilepick train --data A B)")
         fractions = (self.val_fraction, self.test_fraction)
         if not all(0.0 <= f < 1.0 for f in fractions) or sum(fractions) >= 1.0:
             raise InvalidArgumentError(f"val_fraction {self.val_fraction} and test_fraction {self.test_fraction} "
@@ -344,27 +358,38 @@ class SceneWorker:
         self.close()
 
 
+def _check_backend(backend: str, workers: int | None, address: str | None) -> None:
+    """InvalidArgumentError for an unknown backend, or workers / an address on the local one."""
+    if backend not in ("local", "ray"):
+        raise InvalidArgumentError(f"unknown backend {backend!r}; expected 'local' or 'ray'")
+    if backend == "local" and (address is not None or workers is not None):
+        raise InvalidArgumentError("workers (--workers) and address (--address) are only used by the ray backend "
+                                   "(--backend ray); the local backend renders in this process")
+
+
 def _scenes(backend: str, catalog: Catalog, layout: WorkspaceLayout, config: SimDatasetConfig,
             workers: int | None, address: str | None):  # -> SceneWorker | OrderedActorMap
     """The scene source of a backend: ``local`` renders here; ``ray`` on actors that each hold a
     :class:`SceneWorker` (Ray workers are fresh processes: no OpenGL context is inherited)."""
+    _check_backend(backend, workers, address)
     if backend == "local":
-        if address is not None or workers is not None:
-            raise InvalidArgumentError("address and workers are only used by the ray backend, not local")
         return SceneWorker(catalog, layout, config)
-    if backend == "ray":
-        from pilepick.core.cluster import OrderedActorMap
+    from pilepick.core.cluster import OrderedActorMap
 
-        return OrderedActorMap(functools.partial(SceneWorker, catalog, layout, config), "render", workers,
-                               address)
-    raise InvalidArgumentError(f"unknown backend {backend!r}; expected 'local' or 'ray'")
+    return OrderedActorMap(functools.partial(SceneWorker, catalog, layout, config), "render", workers, address)
 
 
-def _prepare(out: Path, config: SimDatasetConfig, overwrite: bool, resume: bool) -> None:
-    """Make ``out`` ready for a build (and mark it as building), or check it for a resumed one."""
+def _build_marker(config: SimDatasetConfig) -> bytes:
+    """The bytes of ``building.json`` for ``config``."""
+    return json.dumps({"config": asdict(config)}, indent=1).encode("utf-8")
+
+
+def _check_out(out: Path, config: SimDatasetConfig, overwrite: bool, resume: bool) -> None:
+    """Raise unless ``out`` may take a build (or, with ``resume``, holds a killed build of ``config``);
+    writes nothing, so a refused build leaves ``out`` as it was."""
     if overwrite and resume:
         raise InvalidArgumentError("overwrite and resume exclude each other (--overwrite, --resume)")
-    wanted = json.dumps({"config": asdict(config)}, indent=1).encode("utf-8")
+    wanted = _build_marker(config)
     if resume:
         marker = out / BUILD_FILE
         if not marker.is_file():
@@ -379,8 +404,16 @@ def _prepare(out: Path, config: SimDatasetConfig, overwrite: bool, resume: bool)
         raise InvalidArgumentError(f"{out} already holds a dataset ({existing[0].name}); choose another folder, "
                                    "pass overwrite=True (--overwrite), or resume=True (--resume) to finish a killed "
                                    "build")
+
+
+def _prepare(out: Path, config: SimDatasetConfig, resume: bool) -> None:
+    """Make ``out`` (checked by :func:`_check_out`) ready for a new build and mark it as building;
+    nothing to do for a resumed one."""
+    if resume:
+        return
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_bytes(out / BUILD_FILE, wanted)  # first: an old dataset.json must not vouch for new splits
+    # First: an old dataset.json must not vouch for new splits.
+    atomic_write_bytes(out / BUILD_FILE, _build_marker(config))
     (out / DATASET_FILE).unlink(missing_ok=True)
     for split in SPLITS:
         if (out / split).is_dir():
@@ -432,11 +465,15 @@ def build_sim_dataset(out_dir: Path | str, config: SimDatasetConfig | None = Non
             "(allow duplicates: --allow-duplicates, allow_duplicates=True)")
     out = Path(out_dir)
     seeds = split_seeds(config)
-    _prepare(out, config, overwrite, resume)
+    _check_backend(backend, workers, address)
+    _check_out(out, config, overwrite, resume)
     categories = categories_of(catalog)
     summaries = {name: SplitSummary() for name in SPLITS}
-    bar = tqdm(total=config.num_scenes, desc="sim scenes", unit="scene", disable=not progress)
+    # The scene source first (it joins a Ray cluster, or makes a render context): a build refused
+    # there leaves out_dir untouched, not marked as building.
     with _scenes(backend, catalog, layout, config, workers, address) as scenes:
+        _prepare(out, config, resume)
+        bar = tqdm(total=config.num_scenes, desc="sim scenes", unit="scene", disable=not progress)
         for split in SPLITS:
             finished = _finished_split(out, split, config) if resume else None
             if finished is not None:

@@ -15,8 +15,8 @@ compared on this project's test splits.
 * ``image_id``: the ``id`` of the image in the dataset's ``annotations.json`` (a split's
   images are numbered there; ``pilepick eval --weights W --save-predictions FILE`` writes them).
 * ``category_id``: a category ``id`` of that annotation file (the catalog class id).
-* ``score``: the detection's confidence, a finite number (PQ counts detections with
-  ``score >= --score-threshold``; AP uses them all).
+* ``score``: the detection's confidence, a number in [0, 1] (PQ counts detections with
+  ``score >= --score-threshold``, itself in [0, 1]; AP uses them all).
 * ``visible_mask``, ``occluded_mask``: COCO RLE (``size`` ``[H, W]`` of the image; ``counts``
   compressed string or a list of run lengths), disjoint: a pixel is visible, occluded or neither.
 
@@ -26,7 +26,6 @@ Images without an entry count as predicted empty.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -69,7 +68,8 @@ def read_predictions(path: Path | str, dataset: PileDataset,
         CorruptFileError: not JSON, or not a list of objects.
         InvalidArgumentError: an entry lacks a key, names an image id that is not in
             ``dataset`` (or not among ``indices``) or a category the dataset does not have,
-            has a non-finite score, a mask of another size than its image, or overlapping masks.
+            has a score that is not a number in [0, 1], a mask of another size than its image, or
+            overlapping masks.
     """
     path = Path(path)
     if not path.is_file():
@@ -118,8 +118,9 @@ def _entry_instance(where: str, entry: dict[str, Any], classes: set[int], height
         raise InvalidArgumentError(f"{where}: category_id {class_id!r} is not a category of the dataset "
                                    f"(expected one of {sorted(classes)})")
     score = entry["score"]
-    if isinstance(score, bool) or not isinstance(score, (int, float)) or not math.isfinite(score):
-        raise InvalidArgumentError(f"{where}: score {score!r} must be a finite number")
+    if isinstance(score, bool) or not isinstance(score, (int, float)) or not 0.0 <= score <= 1.0:  # NaN too
+        raise InvalidArgumentError(f"{where}: score {score!r} must be a number in [0, 1] (a confidence, as the "
+                                   "score threshold is)")
     masks = []
     for key in ("visible_mask", "occluded_mask"):
         try:

@@ -25,6 +25,7 @@ import hashlib
 import io
 import json
 import time
+import warnings
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Protocol, Sequence
@@ -49,7 +50,7 @@ from pilepick.segment.model import OcclusionMaskRCNN
 from pilepick.segment.precision import check_precision, default_precision
 from pilepick.segment.training import SGDConfig, make_sgd, train_step, warmup_factor
 from pilepick.segment.trunk import load_trunk
-from pilepick.segment.weights import load_weights, save_weights
+from pilepick.segment.weights import describe_load_error, load_weights, save_weights
 from pilepick.segment.widen import widen_state
 
 __all__ = ["DatasetSource", "TrainConfig", "TrainResult", "TrainSource", "add_zero_depth_column", "lr_at", "train"]
@@ -361,20 +362,27 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
             (:func:`~pilepick.segment.trunk.load_trunk`; the paper's ImageNet start). Recorded as
             ``{"trunk": ...}`` like ``init``, which it excludes.
         resume: continue from ``out/checkpoint.pt`` (which must come from the same run
-            settings); without a checkpoint the run starts from scratch.
+            settings); a folder without one is refused (drop ``resume`` to start a run).
         overwrite: allow starting from scratch in a folder that already holds a run.
         progress: show a tqdm bar with the losses and the last validation mPQ.
         device: torch device to train on (``"cpu"``, ``"cuda"``); files are written for the CPU.
 
+    Warns (UserWarning) once when the warm-up is longer than the run: the learning rate then never
+    reaches ``config.sgd.lr``.
+
     Raises:
         InvalidArgumentError: classes outside the model's, images of other channels than the model's
             input, a folder holding another run (without
-            ``resume`` / ``overwrite``), or a checkpoint of different settings.
+            ``resume`` / ``overwrite``), ``resume`` without a checkpoint, or a checkpoint of different
+            settings.
         CorruptFileError: an unreadable checkpoint or ``init`` file.
         AssetFileError: a missing ``init`` file.
     """
     out = Path(out)
     _check_device(device)
+    if resume:
+        _check_resumable(out)
+    _warn_short_run(config)
     if config.precision is None:
         config = replace(config, precision=default_precision(device))
     max_id = max((c.id for c in source.categories), default=0)
@@ -401,6 +409,26 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
     out.mkdir(parents=True, exist_ok=True)
     _write_json(out / CONFIG_FILE, record)
     return _loop(out, model, optimizer, config, source, val, state, record, progress, device)
+
+
+def _check_resumable(out: Path) -> None:
+    """InvalidArgumentError unless ``out`` holds a checkpoint to resume from."""
+    if (out / CHECKPOINT_FILE).is_file():
+        return
+    why = ("its run was stopped before its first checkpoint: start it again with overwrite (--overwrite)"
+           if (out / CONFIG_FILE).is_file() else "no run was started there: drop resume (--resume) to start one")
+    raise InvalidArgumentError(f"cannot resume {str(out)!r}: it holds no {CHECKPOINT_FILE}; {why}")
+
+
+def _warn_short_run(config: TrainConfig) -> None:
+    """Warn when the warm-up outlasts the run (e.g. a short fine-tune with the default warm-up):
+    the learning rate ramps up the whole run and ends below ``lr``."""
+    warmup, iters = config.sgd.warmup_iters, config.iters
+    if warmup > iters:
+        peak = config.sgd.lr * warmup_factor(iters - 1, warmup)
+        warnings.warn(f"the warm-up ({warmup} iterations) is longer than the run ({iters} iterations): the learning "
+                      f"rate only reaches {peak:.3g} of its {config.sgd.lr:g}; give a warm-up below the iterations "
+                      "(--warmup), e.g. a tenth of them", UserWarning, stacklevel=3)
 
 
 def _check_input(source: TrainSource, model_config: SegmenterConfig) -> None:
@@ -531,7 +559,7 @@ def _load_checkpoint(out: Path, record: dict[str, Any], model: OcclusionMaskRCNN
         state = {"iteration": int(payload["iteration"]), "history": json.loads(payload["history_json"]),
                  "best": json.loads(payload["best_json"])}
     except Exception as err:  # torch.load and load_state_dict raise many types
-        raise CorruptFileError(f"checkpoint {str(path)!r} cannot be resumed: {err}") from None
+        raise CorruptFileError(f"checkpoint {str(path)!r} cannot be resumed: {describe_load_error(err)}") from None
     if not 0 <= state["iteration"] <= record["train_config"]["iters"]:
         raise CorruptFileError(f"checkpoint {str(path)!r} is at iteration {state['iteration']}, beyond the run")
     return state

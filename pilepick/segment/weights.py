@@ -32,6 +32,7 @@ from typing import Any
 
 import torch
 
+from pilepick.core.checks import check_threshold
 from pilepick.core.classes import class_fingerprint, normalise_classes
 from pilepick.core.io import atomic_write_bytes
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
@@ -39,8 +40,8 @@ from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.factory import SEGMENTER_TYPES, segmenter_class
 from pilepick.segment.model import OcclusionMaskRCNN
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "check_weights_exist", "half_copy", "load_weights", "read_weights_metadata",
-           "save_weights", "state_sha256", "weights_classes"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "check_weights_exist", "describe_load_error", "half_copy", "load_weights",
+           "read_weights_metadata", "save_weights", "state_sha256", "weights_classes"]
 
 FORMAT = "pilepick-segmenter"
 FORMAT_VERSION = 2
@@ -193,10 +194,30 @@ def _read_payload(path: Path) -> Any:
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises many types for a bad file
-        detail = str(err).strip() or "no detail"
         raise CorruptFileError(
             f"weights file {str(path)!r} ({size} bytes) is truncated or not a torch file "
-            f"({type(err).__name__}: {detail}); {expected}") from None
+            f"({describe_load_error(err)}); {expected}") from None
+
+
+def describe_load_error(err: BaseException) -> str:
+    """``Type: reason`` of an error of ``torch.load(..., weights_only=True)``, without torch's advice.
+
+    torch suggests loading again with ``weights_only=False`` (or allow-listing the file's globals),
+    which would run whatever code the file holds: for a file that does not load as plain tensors,
+    that advice is never passed on. Only torch's reason (e.g. ``Unsupported operand 68``) is kept.
+    """
+    text = str(err).strip()
+    if "weights_only" not in text and "safe_globals" not in text:
+        return f"{type(err).__name__}: {text or 'no detail'}"
+    advice = ("weights_only", "safe_globals", "Weights only load failed", "Check the documentation", "file an issue")
+    kept = []
+    for paragraph in text.split("\n\n"):
+        for line in paragraph.splitlines():
+            reason = line.split("WeightsUnpickler error:")[-1].strip()
+            if reason and not any(a in reason for a in advice):
+                kept.append(reason)
+    reason = " ".join(kept) or "it holds something other than tensors and plain values"
+    return f"{type(err).__name__}: {reason} (pilepick loads only tensors and plain values, never code)"
 
 
 def _unpack(path: Path, payload: Any) -> tuple[SegmenterConfig, dict[str, Any], dict[str, Any]]:
@@ -214,6 +235,8 @@ def _unpack(path: Path, payload: Any) -> tuple[SegmenterConfig, dict[str, Any], 
     metadata, state = payload.get("metadata"), payload.get("state_dict")
     if not isinstance(metadata, dict) or not isinstance(state, dict):
         raise CorruptFileError(f"weights file {name!r} lacks its metadata or state_dict")
+    _check_state(name, state)
+    _check_metadata(name, metadata)
     if payload["version"] >= 2:
         stored = payload.get("tensor_sha256")
         actual = state_sha256(state)
@@ -222,3 +245,60 @@ def _unpack(path: Path, payload: Any) -> tuple[SegmenterConfig, dict[str, Any], 
                 f"weights file {name!r} is corrupt: its tensors' sha256 is {actual[:16]}..., but the file "
                 f"records {str(stored)[:16]}...; the file was changed after it was written")
     return config, metadata, state
+
+
+def _check_state(name: str, state: dict) -> None:
+    """CorruptFileError unless the state dict maps names (text) to tensors."""
+    for key, value in state.items():
+        if not isinstance(key, str) or not isinstance(value, torch.Tensor):
+            raise CorruptFileError(f"weights file {name!r} has a state_dict entry {str(key)[:80]!r} holding a "
+                                   f"{type(value).__name__}, expected a tensor; the file was not written by "
+                                   "save_weights")
+
+
+def _check_metadata(name: str, metadata: dict[str, Any]) -> None:
+    """CorruptFileError for a metadata field that pilepick reads but that has the wrong type:
+    ``score_threshold`` (a number in [0, 1]), ``classes`` (``{"id": name}``, ids >= 1),
+    ``iteration`` (a whole number), ``val`` (a mapping, its ``mpq`` a number) and ``data`` (a
+    mapping, its ``image_size`` ``[width, height]`` in pixels); each may be missing or null."""
+    def bad(field: str, value: Any, expected: str) -> CorruptFileError:
+        return CorruptFileError(f"weights file {name!r} has metadata {field} {value!r}, expected {expected}")
+
+    threshold = metadata.get("score_threshold")
+    if threshold is not None:
+        try:
+            check_threshold("score_threshold", threshold)
+        except InvalidArgumentError:
+            raise bad("score_threshold", threshold, "a number in [0, 1] or null") from None
+    classes = metadata.get("classes")
+    if classes is not None and not _is_class_map(classes):
+        raise bad("classes", classes, 'a mapping of class ids >= 1 to names, {"1": "soup_can", ...}')
+    iteration = metadata.get("iteration")
+    if iteration is not None and (isinstance(iteration, bool) or not isinstance(iteration, int)):
+        raise bad("iteration", iteration, "a whole number or null")
+    for field in ("val", "data"):
+        value = metadata.get(field)
+        if value is not None and not isinstance(value, dict):
+            raise bad(field, value, "a mapping or null")
+    mpq = (metadata.get("val") or {}).get("mpq")
+    if mpq is not None and (isinstance(mpq, bool) or not isinstance(mpq, (int, float))):
+        raise bad("val.mpq", mpq, "a number or null")
+    size = (metadata.get("data") or {}).get("image_size")
+    if size is not None and not (isinstance(size, list) and len(size) == 2
+                                 and all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in size)):
+        raise bad("data.image_size", size, "[width, height] in pixels or null")
+
+
+def _is_class_map(classes: Any) -> bool:
+    """Whether ``classes`` maps ids (whole numbers >= 1, or their text) to names (text)."""
+    if not isinstance(classes, dict):
+        return False
+    for key, value in classes.items():
+        if not isinstance(value, str) or isinstance(key, bool):
+            return False
+        try:
+            if int(key) < 1 or str(int(key)) != str(key).strip():
+                return False
+        except (TypeError, ValueError):
+            return False
+    return True
