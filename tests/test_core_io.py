@@ -31,6 +31,20 @@ def test_failed_write_keeps_the_old_file(tmp_path: Path) -> None:
     assert path.read_bytes() == b"old" and len(list(tmp_path.iterdir())) == 1
 
 
+def test_a_full_disk_names_the_file_and_keeps_the_old_one(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    path = tmp_path / "b.bin"
+    io.atomic_write_bytes(path, b"old")
+
+    def full(fd: int) -> None:
+        raise OSError(28, "No space left on device")  # as os.fsync reports it: no file name
+
+    monkeypatch.setattr(io.os, "fsync", full)
+    with pytest.raises(OSError, match="No space left on device") as caught:
+        io.atomic_write_bytes(path, b"new")
+    assert caught.value.filename == str(path)
+    assert path.read_bytes() == b"old" and len(list(tmp_path.iterdir())) == 1
+
+
 def test_mask_round_trip(tmp_path: Path) -> None:
     mask = np.eye(5, dtype=bool)
     io.write_mask(tmp_path / "m.png", mask)
