@@ -64,3 +64,13 @@ def test_config_settings_reach_the_perception_as_a_spec():
             BenchConfig(perception=f"oracle:{setting}")
     with pytest.raises(UnknownNameError, match="'colour' in 'relook:colour=red'"):
         BenchConfig(perception="relook:colour=red")
+
+
+def test_a_config_refuses_a_policy_twice_and_more_episodes_than_it_can_hold():
+    from pilepick.core.errors import InvalidArgumentError
+
+    with pytest.raises(InvalidArgumentError, match=r"policies \['greedy', 'occlusion', 'greedy'\] hold 'greedy' twice"):
+        BenchConfig(episodes=1, policies=("greedy", "occlusion", "greedy"))
+    with pytest.raises(InvalidArgumentError, match="episodes x policies 100002 must be at most 100,000"):
+        BenchConfig(episodes=50_001, policies=("greedy", "occlusion"))
+    assert BenchConfig(episodes=50_000, policies=("greedy", "occlusion")).episodes == 50_000

@@ -81,7 +81,7 @@ def test_a_grid_takes_perceptions_with_their_settings_as_specs(tmp_path, capsys)
 
 
 def test_every_value_of_a_grid_is_typed_and_counted_before_anything_runs(tmp_path):
-    from pilepick.bench.sweep import check_distinct_policies
+    from pilepick.policies.registry import check_distinct_policies
     from pilepick.core.errors import CorruptFileError
 
     for bad, words in (({"num_objects": (3.5,)}, "num_objects must be a whole number >= 1, got 3.5"),

@@ -16,12 +16,13 @@ from typing import Protocol
 from pilepick.assets.sources import load_objects
 from pilepick.bench.order_breaks import pick_judgement
 from pilepick.core.image_size import DEFAULT_SIZE
+from pilepick.core.limits import MAX_EPISODES, check_at_most
 from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
 from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
 from pilepick.perception.registry import check_perception, make_perception, perception_entry
 from pilepick.policies.base import Policy
-from pilepick.policies.registry import POLICIES, check_policy, make_policy
+from pilepick.policies.registry import POLICIES, check_distinct_policies, check_policy, make_policy
 from pilepick.robot.pick import PickConfig
 
 __all__ = ["BenchConfig", "EpisodeFailure", "EpisodeRecorder", "EpisodeRow", "EpisodeTask", "EpisodeWorker",
@@ -77,6 +78,9 @@ class BenchConfig:
             raise UnknownNameError(f"no policies given; expected some of {sorted(POLICIES)}")
         for spec in self.policies:  # a name, or a name with options ("occlusion:surface=top")
             check_policy(spec)
+        check_distinct_policies("policies", tuple(self.policies))
+        check_at_most("episodes x policies", self.episodes * len(self.policies), MAX_EPISODES,
+                      "every episode's row is kept for results.json; run more as several runs with other seeds")
         if self.workers is not None and self.workers < 1:
             raise InvalidArgumentError(f"workers {self.workers} must be >= 1 (or None: all cores)")
         catalog = load_objects(self.objects)  # a learned perception must know these classes

@@ -28,9 +28,9 @@ from pilepick.bench.benchmark import run_tasks
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.core.io import atomic_write_bytes
 from pilepick.core.limits import MAX_EPISODES
-from pilepick.policies.registry import parse_policy_spec
+from pilepick.policies.registry import check_distinct_policies
 
-__all__ = ["SweepCell", "SweepGrid", "check_distinct_policies", "grid_from_mapping", "load_grid", "read_grid_mapping",
+__all__ = ["SweepCell", "SweepGrid", "grid_from_mapping", "load_grid", "read_grid_mapping",
            "run_sweep", "sweep_table"]
 
 
@@ -131,20 +131,6 @@ def _check_list(name: str, values: tuple) -> None:
             raise InvalidArgumentError(f"grid {name} must be names (text), got {value!r} ({type(value).__name__})")
     if len(set(values)) != len(values):
         raise InvalidArgumentError(f"grid {name} {list(values)} must list distinct values")
-
-
-def check_distinct_policies(what: str, policies: tuple[str, ...]) -> None:
-    """InvalidArgumentError when two of ``policies`` are the same policy with the same options
-    (they would give identical rows), e.g. ``greedy,greedy``."""
-    seen: dict[tuple, str] = {}
-    for spec in policies:
-        name, options = parse_policy_spec(spec)
-        key = (name, tuple(sorted(options.items())))
-        if key in seen:
-            twice = f"{spec!r} twice" if seen[key] == spec else f"one policy twice ({seen[key]!r} and {spec!r})"
-            raise InvalidArgumentError(f"{what} {list(policies)} hold {twice}: the same policy on the same piles "
-                                       "gives the same rows; list each policy once")
-        seen[key] = spec
 
 
 def grid_from_mapping(data: dict) -> SweepGrid:

@@ -65,10 +65,10 @@ def add_backend_options(p: argparse.ArgumentParser) -> None:
 def bench_policies(text: str, episodes: int) -> tuple[str, ...]:
     """The policies of ``--policies``, each listed once, with ``episodes`` each at most
     :data:`~pilepick.core.limits.MAX_EPISODES` in all (InvalidArgumentError otherwise)."""
-    from pilepick.bench.sweep import check_distinct_policies
     from pilepick.core.errors import InvalidArgumentError
     from pilepick.core.limits import MAX_EPISODES
     from pilepick.core.spec import split_spec_list
+    from pilepick.policies.registry import check_distinct_policies
 
     policies = split_spec_list(text)
     check_distinct_policies("--policies", policies)

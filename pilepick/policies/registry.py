@@ -30,8 +30,8 @@ from pilepick.policies.base import Policy
 from pilepick.policies.baselines import GreedyPolicy, HeightPolicy, RandomPolicy
 from pilepick.policies.planner import OcclusionPolicy
 
-__all__ = ["ENTRY_POINT_GROUP", "POLICIES", "POLICY_OPTIONS", "PolicyFactory", "check_policy", "make_policy",
-           "parse_policy_spec", "register_policy"]
+__all__ = ["ENTRY_POINT_GROUP", "POLICIES", "POLICY_OPTIONS", "PolicyFactory", "check_distinct_policies", "check_policy",
+           "make_policy", "parse_policy_spec", "register_policy"]
 
 #: Builds a policy from a spec's options, given as keywords (a :class:`Policy` subclass is one).
 PolicyFactory = Callable[..., Policy]
@@ -116,3 +116,17 @@ def _factory(parsed: Spec) -> PolicyFactory:
 def _options(parsed: Spec, factory: PolicyFactory) -> dict[str, object]:
     """Built-in policies take :data:`POLICY_OPTIONS` only; others any key (unknown ones as literals)."""
     return parse_options(parsed, POLICY_OPTIONS, "policy", None if factory in _BUILT_IN else parse_literal)
+
+
+def check_distinct_policies(what: str, policies: tuple[str, ...]) -> None:
+    """InvalidArgumentError when two of ``policies`` are the same policy with the same options
+    (they would give identical rows), e.g. ``greedy,greedy``."""
+    seen: dict[tuple, str] = {}
+    for spec in policies:
+        name, options = parse_policy_spec(spec)
+        key = (name, tuple(sorted(options.items())))
+        if key in seen:
+            twice = f"{spec!r} twice" if seen[key] == spec else f"one policy twice ({seen[key]!r} and {spec!r})"
+            raise InvalidArgumentError(f"{what} {list(policies)} hold {twice}: the same policy on the same piles "
+                                       "gives the same rows; list each policy once")
+        seen[key] = spec
