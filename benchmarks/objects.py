@@ -1,7 +1,7 @@
 """Benchmark of scanned objects against the default catalog: pile build time, env reset time, memory.
 
 Usage:
-    python benchmarks/objects.py [--piles 7] [--resets 3] [--rounds 2] [--caps none,2048,1024,512]
+    python benchmarks/objects.py [--piles 7] [--resets 3] [--rounds 3] [--caps none,2048,1024,512]
                                  [--objects 10] [--faces 16384] [--texture 4096] [--seed 0]
 
 There are no real scans here, so the benchmark writes a scanned-like set deterministically into a
@@ -15,9 +15,11 @@ Every configuration runs in a fresh process (so that memory is its own) with a f
 folder warmed by one load first (the one-time cost of capping textures and caching hulls is
 printed apart): it times ``--piles`` 8-object piles (build + settle, ``Pile.wall_time``), the
 scene compile of 8 objects, and ``--resets`` resets of ``PilePick-v0`` (floating robot, 8
-objects), then reports its peak resident memory (``ru_maxrss``). Rounds alternate the
-configurations, and each figure is the median over all rounds. Ratios are to the default
-catalog measured in the same run. Prints a markdown table.
+objects), then reports its peak resident memory (``VmHWM`` of ``/proc/self/status``: the peak
+of this program, where ``ru_maxrss`` would keep the parent's from before the ``exec``). Rounds
+alternate the configurations; each time is the median over all piles (resets, compiles) of all
+rounds, memory the median over rounds. Ratios are to the default catalog measured in the same
+run. Prints a markdown table.
 """
 
 from __future__ import annotations
@@ -91,7 +93,6 @@ def _photo_like(rng: np.random.Generator, size: int) -> np.ndarray:
 # --------------------------------------------------------------------------- worker (fresh process)
 def measure(source: str, cap: int | None, piles: int, resets: int, seed: int) -> dict:
     """One configuration's figures, in this process (run by ``--worker``)."""
-    import resource
     import warnings
 
     import pilepick  # noqa: F401  (headless default)
@@ -119,9 +120,20 @@ def measure(source: str, cap: int | None, piles: int, resets: int, seed: int) ->
         env.reset(seed=s)
         reset_times.append(time.perf_counter() - t0)
     env.close()
-    return {"load": load, "compile": statistics.median(compiles), "pile": statistics.median(walls),
-            "reset": statistics.median(reset_times),
-            "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+    return {"load": load, "compile": compiles, "pile": walls, "reset": reset_times, "rss_mb": _peak_rss_mb()}
+
+
+def _peak_rss_mb() -> float:
+    """Peak resident memory of this process image, MB (Linux ``VmHWM``; elsewhere ``ru_maxrss``)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def _run_worker(source: str, cap: int | None, cache: Path, args: argparse.Namespace, piles: int,
@@ -135,6 +147,14 @@ def _run_worker(source: str, cap: int | None, cache: Path, args: argparse.Namesp
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _values(rows: list[dict], key: str) -> list[float]:
+    """Every value of ``key`` over the rounds (lists of times are pooled)."""
+    out: list[float] = []
+    for row in rows:
+        out += row[key] if isinstance(row[key], list) else [row[key]]
+    return out
+
+
 def _cap_label(cap: int | None) -> str:
     return "uncapped" if cap is None else f"capped at {cap}"
 
@@ -143,7 +163,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--piles", type=int, default=7, help="piles per configuration and round (default 7)")
     parser.add_argument("--resets", type=int, default=3, help="env resets per configuration and round (default 3)")
-    parser.add_argument("--rounds", type=int, default=2, help="rounds over the configurations (default 2)")
+    parser.add_argument("--rounds", type=int, default=3, help="rounds over the configurations (default 3)")
     parser.add_argument("--caps", default="none,2048,1024,512", help="max_texture_size values (none: uncapped)")
     parser.add_argument("--objects", type=int, default=10, help="objects of the scanned set (default 10)")
     parser.add_argument("--faces", type=int, default=16384, help="faces per scanned mesh (default 16384)")
@@ -155,6 +175,8 @@ def main() -> None:
         job = json.loads(args.worker)
         print(json.dumps(measure(job["source"], job["cap"], job["piles"], job["resets"], job["seed"])))
         return
+    if args.objects < NUM_OBJECTS:
+        parser.error(f"--objects must be at least {NUM_OBJECTS} (the objects of a pile, without duplicates)")
     caps = [None if c.strip().lower() == "none" else int(c) for c in args.caps.split(",")]
     with tempfile.TemporaryDirectory(prefix="pilepick-scans-") as tmp:
         t0 = time.perf_counter()
@@ -171,10 +193,11 @@ def main() -> None:
             for label, source, cap in configs:
                 results[label].append(_run_worker(source, cap, first_load[label][1], args, args.piles, args.resets))
                 print(f"round {round_ + 1}: {label}: {results[label][-1]}", file=sys.stderr)
-    med = {label: {k: statistics.median(r[k] for r in rows) for k in rows[0]} for label, rows in results.items()}
+    med = {label: {k: statistics.median(_values(rows, k)) for k in rows[0]} for label, rows in results.items()}
     base = med["default catalog"]
-    print(f"{NUM_OBJECTS}-object piles, medians of {args.rounds} rounds x {args.piles} piles and {args.resets} env "
-          f"resets (floating robot), each configuration in a fresh process; {os.cpu_count()} cores\n")
+    print(f"{NUM_OBJECTS}-object piles: medians of {args.rounds} rounds x {args.piles} piles and {args.resets} env "
+          f"resets (floating robot), each configuration in a fresh process; {os.cpu_count()} cores, load average "
+          f"{os.getloadavg()[0]:.1f} at the end\n")
     print("| objects | first load (cold cache) | load | scene compile | pile build | vs catalog | env reset | "
           "vs catalog | peak RSS | vs catalog |")
     print("|---|---|---|---|---|---|---|---|---|---|")

@@ -171,8 +171,9 @@ def load_external(folder: Path | str, *, density: float = DEFAULT_DENSITY, first
             ``max_texture_size``; a cache folder that cannot be written.
     """
     root = Path(folder)
-    if not _is_positive_number(density):
-        raise InvalidArgumentError(f"density must be a positive number of kg/m^3, got {density!r}")
+    low, high, _ = METADATA_RANGES["density"]
+    if not _is_positive_number(density) or not low <= density <= high:
+        raise InvalidArgumentError(f"density must be a number of kg/m^3 in [{low:g}, {high:g}], got {density!r}")
     if isinstance(first_class_id, bool) or not isinstance(first_class_id, int) or first_class_id < 1:
         raise InvalidArgumentError(f"first_class_id must be an int >= 1 (0 is background), got {first_class_id!r}")
     if max_hull_vertices is not None and (isinstance(max_hull_vertices, bool) or not isinstance(max_hull_vertices, int)

@@ -212,7 +212,11 @@ class PilePickEnv(gym.Env):
 
     Render modes: ``rgb_array`` (the oblique camera now) and ``rgb_array_list`` (the frames of
     the arm's motion since the last ``render()``, one every ``render_every`` control ticks, and
-    the end of each pick: a video of the picks, e.g. for ``RecordVideo``).
+    the end of each pick). To film the motion, wrap the env in
+    :class:`~pilepick.env.wrappers.RecordEpisodeVideo`, which writes every frame; gymnasium's
+    ``RecordVideo`` keeps only the last frame of each list (one frame per pick).
+    For CNN policies (SB3's ``CnnPolicy`` / ``MultiInputPolicy``), wrap it in
+    :class:`~pilepick.env.wrappers.ImageObservation`: one ``(H, W, C) uint8`` image.
 
     ``reset(seed=..., options={...})`` options:
 
@@ -328,7 +332,7 @@ class PilePickEnv(gym.Env):
             raise InvalidArgumentError(f"reset option num_objects {num_objects!r} must be an integer >= 1")
         if classes is None:
             num_objects = self.config.num_objects if num_objects is None else int(num_objects)
-            if num_objects > 1 and len(self.catalog) == 1:
+            if self.config.allow_duplicates and num_objects > 1 and len(self.catalog) == 1:
                 raise InvalidArgumentError(f"a pile of {num_objects} objects of a 1-class set holds its class more than "
                                            "once, and the target's class must be in the pile once")
             return num_objects, None
