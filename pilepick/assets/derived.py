@@ -26,11 +26,13 @@ from pilepick.core.errors import CorruptFileError
 
 __all__ = ["DEFAULT_MAX_TEXTURE_SIZE", "HULL_CACHE_MIN_VERTICES", "cached_hull", "capped_texture", "texture_size"]
 
-#: Longest texture side, pixels, of the loader's default. Measured with ``benchmarks/objects.py``
-#: (10 scanned objects of 16k faces with 4096 x 4096 textures, 8-object piles): capping at 1024
-#: brings a pile's build time and a process's memory to about those of the default catalog,
-#: while 2048 costs ~10 ms more per object per compile and 4x the texture memory, for detail a
-#: 640 x 480 camera cannot see (an object spans at most ~200 pixels of it).
+#: Longest texture side, pixels, of the loader's default: the largest cap that keeps piles of
+#: scans within 2x of a catalog pile's build time (the goal set for scans). Measured with
+#: ``benchmarks/objects.py`` (10 scans of 16k faces with 4096 x 4096 textures, 8-object piles,
+#: AMD EPYC, 2 shared cores): pile build 10.8x the catalog's uncapped, 2.22x at 2048, 1.63x at
+#: 1024, 1.17x at 512; env reset 6.8x, 2.85x, 1.47x, 1.22x. 1024 keeps 4x the texels of 512
+#: for the 640 x 480 oblique camera and videos; at the default 320 x 240 an object spans at most
+#: ~100 pixels, so ``max_texture_size=512`` loses nothing there and saves ~0.1 s a pile.
 DEFAULT_MAX_TEXTURE_SIZE = 1024
 #: Collision meshes with more vertices than this get a cached hull (smaller ones cost MuJoCo
 #: well under a millisecond per compile, and are used as they are).

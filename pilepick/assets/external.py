@@ -159,8 +159,8 @@ def load_external(folder: Path | str, *, density: float = DEFAULT_DENSITY, first
             texture is resampled once (area averaging, aspect ratio kept) into the cache
             (:mod:`pilepick.assets.cache`) and ``ObjectModel.texture`` names the cached PNG.
             Default :data:`~pilepick.assets.derived.DEFAULT_MAX_TEXTURE_SIZE` (1024), measured
-            with ``benchmarks/objects.py``: 4096 x 4096 scans at 1024 build piles about as fast
-            as the default catalog. None keeps every texture's size.
+            with ``benchmarks/objects.py``: piles of 4096 x 4096 scans build in 1.6x a catalog
+            pile's time at 1024, against 10.8x uncapped. None keeps every texture's size.
 
     Raises:
         AssetFileError: a missing folder, a folder without object subfolders or without OBJ
