@@ -42,3 +42,15 @@ def test_bad_sources_name_what_was_expected(tmp_path: Path) -> None:
         load_objects(tmp_path / "flat")
     with pytest.raises(InvalidArgumentError, match="objects must be a folder"):
         load_objects(42)  # type: ignore[arg-type]
+
+
+def test_max_texture_size_reaches_an_external_set(tmp_path: Path) -> None:
+    import cv2
+
+    write_demo_set(tmp_path / "set", DEMO_OBJECTS[:1])  # 64 x 64 textures
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        small = load_objects(tmp_path / "set", max_texture_size=16)[0]
+        full = load_objects(tmp_path / "set")[0]
+    assert cv2.imread(str(small.texture)).shape == (16, 16, 3)
+    assert full.texture.parent == tmp_path / "set" / DEMO_OBJECTS[0].name  # within the default cap: as it is

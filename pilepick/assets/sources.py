@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pilepick.assets.catalog import CATALOG_FILE, OBJECTS_DIR, Catalog, load_catalog
+from pilepick.assets.derived import DEFAULT_MAX_TEXTURE_SIZE
 from pilepick.assets.external import load_external
 from pilepick.core.errors import AssetFileError, InvalidArgumentError
 
@@ -20,7 +21,7 @@ def is_generated_catalog(folder: Path) -> bool:
     return (folder / CATALOG_FILE).is_file() or (folder / OBJECTS_DIR / CATALOG_FILE).is_file()
 
 
-def load_objects(objects: ObjectsSource = None) -> Catalog:
+def load_objects(objects: ObjectsSource = None, *, max_texture_size: int | None = DEFAULT_MAX_TEXTURE_SIZE) -> Catalog:
     """The object set ``objects`` names.
 
     Args:
@@ -29,6 +30,8 @@ def load_objects(objects: ObjectsSource = None) -> Catalog:
             loaded with :func:`~pilepick.assets.catalog.load_catalog`; any other folder is an
             external set (one subfolder per object, the obj2mjcf layout), loaded with
             :func:`~pilepick.assets.external.load_external` and its defaults.
+        max_texture_size: for an external set, :func:`~pilepick.assets.external.load_external`'s
+            cap on texture sides (pixels, or None); the generated catalogs' textures are 128 x 128.
 
     Raises:
         AssetFileError: a folder that does not exist, or that is neither kind of set.
@@ -44,4 +47,6 @@ def load_objects(objects: ObjectsSource = None) -> Catalog:
     if not folder.is_dir():
         raise AssetFileError(f"objects folder {folder} does not exist; expected an external set (one subfolder per "
                              f"object) or a generated catalog (holding {CATALOG_FILE})")
-    return load_catalog(folder) if is_generated_catalog(folder) else load_external(folder)
+    if is_generated_catalog(folder):
+        return load_catalog(folder)
+    return load_external(folder, max_texture_size=max_texture_size)
