@@ -16,7 +16,7 @@ compared on this project's test splits.
   images are numbered there; ``pilepick eval --weights W --save-predictions FILE`` writes them).
 * ``category_id``: a category ``id`` of that annotation file (the catalog class id).
 * ``score``: the detection's confidence, a number in [0, 1] (PQ counts detections with
-  ``score >= --score-threshold``, itself in [0, 1]; AP uses them all).
+  ``score >= score_threshold`` (``--settings score_threshold=T``), itself in [0, 1]; AP uses them all).
 * ``visible_mask``, ``occluded_mask``: COCO RLE (``size`` ``[H, W]`` of the image; ``counts``
   compressed string or a list of run lengths), disjoint: a pixel is visible, occluded or neither.
 
