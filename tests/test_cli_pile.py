@@ -60,7 +60,7 @@ def test_a_full_disk_names_the_output_and_leaves_no_partial_pile(tmp_path, capsy
 
     real_fsync, calls = os.fsync, []
 
-    def fsync(fd):  # the second file written fails as on a full disk (a write error names no file)
+    def fsync(fd):  # the second file written fails as on a full disk (the writer names the file)
         calls.append(fd)
         if len(calls) == 2:
             raise OSError(errno.ENOSPC, "No space left on device")
@@ -70,7 +70,7 @@ def test_a_full_disk_names_the_output_and_leaves_no_partial_pile(tmp_path, capsy
     out = tmp_path / "pile"
     assert main(["pile", "--num-objects", "3", "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert f"pilepick pile: error: No space left on device (while writing {out})" in err and "Traceback" not in err
+    assert f"pilepick pile: error: No space left on device: {out}{os.sep}" in err and "Traceback" not in err  # the file
     assert len(calls) == 2 and not out.exists()  # neither the first file nor the hidden staging folder is left
     monkeypatch.setattr(os, "fsync", real_fsync)
     out.mkdir()

@@ -43,6 +43,9 @@ def test_a_full_disk_names_the_file_and_keeps_the_old_one(tmp_path: Path, monkey
         io.atomic_write_bytes(path, b"new")
     assert caught.value.filename == str(path)
     assert path.read_bytes() == b"old" and len(list(tmp_path.iterdir())) == 1
+    monkeypatch.setattr(io.os, "fsync", lambda fd: (_ for _ in ()).throw(OSError("disk full")))  # no errno
+    with pytest.raises(OSError, match="^disk full$"):  # its text is kept as it is
+        io.atomic_write_bytes(path, b"new")
 
 
 def test_mask_round_trip(tmp_path: Path) -> None:
