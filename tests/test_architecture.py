@@ -59,8 +59,6 @@ IMPORTERS = [ROOT.parent / "tests", ROOT.parent / "benchmarks"]
 #: Modules whose "one home for each name" violations wait on files others are editing: module -> why.
 #: An alias module's entry also covers the imports from it. Each entry must still be needed.
 PENDING_ALIASES: dict[str, str] = {
-    "pilepick.assets.external": "__all__ re-exports DEFAULT_MAX_TEXTURE_SIZE of assets.derived (the assets "
-                                "engineer's file): drop it from __all__, importers use assets.derived",
     "pilepick.env.pilepick_env": "imports DEFAULT_SIZE from sim.render (the env engineer's file): import it "
                                  "from core.image_size",
 }

@@ -1,4 +1,5 @@
-"""The cache of derived files: its location, capped textures keyed by content, cached hulls, races."""
+"""The cache of derived files: its location, capped textures keyed by content, cached hulls, races,
+simplified visual meshes (faithful silhouettes, texture coordinates and seams)."""
 
 from __future__ import annotations
 
@@ -14,8 +15,8 @@ import trimesh
 
 from pilepick.assets import load_external
 from pilepick.assets.cache import CACHE_ENV_VAR, cache_dir, cached_file
-from pilepick.assets.derived import (DEFAULT_MAX_TEXTURE_SIZE, HULL_CACHE_MIN_VERTICES, cached_hull,
-                                     capped_texture)
+from pilepick.assets.derived import (DEFAULT_MAX_TEXTURE_SIZE, DEFAULT_MAX_VISUAL_FACES, HULL_CACHE_MIN_VERTICES,
+                                     cached_hull, capped_texture, read_obj, simplified_mesh, triangle_count)
 from pilepick.core.errors import CorruptFileError, InvalidArgumentError
 
 
@@ -198,3 +199,139 @@ def test_a_scans_geometry_is_cached_and_a_warm_load_needs_no_trimesh(cache: Path
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True,
                          env={**os.environ, CACHE_ENV_VAR: str(cache)})
     assert out.stdout.split() == [repr(cold.get("ball").mass), "False"]
+
+
+# ----------------------------------------------------------------------------- simplified visual meshes
+def _write_obj(path: Path, positions: np.ndarray, uvs: np.ndarray, faces: np.ndarray, face_uvs: np.ndarray) -> Path:
+    """An OBJ with positions and uvs indexed apart (``f v/vt``), using ``material.mtl``."""
+    lines = ["mtllib material.mtl", "usemtl skin"] + [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in positions]
+    lines += [f"vt {u:.6f} {v:.6f}" for u, v in uvs]
+    lines += [f"f {a}/{ta} {b}/{tb} {c}/{tc}" for (a, b, c), (ta, tb, tc) in zip(faces + 1, face_uvs + 1)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _torus_folder(root: Path, name: str = "ring") -> Path:
+    """A non-convex textured object (a torus 14 cm across, 16384 faces, planar uvs) without collision parts."""
+    folder = root / name
+    folder.mkdir(parents=True)
+    mesh = trimesh.creation.torus(0.05, 0.02, major_sections=128, minor_sections=64)
+    uvs = (mesh.vertices[:, :2] + 0.07) / 0.14
+    _write_obj(folder / f"{name}.obj", mesh.vertices, uvs, mesh.faces, mesh.faces)
+    (folder / "material.mtl").write_text("newmtl skin\nmap_Kd texture.png\n")
+    _noise_png(folder / "texture.png", 64, 64)
+    (folder / "metadata.json").write_text('{"mass": 0.2}')
+    return folder
+
+
+def _charted_box(path: Path, subdivisions: int = 5) -> Path:
+    """A box whose 6 sides are 6 texture charts: the vertices of its edges have one position and
+    2-3 uvs (a seam, as in scans' texture atlases)."""
+    mesh = trimesh.creation.box((0.1, 0.06, 0.04))
+    for _ in range(subdivisions):
+        mesh = mesh.subdivide()
+    normals = mesh.face_normals
+    side = np.argmax(np.abs(normals), axis=1) * 2 + (normals[np.arange(len(normals)), np.argmax(np.abs(normals),
+                                                                                               axis=1)] > 0)
+    uvs, face_uvs, index = [], np.zeros_like(mesh.faces), {}
+    for f, (corners, chart) in enumerate(zip(mesh.faces, side)):
+        axes = [a for a in range(3) if a != chart // 2]
+        for k, vertex in enumerate(corners):
+            key = (int(vertex), int(chart))
+            if key not in index:
+                index[key] = len(uvs)
+                x, y = mesh.vertices[vertex, axes] + 0.05
+                uvs.append((chart / 6 + x / 0.6, y / 0.1))  # chart c in the strip [c/6, (c+1)/6)
+            face_uvs[f, k] = index[key]
+    return _write_obj(path, mesh.vertices, np.array(uvs), mesh.faces, face_uvs)
+
+
+def test_a_dense_visual_mesh_is_simplified_once_into_the_cache(cache: Path, tmp_path: Path) -> None:
+    root = tmp_path / "scans"
+    folder = _torus_folder(root)
+    before = sorted(p.name for p in folder.iterdir())
+    full = _load(root, max_visual_faces=None).get("ring")
+    light = _load(root, max_visual_faces=2000).get("ring")
+    assert full.visual_mesh == folder / "ring.obj"
+    assert light.visual_mesh.parent == cache / "meshes"
+    assert 1900 <= len(read_obj(light.visual_mesh).faces) <= 2000
+    # Collision, mass, inertia and size come from the file: unchanged.
+    assert light.collision_meshes == full.collision_meshes
+    assert (light.mass, light.inertia, light.com, light.size) == (full.mass, full.inertia, full.com, full.size)
+    stamp = light.visual_mesh.stat().st_mtime_ns
+    assert _load(root, max_visual_faces=2000).get("ring").visual_mesh == light.visual_mesh  # made once
+    assert light.visual_mesh.stat().st_mtime_ns == stamp
+    assert _load(root, max_visual_faces=20000).get("ring").visual_mesh == folder / "ring.obj"  # within the cap
+    assert sorted(p.name for p in folder.iterdir()) == before  # nothing written into the set
+
+
+def test_a_simplified_mesh_keeps_the_files_vertices_and_uvs(cache: Path, tmp_path: Path) -> None:
+    source = _torus_folder(tmp_path) / "ring.obj"
+    original, light = read_obj(source), read_obj(simplified_mesh(source, 1000))
+    pairs = {(tuple(np.round(original.positions[v], 6)), tuple(np.round(original.uvs[t], 6)))
+             for v, t in zip(original.faces.ravel(), original.face_uvs.ravel())}
+    kept = {(tuple(np.round(light.positions[v], 6)), tuple(np.round(light.uvs[t], 6)))
+            for v, t in zip(light.faces.ravel(), light.face_uvs.ravel())}
+    assert kept <= pairs  # each vertex is one of the file's, with its own texture coordinates
+
+
+def test_texture_seams_stay_closed_when_simplified(cache: Path, tmp_path: Path) -> None:
+    source = _charted_box(tmp_path / "box.obj")
+    original = read_obj(source)
+    light = read_obj(simplified_mesh(source, 1000))
+    assert len(light.faces) <= 1000 < len(original.faces)
+    assert len(light.uvs) > len(light.positions)  # a seam is one position with a uv per chart, as in the file
+    edges = np.isclose(np.abs(original.positions), [0.05, 0.03, 0.02]).sum(axis=1) >= 2  # on the box's edges
+    assert {tuple(p) for p in np.round(original.positions[edges], 6)} <= {tuple(p) for p in np.round(light.positions, 6)}
+    welded = trimesh.Trimesh(light.positions, light.faces, process=True)
+    assert welded.is_watertight  # no crack along a seam
+    assert welded.volume == pytest.approx(0.1 * 0.06 * 0.04, rel=1e-6)
+
+
+def test_a_simplified_mesh_renders_the_same_silhouette(cache: Path, tmp_path: Path) -> None:
+    """Visible and amodal masks are rendered from the visual meshes: IoU >= 0.98 of the full mesh's."""
+    from dataclasses import replace
+
+    from pilepick.sim.render import SceneRenderer
+    from pilepick.sim.scene import build_scene
+
+    root = tmp_path / "scans"
+    _torus_folder(root)
+    full = _load(root, max_visual_faces=None).get("ring")
+    light = replace(_load(root).get("ring"), class_id=2)  # simplified at the default; its own mesh asset
+    assert len(read_obj(light.visual_mesh).faces) <= DEFAULT_MAX_VISUAL_FACES
+    scene = build_scene([full, light])
+    cx, cy = scene.layout.source_bin.center
+    rng = np.random.default_rng(0)
+    with SceneRenderer(scene, 320, 240) as renderer:
+        for _ in range(4):
+            quat = rng.normal(size=4)
+            masks = []
+            for k in (0, 1):
+                scene.park_object(1 - k)
+                scene.set_object_pose(k, np.array([cx, cy, 0.1, *quat / np.linalg.norm(quat)]))
+                scene.wake()
+                masks.append(renderer.amodal_mask(k))
+            assert masks[0].sum() > 500
+            iou = (masks[0] & masks[1]).sum() / (masks[0] | masks[1]).sum()
+            assert iou >= 0.98
+
+
+def test_read_obj_fans_polygons_and_resolves_negative_indices(tmp_path: Path) -> None:
+    path = tmp_path / "quad.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+                    "f -4/-4 -3/-3 -2/-2 -1/-1\n")
+    mesh = read_obj(path)
+    np.testing.assert_array_equal(mesh.faces, [[0, 1, 2], [0, 2, 3]])
+    np.testing.assert_array_equal(mesh.face_uvs, mesh.faces)
+    assert triangle_count(path.read_bytes()) == 2
+    path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 7\n")
+    with pytest.raises(CorruptFileError, match=r"quad\.obj: triangle 1 refers to vertex 7, out of range"):
+        read_obj(path)
+
+
+@pytest.mark.parametrize("value", [0, 3, -1, 2.5, True, "5000"])
+def test_bad_max_visual_faces(tmp_path: Path, value: object) -> None:
+    _scan_folder(tmp_path / "set", "ball", 16, subdivisions=1)
+    with pytest.raises(InvalidArgumentError, match="max_visual_faces must be None or an int >= 4"):
+        load_external(tmp_path / "set", max_visual_faces=value)

@@ -22,6 +22,12 @@ kept in the cache (:mod:`pilepick.assets.cache`, keyed by the files' contents); 
 inertia, extents) of visual meshes over 256 KB, so that loading a set of scans again takes
 neither trimesh nor a parse of its meshes. Nothing is written to the set's folder.
 
+Light memory: MuJoCo keeps each visual mesh's faces, normals and ray-casting tree in the model
+and again in its asset cache, and OpenGL one more copy. Visual meshes of more than
+``max_visual_faces`` triangles (default :data:`~pilepick.assets.derived.DEFAULT_MAX_VISUAL_FACES`)
+are simplified once into the cache too; collision shapes, mass and inertia still come from the
+files as they are.
+
 Metadata values must lie in physical ranges (:data:`METADATA_RANGES`).
 """
 
@@ -44,13 +50,14 @@ import numpy as np
 
 from pilepick.assets.cache import cached_file, content_hash
 from pilepick.assets.catalog import Catalog, ObjectModel, Vec3
-from pilepick.assets.derived import DEFAULT_MAX_TEXTURE_SIZE, HULL_CACHE_MIN_VERTICES, cached_hull, capped_texture
+from pilepick.assets.derived import (DEFAULT_MAX_TEXTURE_SIZE, DEFAULT_MAX_VISUAL_FACES, HULL_CACHE_MIN_VERTICES,
+                                     cached_hull, capped_texture, check_caps, simplified_mesh)
 from pilepick.core.checks import IMAGE_SUFFIXES
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 from pilepick.core.io import read_json
 
-__all__ = ["DEFAULT_DENSITY", "DEFAULT_MAX_HULL_VERTICES", "DEFAULT_MAX_TEXTURE_SIZE", "METADATA_FILE",
-           "METADATA_RANGES", "ObjectMetadata", "load_external", "read_metadata"]
+__all__ = ["DEFAULT_DENSITY", "DEFAULT_MAX_HULL_VERTICES", "METADATA_FILE", "METADATA_RANGES", "ObjectMetadata",
+           "ObjectSetWarning", "load_external", "read_metadata"]
 
 METADATA_FILE = "metadata.json"
 #: kg/m^3 of the convex hull, for objects whose metadata gives neither mass nor density.
@@ -77,6 +84,12 @@ _MTLLIB = re.compile(r"^\s*mtllib\s+(.+?)\s*$", re.MULTILINE)
 # Text that may spell a non-finite coordinate: nan, inf(inity), or an exponent of 3+ digits (a
 # plain search: anchoring it to vertex lines makes it 50x slower on a 16k-face scan).
 _SUSPECT_VERTEX = re.compile(r"nan|inf|e\+?\d{3}", re.IGNORECASE)
+
+
+class ObjectSetWarning(UserWarning):
+    """What :func:`load_external` warns about a set (objects without collision parts, masses
+    guessed, odd sizes). Processes that load a set their parent has loaded already (benchmark
+    workers) ignore it, so that a run warns once."""
 
 
 @dataclass(frozen=True)
@@ -131,7 +144,8 @@ def read_metadata(folder: Path) -> ObjectMetadata:
 
 def load_external(folder: Path | str, *, density: float = DEFAULT_DENSITY, first_class_id: int = 1,
                   max_hull_vertices: int | None = DEFAULT_MAX_HULL_VERTICES,
-                  max_texture_size: int | None = DEFAULT_MAX_TEXTURE_SIZE) -> Catalog:
+                  max_texture_size: int | None = DEFAULT_MAX_TEXTURE_SIZE,
+                  max_visual_faces: int | None = DEFAULT_MAX_VISUAL_FACES) -> Catalog:
     """Load an external object set, one subfolder per object.
 
     Subfolders are sorted by name and numbered from ``first_class_id``. In each, the visual mesh
@@ -145,9 +159,9 @@ def load_external(folder: Path | str, *, density: float = DEFAULT_DENSITY, first
     times the volume of the visual mesh's convex hull. The centre of mass and inertia come from
     the visual mesh when it is watertight, else from its convex hull, scaled to the mass.
 
-    Warnings: one UserWarning per kind for the whole set, pointing at the caller's line: the
-    objects without collision parts, those whose mass was guessed, those whose size suggests
-    wrong units.
+    Warnings: one :class:`ObjectSetWarning` (a UserWarning) per kind for the whole set, pointing
+    at the caller's line: the objects without collision parts, those whose mass was guessed, those
+    whose size suggests wrong units.
 
     Args:
         folder: the set's folder.
@@ -161,14 +175,20 @@ def load_external(folder: Path | str, *, density: float = DEFAULT_DENSITY, first
             Default :data:`~pilepick.assets.derived.DEFAULT_MAX_TEXTURE_SIZE` (1024), measured
             with ``benchmarks/objects.py``: piles of 4096 x 4096 scans build in 1.6x a catalog
             pile's time at 1024, against 10.8x uncapped. None keeps every texture's size.
+        max_visual_faces: triangles (>= 4) of each visual mesh at most: a larger one is simplified
+            once into the cache (:func:`~pilepick.assets.derived.simplified_mesh`: quadric edge
+            collapses keeping texture seams and borders) and ``ObjectModel.visual_mesh`` names the
+            cached OBJ; collision, mass and inertia still come from the file itself. Default
+            :data:`~pilepick.assets.derived.DEFAULT_MAX_VISUAL_FACES`, measured with
+            ``benchmarks/objects.py``. None keeps every mesh.
 
     Raises:
         AssetFileError: a missing folder, a folder without object subfolders or without OBJ
             files, a texture or MTL the OBJ names that is missing.
         CorruptFileError: a mesh that cannot be read or is degenerate, bad or out-of-range
             metadata (:data:`METADATA_RANGES`), an unreadable texture, two objects with one name.
-        InvalidArgumentError: bad ``density``, ``first_class_id``, ``max_hull_vertices`` or
-            ``max_texture_size``; a cache folder that cannot be written.
+        InvalidArgumentError: bad ``density``, ``first_class_id``, ``max_hull_vertices``,
+            ``max_texture_size`` or ``max_visual_faces``; a cache folder that cannot be written.
     """
     root = Path(folder)
     low, high, _ = METADATA_RANGES["density"]
@@ -179,16 +199,14 @@ def load_external(folder: Path | str, *, density: float = DEFAULT_DENSITY, first
     if max_hull_vertices is not None and (isinstance(max_hull_vertices, bool) or not isinstance(max_hull_vertices, int)
                                           or max_hull_vertices < 4):
         raise InvalidArgumentError(f"max_hull_vertices must be None or an int >= 4, got {max_hull_vertices!r}")
-    if max_texture_size is not None and (isinstance(max_texture_size, bool) or not isinstance(max_texture_size, int)
-                                         or max_texture_size < 1):
-        raise InvalidArgumentError(f"max_texture_size must be None or an int >= 1 (pixels), got {max_texture_size!r}")
+    check_caps(max_texture_size, max_visual_faces)
     if not root.is_dir():
         raise AssetFileError(f"external object folder {root} does not exist or is not a folder")
     subfolders = sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith((".", "__")))
     if not subfolders:
         raise AssetFileError(f"external object folder {root} has no object subfolders; expected one subfolder per "
                              "object holding its *.obj (the obj2mjcf layout), or a generated catalog's catalog.json")
-    options = _Options(float(density), max_hull_vertices, max_texture_size)
+    options = _Options(float(density), max_hull_vertices, max_texture_size, max_visual_faces)
     loaded = [_load_object(sub, first_class_id + i, options) for i, sub in enumerate(subfolders)]
     models = [item.model for item in loaded]
     _check_unique_names(root, subfolders, models)
@@ -201,6 +219,7 @@ class _Options:
     density: float
     max_hull_vertices: int | None
     max_texture_size: int | None
+    max_visual_faces: int | None
 
 
 @dataclass(frozen=True)
@@ -214,7 +233,7 @@ class _Loaded:
 
 
 def _warn_about(root: Path, loaded: list[_Loaded], max_hull_vertices: int | None) -> None:
-    """At most one UserWarning of each kind for the whole set."""
+    """At most one :class:`ObjectSetWarning` of each kind for the whole set."""
     no_parts = [item.model.name for item in loaded if not item.has_parts]
     if no_parts:
         cap = "full hulls" if max_hull_vertices is None else f"at most {max_hull_vertices} vertices"
@@ -232,7 +251,7 @@ def _warn_about(root: Path, loaded: list[_Loaded], max_hull_vertices: int | None
 
 
 def _warn_user(message: str) -> None:
-    """A UserWarning attributed to the first caller outside pilepick and gymnasium (whose
+    """An :class:`ObjectSetWarning` attributed to the first caller outside pilepick and gymnasium (whose
     ``gymnasium.make`` builds the env): the user's line.
 
     Python shows a warning once per line that it is attributed to, so loading one set again
@@ -242,7 +261,7 @@ def _warn_user(message: str) -> None:
     frame, level = sys._getframe(0), 1
     while frame is not None and frame.f_code.co_filename.startswith(skipped):
         frame, level = frame.f_back, level + 1
-    warnings.warn(message, UserWarning, stacklevel=level)
+    warnings.warn(message, ObjectSetWarning, stacklevel=level)
 
 
 def _library_dirs(name: str) -> tuple[str, ...]:
@@ -272,7 +291,8 @@ def _is_positive_number(value: object) -> bool:
 
 
 def _load_object(folder: Path, class_id: int, options: _Options) -> _Loaded:
-    """The object of one subfolder, with its collision hull and texture swapped for cached ones when heavy."""
+    """The object of one subfolder, with its collision hull, texture and visual mesh swapped for cached
+    ones when heavy."""
     meta = read_metadata(folder)
     visual_path = _pick_visual(folder)
     geometry = _visual_geometry(visual_path, meta.scale)
@@ -287,7 +307,8 @@ def _load_object(folder: Path, class_id: int, options: _Options) -> _Loaded:
         texture = capped_texture(texture, options.max_texture_size)
     model = ObjectModel(
         name=meta.display_name or folder.name, class_id=class_id, mass=float(mass), size=geometry.extents,
-        inertia=_vec3_of(inertia), visual_mesh=visual_path, texture=texture,
+        inertia=_vec3_of(inertia), visual_mesh=simplified_mesh(visual_path, options.max_visual_faces),
+        texture=texture,
         collision_meshes=tuple(collision), rgba=_external_rgba(texture, kd),
         collision_is_hull=not parts, com=geometry.body_com, kind="external",
         friction=meta.friction, scale=meta.scale, max_hull_vertices=options.max_hull_vertices)

@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from pilepick.assets.catalog import CATALOG_FILE, OBJECTS_DIR, Catalog, load_catalog
-from pilepick.assets.derived import DEFAULT_MAX_TEXTURE_SIZE
+from pilepick.assets.derived import DEFAULT_MAX_TEXTURE_SIZE, DEFAULT_MAX_VISUAL_FACES, check_caps
 from pilepick.assets.external import load_external
 from pilepick.core.errors import AssetFileError, InvalidArgumentError
 
@@ -21,7 +21,8 @@ def is_generated_catalog(folder: Path) -> bool:
     return (folder / CATALOG_FILE).is_file() or (folder / OBJECTS_DIR / CATALOG_FILE).is_file()
 
 
-def load_objects(objects: ObjectsSource = None, *, max_texture_size: int | None = DEFAULT_MAX_TEXTURE_SIZE) -> Catalog:
+def load_objects(objects: ObjectsSource = None, *, max_texture_size: int | None = DEFAULT_MAX_TEXTURE_SIZE,
+                 max_visual_faces: int | None = DEFAULT_MAX_VISUAL_FACES) -> Catalog:
     """The object set ``objects`` names.
 
     Args:
@@ -32,11 +33,15 @@ def load_objects(objects: ObjectsSource = None, *, max_texture_size: int | None 
             :func:`~pilepick.assets.external.load_external` and its defaults.
         max_texture_size: for an external set, :func:`~pilepick.assets.external.load_external`'s
             cap on texture sides (pixels, or None); the generated catalogs' textures are 128 x 128.
+        max_visual_faces: for an external set, its cap on each visual mesh's triangles (or None);
+            the generated catalogs' meshes are used as they are.
 
     Raises:
         AssetFileError: a folder that does not exist, or that is neither kind of set.
-        InvalidArgumentError: ``objects`` of another type.
+        InvalidArgumentError: ``objects`` of another type; a bad ``max_texture_size`` or
+            ``max_visual_faces`` (checked for every kind of set).
     """
+    check_caps(max_texture_size, max_visual_faces)
     if objects is None:
         return load_catalog()
     if isinstance(objects, Catalog):
@@ -49,4 +54,4 @@ def load_objects(objects: ObjectsSource = None, *, max_texture_size: int | None 
                              f"object) or a generated catalog (holding {CATALOG_FILE})")
     if is_generated_catalog(folder):
         return load_catalog(folder)
-    return load_external(folder, max_texture_size=max_texture_size)
+    return load_external(folder, max_texture_size=max_texture_size, max_visual_faces=max_visual_faces)
