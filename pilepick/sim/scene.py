@@ -14,7 +14,9 @@ Geom groups (what the default ``MjvOption`` renders is groups 0-2):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import ctypes
+import functools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import mujoco
@@ -258,6 +260,12 @@ def build_spec(
     _add_camera(spec, layout.oblique_camera)
     for k, obj in enumerate(objects):
         add_object(spec, k, obj, physics)
+    if _has_external(objects):
+        # MuJoCo's compile threads each allocate from their own C heap, which keeps what they
+        # freed: with scanned meshes and textures that is ~50 MB more resident memory per process
+        # (benchmarks/objects.py), and on 2-4 cores the threads gain nothing once MuJoCo's asset
+        # cache holds the set's meshes.
+        spec.compiler.usethread = False
     if isinstance(robot, ArmConfig):
         add_arm(spec, robot)
     elif isinstance(robot, FloatingCupConfig):
@@ -311,6 +319,8 @@ def compile_scene(spec: mujoco.MjSpec, objects: Sequence[ObjectModel],
     """
     layout = layout or WorkspaceLayout()
     model = spec.compile()
+    if _has_external(objects):
+        _return_free_heap()  # the compile's buffers for scanned meshes and textures: ~50-100 MB
     data = mujoco.MjData(model)
     instances = []
     for k, obj in enumerate(objects):
@@ -333,6 +343,29 @@ def compile_scene(spec: mujoco.MjSpec, objects: Sequence[ObjectModel],
     mujoco.mj_forward(model, data)
     return Scene(model=model, data=data, layout=layout, instances=tuple(instances), workspace_geoms=workspace,
                  robot=robot)
+
+
+def _has_external(objects: Sequence[ObjectModel]) -> bool:
+    """Whether a scene holds objects of an external set (scans: large meshes and textures); the
+    catalogs' scenes are built as they always were."""
+    return any(obj.kind == "external" for obj in objects)
+
+
+@functools.cache
+def _malloc_trim() -> Callable[[int], int] | None:
+    """glibc's ``malloc_trim``, or None off glibc (macOS, Windows, musl without it)."""
+    try:
+        return ctypes.CDLL(None).malloc_trim
+    except (OSError, TypeError, AttributeError):
+        return None
+
+
+def _return_free_heap() -> None:
+    """Hand the C heap's free pages back to the system (glibc keeps them after ``free``): about
+    3 ms; a no-op off glibc."""
+    trim = _malloc_trim()
+    if trim is not None:
+        trim(0)
 
 
 def build_scene(objects: Sequence[ObjectModel], layout: WorkspaceLayout | None = None,
