@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import time
 import traceback
+import warnings
 from dataclasses import asdict, dataclass, field
 from typing import Protocol
 
+from pilepick.assets.derived import DEFAULT_MAX_TEXTURE_SIZE, DEFAULT_MAX_VISUAL_FACES
+from pilepick.assets.external import ObjectSetWarning
 from pilepick.assets.sources import load_objects
 from pilepick.bench.order_breaks import pick_judgement
 from pilepick.core.image_size import DEFAULT_SIZE
@@ -51,6 +54,9 @@ class BenchConfig:
         workers: Worker processes (local) or actors (Ray); None: all cores of the machine or cluster.
         objects: Object set folder (see :class:`~pilepick.env.pilepick_env.EnvConfig`); None: the
             committed catalog.
+        max_texture_size: For an external set: the longest texture side, pixels, or None (see
+            :func:`pilepick.assets.load_objects`).
+        max_visual_faces: For an external set: the most triangles of a visual mesh, or None.
         allow_duplicates: Whether a class may appear more than once in a pile.
         pick: The pick primitive's settings (see :class:`~pilepick.env.pilepick_env.EnvConfig`);
             None: the robot's default.
@@ -68,6 +74,8 @@ class BenchConfig:
     height: int = DEFAULT_SIZE[1]
     workers: int | None = None
     objects: str | None = None
+    max_texture_size: int | None = DEFAULT_MAX_TEXTURE_SIZE
+    max_visual_faces: int | None = DEFAULT_MAX_VISUAL_FACES
     allow_duplicates: bool = False
     pick: PickConfig | None = None
 
@@ -83,7 +91,10 @@ class BenchConfig:
                       "every episode's row is kept for results.json; run more as several runs with other seeds")
         if self.workers is not None and self.workers < 1:
             raise InvalidArgumentError(f"workers {self.workers} must be >= 1 (or None: all cores)")
-        catalog = load_objects(self.objects)  # a learned perception must know these classes
+        # A learned perception must know these classes; an external set's warnings are given
+        # here, once, and its cache entries made before any worker loads it.
+        catalog = load_objects(self.objects, max_texture_size=self.max_texture_size,
+                               max_visual_faces=self.max_visual_faces)
         check_perception(self.perception, classes=catalog.classes, source=f"the objects {str(catalog.root)!r}",
                          **self.perception_options())
         self.env_config()  # robot and difficulty names, num_objects, image size
@@ -96,6 +107,7 @@ class BenchConfig:
     def env_config(self) -> EnvConfig:
         return EnvConfig(num_objects=self.num_objects, difficulty=self.difficulty, robot=self.robot,
                          width=self.width, height=self.height, objects=self.objects,
+                         max_texture_size=self.max_texture_size, max_visual_faces=self.max_visual_faces,
                          allow_duplicates=self.allow_duplicates, pick=self.pick)
 
 
@@ -229,7 +241,11 @@ class EpisodeWorker:
         if "threads" in perception_entry(config.perception).options:
             options["threads"] = 1
         self._perception = make_perception(config.perception, **options)
-        self._env = PilePickEnv(config.env_config())
+        with warnings.catch_warnings():
+            # The config warned about the set when it was made (in the caller's process): one
+            # warning per run, not one more per worker process or actor.
+            warnings.simplefilter("ignore", ObjectSetWarning)
+            self._env = PilePickEnv(config.env_config())
         self._setting_key = self._setting(config)
 
     def run(self, task: EpisodeTask) -> EpisodeRow | EpisodeFailure:

@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from pilepick.cli.objects import add_objects_option
+from pilepick.cli.objects import add_objects_option, mesh_options
 from pilepick.core.image_size import DEFAULT_SIZE
 
 
@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
                          seed=args.seed, num_objects=args.num_objects, width=args.width, height=args.height,
                          workers=args.workers,
                          objects=None if args.objects is None else str(args.objects.resolve()),
-                         allow_duplicates=args.allow_duplicates)
+                         allow_duplicates=args.allow_duplicates, **mesh_options(args))
     t0 = time.perf_counter()
     rows = run_benchmark(config, backend=args.backend, address=args.address)
     summaries = write_report(args.out, config, rows, gifs=not args.no_gifs, order_breaks=args.order_breaks)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pilepick.cli.objects import OBJECTS_HELP, add_objects_option, load_objects_arg
+from pilepick.cli.objects import OBJECTS_HELP, add_mesh_options, add_objects_option, load_objects_arg
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -113,6 +113,7 @@ def _register_items(inner: argparse._SubParsersAction) -> None:
     source.add_argument("--from-photos", type=Path, default=None,
                         help="folder of photos on a dark background (a subfolder per object): extract masks "
                              "instead of rendering")
+    add_mesh_options(p)
     p.add_argument("--method", choices=("threshold", "cnn"), default="cnn",
                    help="mask extraction for --from-photos (default cnn)")
     _classes(p)

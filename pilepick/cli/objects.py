@@ -1,10 +1,13 @@
-"""The ``--objects DIR`` and ``--allow-duplicates`` options shared by the commands that make piles or need classes."""
+"""The ``--objects DIR`` option (with ``--max-texture-size`` and ``--max-visual-faces``) and
+``--allow-duplicates``, shared by the commands that make piles or need classes."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+from pilepick.assets.derived import DEFAULT_MAX_TEXTURE_SIZE, DEFAULT_MAX_VISUAL_FACES
 
 if TYPE_CHECKING:
     from pilepick.assets import Catalog
@@ -14,18 +17,55 @@ OBJECTS_HELP = ("object set: an external set (one subfolder per object, obj2mjcf
 
 
 def add_objects_option(p: argparse.ArgumentParser, *, duplicates: bool = True, help: str = OBJECTS_HELP) -> None:
-    """Add ``--objects DIR`` (alias ``--assets``) and, with ``duplicates``, ``--allow-duplicates``."""
+    """Add ``--objects DIR`` (alias ``--assets``), its :func:`add_mesh_options` and, with
+    ``duplicates``, ``--allow-duplicates``."""
     p.add_argument("--objects", "--assets", dest="objects", type=Path, default=None, metavar="DIR", help=help)
+    add_mesh_options(p)
     if duplicates:
         p.add_argument("--allow-duplicates", action="store_true",
                        help="let a class appear more than once in a pile (a small set can then fill one)")
 
 
+def add_mesh_options(p: argparse.ArgumentParser) -> None:
+    """Add ``--max-texture-size N|none`` and ``--max-visual-faces N|none``: how an external
+    ``--objects`` set is lightened (see :func:`pilepick.assets.load_objects`)."""
+    p.add_argument("--max-texture-size", type=_cap(1, "pixels"), default=DEFAULT_MAX_TEXTURE_SIZE, metavar="N|none",
+                   help=f"with an external --objects set: resample larger textures to at most N pixels a side, "
+                        f"once, into the cache (default {DEFAULT_MAX_TEXTURE_SIZE}; none: full size)")
+    p.add_argument("--max-visual-faces", type=_cap(4, "triangles"), default=DEFAULT_MAX_VISUAL_FACES,
+                   metavar="N|none",
+                   help=f"with an external --objects set: simplify visual meshes of more than N triangles, once, "
+                        f"into the cache; collision shapes are unchanged (default {DEFAULT_MAX_VISUAL_FACES}; "
+                        "none: full meshes)")
+
+
+def _cap(low: int, unit: str):  # -> Callable[[str], int | None]
+    """argparse type of a cap: an int >= ``low``, or ``none``."""
+    def parse(text: str) -> int | None:
+        if text.strip().lower() == "none":
+            return None
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < low:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {low} ({unit}) or 'none', got {text!r}")
+        return value
+
+    return parse
+
+
+def mesh_options(args: argparse.Namespace) -> dict[str, int | None]:
+    """``max_texture_size`` and ``max_visual_faces`` of :func:`add_mesh_options`, as keywords of
+    :func:`pilepick.assets.load_objects` (and fields of the bench and env configs)."""
+    return {"max_texture_size": args.max_texture_size, "max_visual_faces": args.max_visual_faces}
+
+
 def load_objects_arg(args: argparse.Namespace) -> Catalog:
-    """The catalog ``--objects`` names (the committed one without it)."""
+    """The catalog ``--objects`` names (the committed one without it), with the mesh options."""
     from pilepick.assets import load_objects
 
-    return load_objects(args.objects)
+    return load_objects(args.objects, **mesh_options(args))
 
 
 def check_data_classes(catalog: Catalog, classes: dict[int, str], what: str) -> None:

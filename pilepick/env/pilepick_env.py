@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from pilepick.assets import Catalog, ObjectsSource, load_objects
+from pilepick.assets.derived import DEFAULT_MAX_TEXTURE_SIZE, DEFAULT_MAX_VISUAL_FACES
 from pilepick.assets.robot import ArmConfig, FloatingCupConfig
 from pilepick.core.checks import check_bool, check_finite, check_threshold
 from pilepick.core.errors import (EpisodeEndedError, InvalidArgumentError, NotCopyableError, PileGenerationError,
@@ -62,6 +63,10 @@ class EnvConfig:
         objects: The object set: None (the committed catalog), a folder (an external set in the
             obj2mjcf layout, or a generated catalog; see :func:`pilepick.assets.load_objects`) or a
             loaded :class:`~pilepick.assets.Catalog`.
+        max_texture_size: For an external set named by its folder: the longest texture side,
+            pixels, or None (see :func:`pilepick.assets.load_objects`).
+        max_visual_faces: For an external set named by its folder: the most triangles of a
+            visual mesh, or None.
         allow_duplicates: Whether a class may appear more than once in a pile (a set with fewer
             classes than ``num_objects`` needs it). The target is always of a class the pile
             holds once (see :mod:`pilepick.env.target`).
@@ -93,6 +98,8 @@ class EnvConfig:
     pick_cost: float = 0.02
     max_pile_tries: int = 20
     objects: ObjectsSource = None
+    max_texture_size: int | None = DEFAULT_MAX_TEXTURE_SIZE
+    max_visual_faces: int | None = DEFAULT_MAX_VISUAL_FACES
     allow_duplicates: bool = False
     privileged: bool = True
     reward: str = "sparse"
@@ -263,7 +270,9 @@ class PilePickEnv(gym.Env):
         self.render_mode = render_mode
         if catalog is not None and self.config.objects is not None:
             raise InvalidArgumentError("give catalog or objects, not both (objects= takes a Catalog too)")
-        self.catalog = load_objects(catalog if catalog is not None else self.config.objects)
+        self.catalog = load_objects(catalog if catalog is not None else self.config.objects,
+                                    max_texture_size=self.config.max_texture_size,
+                                    max_visual_faces=self.config.max_visual_faces)
         # what a learned perception checks its classes against (public, not privileged)
         self._catalog_info = {"root": str(self.catalog.root), "fingerprint": self.catalog.fingerprint,
                               "classes": self.catalog.classes}
