@@ -1,8 +1,14 @@
 """Benchmark of scanned objects against the default catalog: pile build time, env reset time, memory.
 
 Usage:
-    python benchmarks/objects.py [--piles 7] [--resets 3] [--rounds 3] [--caps none,2048,1024,512]
+    python benchmarks/objects.py [--piles 7] [--resets 3] [--rounds 3] [--configs CONFIGS]
                                  [--objects 10] [--faces 16384] [--texture 4096] [--seed 0]
+
+``--configs`` lists the scanned set's loader settings, each ``TEXTURE/FACES`` (``max_texture_size``
+/ ``max_visual_faces``, ``none``: uncapped), a ``+plain`` suffix building its scenes without the
+compile's memory levers (MuJoCo's compile threads and ``malloc_trim`` after it, see
+``pilepick.sim.scene``), as before they existed; default: none/none+plain, 1024/none+plain,
+1024/none, 2048/5000, 1024/8000, 1024/5000, 1024/2500, 512/5000.
 
 There are no real scans here, so the benchmark writes a scanned-like set deterministically into a
 temporary folder, in the README's layout (one folder per object with ``<name>.obj``,
@@ -12,8 +18,8 @@ catalog shapes, each subdivided to ``--faces`` faces with 0.3 mm of scan noise, 
 noise, like a photo), without collision parts (the convex hull is used, as in most scans).
 
 Every configuration runs in a fresh process (so that memory is its own) with a fresh cache
-folder warmed by one load first (the one-time cost of capping textures and caching hulls is
-printed apart): it times ``--piles`` 8-object piles (build + settle, ``Pile.wall_time``), the
+folder warmed by one load first (the one-time cost of capping textures, simplifying meshes and
+caching hulls is printed apart): it times ``--piles`` 8-object piles (build + settle, ``Pile.wall_time``), the
 scene compile of 8 objects, and ``--resets`` resets of ``PilePick-v0`` (floating robot, 8
 objects), then reports its peak resident memory (``VmHWM`` of ``/proc/self/status``: the peak
 of this program, where ``ru_maxrss`` would keep the parent's from before the ``exec``). Rounds
@@ -32,11 +38,15 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from pilepick.assets.derived import DEFAULT_MAX_TEXTURE_SIZE, DEFAULT_MAX_VISUAL_FACES
+
 NUM_OBJECTS = 8  # per pile, the issue's measurement
+DEFAULT_CONFIGS = "none/none+plain,1024/none+plain,1024/none,2048/5000,1024/8000,1024/5000,1024/2500,512/5000"
 
 
 def write_scanned_set(folder: Path, objects: int, faces: int, texture: int, seed: int) -> Path:
@@ -91,20 +101,57 @@ def _photo_like(rng: np.random.Generator, size: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- worker (fresh process)
-def measure(source: str, cap: int | None, piles: int, resets: int, seed: int) -> dict:
+@dataclass(frozen=True)
+class Config:
+    """One row: the scanned set's loader settings (or the default catalog)."""
+
+    source: str  # "catalog" or the scanned set's folder
+    texture: int | None = None  # max_texture_size
+    faces: int | None = None  # max_visual_faces
+    plain: bool = False  # without the compile's memory levers
+
+    @property
+    def label(self) -> str:
+        if self.source == "catalog":
+            return "default catalog"
+        texture = "uncapped" if self.texture is None else f"<= {self.texture}"
+        faces = "uncapped" if self.faces is None else f"<= {self.faces}"
+        default = (self.texture, self.faces, self.plain) == (DEFAULT_MAX_TEXTURE_SIZE, DEFAULT_MAX_VISUAL_FACES, False)
+        return (f"scans, textures {texture}, faces {faces}{', no compile levers' if self.plain else ''}"
+                f"{' (default)' if default else ''}")
+
+
+def parse_configs(text: str, folder: str) -> list[Config]:
+    """The ``--configs`` rows (``TEXTURE/FACES[+plain]``, comma-separated) for the set in ``folder``."""
+    def cap(value: str) -> int | None:
+        return None if value.strip().lower() == "none" else int(value)
+
+    rows = []
+    for item in text.split(","):
+        settings, _, flag = item.strip().partition("+")
+        texture, _, faces = settings.partition("/")
+        rows.append(Config(folder, cap(texture), cap(faces or "none"), flag == "plain"))
+    return rows
+
+
+def measure(config: Config, piles: int, resets: int, seed: int) -> dict:
     """One configuration's figures, in this process (run by ``--worker``)."""
     import warnings
 
     import pilepick  # noqa: F401  (headless default)
+    import pilepick.sim.scene
     from pilepick.assets import load_catalog, load_external
     from pilepick.env import PilePickEnv
     from pilepick.sim.pile import make_pile
     from pilepick.sim.scene import build_scene
 
+    if config.plain:  # the scenes of external objects built as catalogs' are (threads, no trim)
+        pilepick.sim.scene._has_external = lambda objects: False
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # the scans have no collision parts
-        catalog = load_catalog() if source == "catalog" else load_external(source, max_texture_size=cap)
+        catalog = (load_catalog() if config.source == "catalog" else
+                   load_external(config.source, max_texture_size=config.texture, max_visual_faces=config.faces))
     load = time.perf_counter() - t0
     objects = list(catalog)[:NUM_OBJECTS]
     compiles = []
@@ -136,15 +183,27 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def _run_worker(source: str, cap: int | None, cache: Path, args: argparse.Namespace, piles: int,
-                resets: int) -> dict:
+def _run_worker(config: Config, cache: Path, args: argparse.Namespace, piles: int, resets: int) -> dict:
     env = {**os.environ, "PILEPICK_CACHE": str(cache)}
-    job = json.dumps({"source": source, "cap": cap, "piles": piles, "resets": resets, "seed": args.seed})
+    job = json.dumps({"config": asdict(config), "piles": piles, "resets": resets, "seed": args.seed})
     out = subprocess.run([sys.executable, __file__, "--worker", job], env=env, capture_output=True, text=True,
                          check=False, timeout=1800)
     if out.returncode != 0:
-        raise SystemExit(f"worker {source} (cap {cap}) failed:\n{out.stderr[-2000:]}")
+        raise SystemExit(f"worker {config.label} failed:\n{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _cpu_name() -> str:
+    """The CPU's model name (Linux), else the platform's processor string."""
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
 
 
 def _values(rows: list[dict], key: str) -> list[float]:
@@ -155,16 +214,13 @@ def _values(rows: list[dict], key: str) -> list[float]:
     return out
 
 
-def _cap_label(cap: int | None) -> str:
-    return "uncapped" if cap is None else f"capped at {cap}"
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--piles", type=int, default=7, help="piles per configuration and round (default 7)")
     parser.add_argument("--resets", type=int, default=3, help="env resets per configuration and round (default 3)")
     parser.add_argument("--rounds", type=int, default=3, help="rounds over the configurations (default 3)")
-    parser.add_argument("--caps", default="none,2048,1024,512", help="max_texture_size values (none: uncapped)")
+    parser.add_argument("--configs", default=DEFAULT_CONFIGS,
+                        help=f"the scanned set's TEXTURE/FACES[+plain] rows (default {DEFAULT_CONFIGS})")
     parser.add_argument("--objects", type=int, default=10, help="objects of the scanned set (default 10)")
     parser.add_argument("--faces", type=int, default=16384, help="faces per scanned mesh (default 16384)")
     parser.add_argument("--texture", type=int, default=4096, help="texture side, pixels (default 4096)")
@@ -173,31 +229,32 @@ def main() -> None:
     args = parser.parse_args()
     if args.worker is not None:
         job = json.loads(args.worker)
-        print(json.dumps(measure(job["source"], job["cap"], job["piles"], job["resets"], job["seed"])))
+        print(json.dumps(measure(Config(**job["config"]), job["piles"], job["resets"], job["seed"])))
         return
     if args.objects < NUM_OBJECTS:
         parser.error(f"--objects must be at least {NUM_OBJECTS} (the objects of a pile, without duplicates)")
-    caps = [None if c.strip().lower() == "none" else int(c) for c in args.caps.split(",")]
+    load_at_start = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="pilepick-scans-") as tmp:
         t0 = time.perf_counter()
         folder = write_scanned_set(Path(tmp) / "scans", args.objects, args.faces, args.texture, args.seed)
         print(f"wrote {args.objects} scanned-like objects ({args.faces} faces, {args.texture} x {args.texture} "
               f"textures) in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
-        configs = [("default catalog", "catalog", None)] + [(f"scans, {_cap_label(c)}", str(folder), c) for c in caps]
+        configs = [Config("catalog")] + parse_configs(args.configs, str(folder))
         first_load = {}
-        for label, source, cap in configs:  # a fresh cache per configuration, warmed by one load
+        for config in configs:  # a fresh cache per configuration, warmed by one load
             cache = Path(tmp) / f"cache-{len(first_load)}"
-            first_load[label] = (_run_worker(source, cap, cache, args, 1, 1)["load"], cache)
-        results: dict[str, list[dict]] = {label: [] for label, _, _ in configs}
+            first_load[config.label] = (_run_worker(config, cache, args, 1, 1)["load"], cache)
+        results: dict[str, list[dict]] = {config.label: [] for config in configs}
         for round_ in range(args.rounds):
-            for label, source, cap in configs:
-                results[label].append(_run_worker(source, cap, first_load[label][1], args, args.piles, args.resets))
+            for config in configs:
+                label = config.label
+                results[label].append(_run_worker(config, first_load[label][1], args, args.piles, args.resets))
                 print(f"round {round_ + 1}: {label}: {results[label][-1]}", file=sys.stderr)
     med = {label: {k: statistics.median(_values(rows, k)) for k in rows[0]} for label, rows in results.items()}
     base = med["default catalog"]
     print(f"{NUM_OBJECTS}-object piles: medians of {args.rounds} rounds x {args.piles} piles and {args.resets} env "
-          f"resets (floating robot), each configuration in a fresh process; {os.cpu_count()} cores, load average "
-          f"{os.getloadavg()[0]:.1f} at the end\n")
+          f"resets (floating robot), each configuration in a fresh process; {_cpu_name()}, {os.cpu_count()} cores, "
+          f"load average {load_at_start:.1f} at the start and {os.getloadavg()[0]:.1f} at the end\n")
     print("| objects | first load (cold cache) | load | scene compile | pile build | vs catalog | env reset | "
           "vs catalog | peak RSS | vs catalog |")
     print("|---|---|---|---|---|---|---|---|---|---|")

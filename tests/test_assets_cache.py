@@ -282,7 +282,8 @@ def test_texture_seams_stay_closed_when_simplified(cache: Path, tmp_path: Path) 
     assert len(light.faces) <= 1000 < len(original.faces)
     assert len(light.uvs) > len(light.positions)  # a seam is one position with a uv per chart, as in the file
     edges = np.isclose(np.abs(original.positions), [0.05, 0.03, 0.02]).sum(axis=1) >= 2  # on the box's edges
-    assert {tuple(p) for p in np.round(original.positions[edges], 6)} <= {tuple(p) for p in np.round(light.positions, 6)}
+    kept = {tuple(p) for p in np.round(light.positions, 6)}
+    assert {tuple(p) for p in np.round(original.positions[edges], 6)} <= kept  # every seam vertex stays
     welded = trimesh.Trimesh(light.positions, light.faces, process=True)
     assert welded.is_watertight  # no crack along a seam
     assert welded.volume == pytest.approx(0.1 * 0.06 * 0.04, rel=1e-6)

@@ -47,9 +47,9 @@ DEFAULT_MAX_TEXTURE_SIZE = 1024
 #: a cap that keeps the peak memory of a process piling scans within 1.5x of a catalog's (the
 #: goal set for scans) with room for meshes whose seams keep more faces. Measured with
 #: ``benchmarks/objects.py`` (the scans above at the 1024 texture cap, same machine): peak RSS
-#: 1.57x the catalog's uncapped, 1.38x at 8000, 1.32x at 5000, 1.29x at 2500; the amodal masks'
+#: 1.56x the catalog's uncapped, 1.37x at 8000, 1.31x at 5000, 1.28x at 2500; the amodal masks'
 #: IoU with the full meshes' (640 x 480, 40 random poses) at worst 0.991, 0.982, 0.965 (median
-#: 0.998, 0.997, 0.996). The demo set's meshes (512-4608 faces) stay as they are.
+#: 0.998, 0.996, 0.996). The demo set's meshes (512-4608 faces) stay as they are.
 DEFAULT_MAX_VISUAL_FACES = 5000
 #: Collision meshes with more vertices than this get a cached hull (smaller ones cost MuJoCo
 #: well under a millisecond per compile, and are used as they are).
@@ -235,11 +235,11 @@ def read_obj(path: Path) -> ObjMesh:
             if tokens[0] == "v":
                 positions.append(tokens[1:4])
             elif tokens[0] == "vt":
-                uvs.append(tokens[1:3])
+                uvs.append((tokens[1:3] + ["0"])[:2])  # "vt u" means v = 0
             elif tokens[0] == "f" and len(tokens) >= 4:
                 corners = [t.split("/") for t in tokens[1:]]
-                refs.append(([int(c[0]) for c in corners], [int(c[1]) if len(c) > 1 and c[1] else 0 for c in corners],
-                             len(positions), len(uvs)))
+                uv_refs = [int(c[1]) if len(c) > 1 and c[1] else 0 for c in corners]
+                refs.append(([int(c[0]) for c in corners], uv_refs, len(positions), len(uvs)))
         position_array = np.array(positions, dtype=np.float64)
         uv_array = np.array(uvs, dtype=np.float64)
     except ValueError as exc:
