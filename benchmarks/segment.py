@@ -30,7 +30,7 @@ from pilepick.perception.learned import LearnedPerception, predict_perceived
 from pilepick.segment.heads import returned_detections
 from pilepick.segment.model import build_model, predict_image
 from pilepick.segment.precision import default_precision
-from pilepick.segment.training import make_sgd, train_step
+from pilepick.segment.step import make_sgd, train_step
 from pilepick.sim.ground_truth import render_ground_truth
 from pilepick.sim.pile import make_pile
 from pilepick.sim.render import SceneRenderer

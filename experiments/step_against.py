@@ -105,7 +105,7 @@ def _worker(samples_file: Path, precision: str, steps: int, threads: int) -> Non
     import torch
     from pilepick.segment.config import SegmenterConfig
     from pilepick.segment.model import build_model
-    from pilepick.segment.training import make_sgd, train_step
+    from pilepick.segment.step import make_sgd, train_step
 
     torch.set_num_threads(threads)
     samples = torch.load(samples_file, weights_only=False)

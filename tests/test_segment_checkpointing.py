@@ -17,20 +17,9 @@ from segment_helpers import tiny_config, write_splits
 from pilepick.data.dataset import PileDataset
 from pilepick.core.errors import CorruptFileError, InvalidArgumentError
 from pilepick.segment.model import build_model
-from pilepick.segment.trainer import (
-    BEST_FILE,
-    CHECKPOINT_FILE,
-    CONFIG_FILE,
-    HISTORY_FILE,
-    DatasetSource,
-    TrainConfig,
-    _load_checkpoint,
-    _run_record,
-    _save_checkpoint,
-    _validate,
-    _with_config_defaults,
-)
-from pilepick.segment.training import make_sgd
+from pilepick.segment.sources import DatasetSource
+from pilepick.segment.trainer import BEST_FILE, CHECKPOINT_FILE, CONFIG_FILE, HISTORY_FILE, TrainConfig, _load_checkpoint, _run_record, _save_checkpoint, _validate, _with_config_defaults
+from pilepick.segment.step import make_sgd
 from pilepick.segment.weights import load_weights, weights_classes
 
 torch.set_num_threads(1)

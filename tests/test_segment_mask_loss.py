@@ -17,8 +17,9 @@ from pilepick.core.errors import InvalidArgumentError
 from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.heads import _mask_loss
 from pilepick.segment.model import build_model
-from pilepick.segment.trainer import DatasetSource, TrainConfig, train
-from pilepick.segment.training import SGDConfig
+from pilepick.segment.sources import DatasetSource
+from pilepick.segment.trainer import TrainConfig, train
+from pilepick.segment.step import SGDConfig
 
 torch.set_num_threads(1)
 

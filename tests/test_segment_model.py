@@ -21,7 +21,7 @@ from pilepick.segment.masks import instance_density_map, mask_targets, paste_mas
 from pilepick.core.instance import Instance
 from pilepick.segment.metrics import evaluate
 from pilepick.segment.model import OcclusionMaskRCNN, build_model, predict_image, target_from_masks
-from pilepick.segment.training import train_step
+from pilepick.segment.step import train_step
 from pilepick.segment.weights import load_weights, save_weights
 
 torch.set_num_threads(2)

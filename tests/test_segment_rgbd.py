@@ -21,8 +21,10 @@ from pilepick.segment.config import DEPTH_MEAN_M, DEPTH_STD_M, SegmenterConfig
 from pilepick.segment.evaluation import predict_dataset
 from pilepick.segment.factory import build_segmenter
 from pilepick.segment.model import ImagePrediction, build_model, predict_image
-from pilepick.segment.trainer import DatasetSource, TrainConfig, _load_init, train
-from pilepick.segment.training import SGDConfig, train_step
+from pilepick.segment.init_weights import load_init
+from pilepick.segment.sources import DatasetSource
+from pilepick.segment.trainer import TrainConfig, train
+from pilepick.segment.step import SGDConfig, train_step
 from pilepick.segment.weights import load_weights, save_weights
 
 torch.set_num_threads(1)
@@ -160,7 +162,7 @@ def test_init_from_rgb_weights_starts_with_the_rgb_models_function(tmp_path: Pat
     rgb = build_model(rgb_config, seed=0)
     path = save_weights(tmp_path / "rgb.pt", rgb)
     rgbd = build_model(rgb_config.replace(input="rgbd"), seed=7)
-    record = _load_init(rgbd, rgbd.config, path)
+    record = load_init(rgbd, rgbd.config, path)
     assert record["zero_depth_column"] == "backbone.0.weight" and record["reinitialised"] == []
     state, own = rgb.state_dict(), rgbd.state_dict()
     assert all(torch.equal(own[k], state[k]) for k in state if k != "backbone.0.weight")
@@ -179,13 +181,13 @@ def test_other_init_mismatches_keep_their_errors(tmp_path: Path) -> None:
     rgbd_path = save_weights(tmp_path / "rgbd.pt", build_model(tiny_config(input="rgbd"), seed=0))
     rgb = build_model(tiny_config(), seed=0)
     with pytest.raises(InvalidArgumentError, match=r"differ from the model to train in \['input'\]"):
-        _load_init(rgb, rgb.config, rgbd_path)  # RGB-D weights cannot start an RGB model
+        load_init(rgb, rgb.config, rgbd_path)  # RGB-D weights cannot start an RGB model
     rgb_path = save_weights(tmp_path / "rgb.pt", rgb)
     other = build_model(tiny_config(input="rgbd", rpn_hidden_channels=16), seed=0)
     with pytest.raises(InvalidArgumentError, match=r"\['input', 'rpn_hidden_channels'\]"):
-        _load_init(other, other.config, rgb_path)
+        load_init(other, other.config, rgb_path)
     wider = build_model(tiny_config(input="rgbd", base_width=16), seed=0)  # both at once: depth column, then widths
-    record = _load_init(wider, wider.config, rgb_path)
+    record = load_init(wider, wider.config, rgb_path)
     assert record["zero_depth_column"] == "backbone.0.weight" and record["widened_from"] == {"base_width": 8}
     conv1 = wider.state_dict()["backbone.0.weight"]
     assert torch.equal(conv1[0::2, :3], rgb.state_dict()["backbone.0.weight"]) and not conv1[:, 3].any()

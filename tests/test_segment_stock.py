@@ -15,7 +15,7 @@ from pilepick.perception.registry import check_perception, make_perception
 from pilepick.segment.factory import build_segmenter
 from pilepick.segment.model import OcclusionMaskRCNN
 from pilepick.segment.stock import StockMaskRCNN, stock_target
-from pilepick.segment.training import SGDConfig, make_sgd, train_step
+from pilepick.segment.step import SGDConfig, make_sgd, train_step
 from pilepick.segment.weights import load_weights, save_weights
 
 torch.set_num_threads(2)

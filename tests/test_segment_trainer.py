@@ -19,8 +19,9 @@ from pilepick.perception.learned import LearnedPerception
 from pilepick.segment.config import SAMPLING_SETTINGS, TEST_SETTINGS
 from pilepick.segment.evaluation import choose_score_threshold, evaluate_model, predict_dataset, score_predictions
 from pilepick.segment.metrics import evaluate
-from pilepick.segment.trainer import DatasetSource, TrainConfig, lr_at, train
-from pilepick.segment.training import SGDConfig
+from pilepick.segment.sources import DatasetSource
+from pilepick.segment.trainer import TrainConfig, lr_at, train
+from pilepick.segment.step import SGDConfig
 from pilepick.segment.weights import load_weights
 
 torch.set_num_threads(2)
@@ -271,7 +272,7 @@ def test_train_and_eval_commands(data: Path, tmp_path: Path, capsys: pytest.Capt
 
 
 def test_init_for_other_classes_resizes_only_the_class_specific_layers(data: Path, tmp_path: Path) -> None:
-    from pilepick.segment.trainer import load_matching_state
+    from pilepick.segment.init_weights import load_matching_state
 
     first = run(data, tmp_path / "first", quick(1, val_every=0))
     source = DatasetSource(PileDataset(data, split="train"), 0)

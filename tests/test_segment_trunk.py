@@ -13,8 +13,9 @@ from pilepick.cli import main
 from pilepick.core.errors import InvalidArgumentError
 from pilepick.data.dataset import PileDataset
 from pilepick.segment.factory import build_segmenter
-from pilepick.segment.trainer import DatasetSource, TrainConfig, train
-from pilepick.segment.training import SGDConfig
+from pilepick.segment.sources import DatasetSource
+from pilepick.segment.trainer import TrainConfig, train
+from pilepick.segment.step import SGDConfig
 from pilepick.segment.trunk import load_trunk, trunk_state
 from pilepick.segment.weights import save_weights
 

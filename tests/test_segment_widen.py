@@ -133,10 +133,10 @@ def test_train_init_from_narrower_weights_trains_the_wider_model_and_records_it(
 
 
 def test_widening_and_new_classes_at_once_are_refused(tmp_path: Path) -> None:
-    from pilepick.segment.trainer import _load_init
+    from pilepick.segment.init_weights import load_init
     from pilepick.segment.weights import save_weights
 
     path = save_weights(tmp_path / "narrow.pt", OcclusionMaskRCNN(tiny_config()))  # 3 classes
     wider = OcclusionMaskRCNN(SegmenterConfig.from_dict({**tiny_config(res5_channels=128).to_dict(), "num_classes": 7}))
     with pytest.raises(InvalidArgumentError, match=r"other classes \(3, the model 7\).*res5_channels"):
-        _load_init(wider, wider.config, path)
+        load_init(wider, wider.config, path)

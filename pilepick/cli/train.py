@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     from pilepick.core.limits import available_cores
     from pilepick.segment.config import SegmenterConfig
     from pilepick.segment.trainer import TrainConfig, train
-    from pilepick.segment.training import SGDConfig
+    from pilepick.segment.step import SGDConfig
 
     if args.items is not None and not args.synthetic:
         raise InvalidArgumentError("--items is only used with --synthetic")
@@ -167,7 +167,7 @@ def _num_classes(catalog, source) -> int:  # (Catalog, TrainSource) -> int
 
 def _sources(args: argparse.Namespace, catalog=None):  # -> (TrainSource, PileDataset | None)
     from pilepick.data.dataset import PileDataset, split_if_any
-    from pilepick.segment.trainer import DatasetSource
+    from pilepick.segment.sources import DatasetSource
 
     depth = args.input == "rgbd"
     val = None if args.val is None else PileDataset(args.val, split=split_if_any(args.val, "val"), with_depth=depth)

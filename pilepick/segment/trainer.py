@@ -1,5 +1,9 @@
 """The training loop: seeded, resumable, with periodic validation mPQ and a best checkpoint.
 
+Its parts live beside it: the samples (:mod:`pilepick.segment.sources`), one optimisation step
+and the SGD (:mod:`pilepick.segment.step`), the starting weights (:mod:`pilepick.segment.init_weights`,
+:mod:`pilepick.segment.trunk`). This module holds the loop, its run record and its checkpoints.
+
 Everything a run writes goes to one output folder (each file atomically)::
 
     OUT/train.json       the run's TrainConfig, model config and data description
@@ -21,96 +25,40 @@ Schedule (authors' code): linear warm-up, then lr x0.1 at 2/3 and 8/9 of the ite
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import time
 import warnings
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Protocol, Sequence
+from typing import Any
 
 import numpy as np
 
 import torch
 from torch import Tensor
-from torch.utils.data import ConcatDataset
 from tqdm import tqdm
 
 from pilepick.core.io import atomic_write_bytes
-from pilepick.data.records import Category
 from pilepick.data.dataset import PileDataset, Target, hflip, jitter_color, keep_seen
 from pilepick.core.errors import CorruptFileError, InvalidArgumentError
 from pilepick.core.checks import check_positive_int, check_threshold
-from pilepick.segment.config import (LOSS_SETTINGS, SAMPLING_SETTINGS, SCALE_SETTINGS, TEST_SETTINGS, WIDTH_SETTINGS,
-                                     SegmenterConfig)
+from pilepick.segment.config import SegmenterConfig
 from pilepick.segment.evaluation import THRESHOLD_GRID, choose_score_threshold, predict_dataset, score_predictions
 from pilepick.segment.factory import build_segmenter
 from pilepick.segment.model import OcclusionMaskRCNN
 from pilepick.segment.precision import check_precision, default_precision
-from pilepick.segment.training import SGDConfig, make_sgd, train_step, warmup_factor
+from pilepick.segment.init_weights import load_init
+from pilepick.segment.sources import TrainSource
+from pilepick.segment.step import SGDConfig, make_sgd, train_step, warmup_factor
 from pilepick.segment.trunk import load_trunk
-from pilepick.segment.weights import describe_load_error, load_weights, save_weights
-from pilepick.segment.widen import widen_state
+from pilepick.segment.weights import describe_load_error, save_weights
 
-__all__ = ["DatasetSource", "TrainConfig", "TrainResult", "TrainSource", "add_zero_depth_column", "lr_at", "train"]
+__all__ = ["TrainConfig", "TrainResult", "lr_at", "record_classes", "train"]
 
 CHECKPOINT_FORMAT = "pilepick-train-checkpoint"
 CHECKPOINT_FILE, BEST_FILE, LAST_FILE = "checkpoint.pt", "best.pt", "last.pt"
 CONFIG_FILE, HISTORY_FILE = "train.json", "history.json"
-
-
-class TrainSource(Protocol):
-    """Training samples addressed by a global index (0, 1, 2, ...), deterministic per index."""
-
-    categories: list[Category]
-
-    def sample(self, index: int) -> tuple[Tensor, Target]: ...
-
-    def describe(self) -> dict[str, Any]: ...
-
-
-class DatasetSource:
-    """One or more datasets on disk, read as one list of images (in the order given), visited in a
-    new seeded permutation every epoch. Several datasets must name their classes alike."""
-
-    def __init__(self, dataset: PileDataset | Sequence[PileDataset], seed: int) -> None:
-        datasets = [dataset] if isinstance(dataset, PileDataset) else list(dataset)
-        if not datasets:
-            raise InvalidArgumentError("DatasetSource needs at least one dataset, got none")
-        first = datasets[0].class_names
-        for part in datasets:
-            if len(part) == 0:
-                raise InvalidArgumentError(f"training dataset {str(part.path)!r} has no images")
-            names = part.class_names
-            if names != first:
-                differ = {c: (first.get(c), names.get(c)) for c in sorted(first.keys() | names.keys())
-                          if first.get(c) != names.get(c)}
-                raise InvalidArgumentError(
-                    f"training datasets {str(datasets[0].path)!r} and {str(part.path)!r} name their classes "
-                    f"differently (class id: (first name, second name) {differ}); expected the same catalog")
-        self.datasets, self.seed = datasets, seed
-        self.categories = datasets[0].categories
-        self._images = ConcatDataset(datasets)  # one index over the datasets, in the order given
-        self._epoch, self._order = -1, np.arange(0)
-
-    def __len__(self) -> int:
-        return len(self._images)
-
-    def sample(self, index: int) -> tuple[Tensor, Target]:
-        epoch, pos = divmod(index, len(self))
-        if epoch != self._epoch:
-            rng = np.random.default_rng([self.seed, epoch])
-            self._epoch, self._order = epoch, rng.permutation(len(self))
-        return self._images[int(self._order[pos])]
-
-    def describe(self) -> dict[str, Any]:
-        """The datasets' annotation files, image count and, when every image has one size, that
-        ``image_size`` ([width, height], pixels: a learned perception warns on other sizes)."""
-        paths = [str(part.path) for part in self.datasets]
-        sizes = {(im.width, im.height) for part in self.datasets for im in part.annotations.images}
-        described = {"kind": "dataset", "annotations": paths[0] if len(paths) == 1 else paths, "images": len(self)}
-        return {**described, "image_size": list(sizes.pop())} if len(sizes) == 1 else described
 
 
 @dataclass(frozen=True)
@@ -254,88 +202,6 @@ def record_classes(record: dict[str, Any]) -> dict[int, str]:
     return {int(k): v for k, v in record["classes"].items()}
 
 
-def _load_init(model: OcclusionMaskRCNN, model_config: SegmenterConfig, path: Path, seed: int = 0
-               ) -> dict[str, Any]:
-    """Copy the weights in ``path`` into ``model``; their description for the run record: path,
-    sha256, the run they came from and the class-specific tensors left at the seeded initialisation.
-
-    The config must be the same except ``num_classes``, the loss settings (:data:`LOSS_SETTINGS`),
-    the training's sampling (:data:`SAMPLING_SETTINGS`), the test-time settings (:data:`TEST_SETTINGS`)
-    and the input scale (:data:`SCALE_SETTINGS`, with as many anchor sizes): fine-tuning to another
-    object set resizes the class-specific layers (see :func:`load_matching_state`). RGB weights also
-    start an RGB-D model (``input`` ``"rgb"`` -> ``"rgbd"``): conv1 gets a zero depth column
-    (:func:`add_zero_depth_column`), so the initial model computes the RGB model's function. Weights
-    an integer factor narrower (:data:`WIDTH_SETTINGS`) start the wider model the same way
-    (:func:`~pilepick.segment.widen.widen_state`, its noise seeded by ``seed``)."""
-    initial, config, metadata = load_weights(path)
-    changed = sorted(k for k, v in model_config.to_dict().items() if config.to_dict().get(k) != v)
-    allowed = {"num_classes", *LOSS_SETTINGS, *SAMPLING_SETTINGS, *TEST_SETTINGS} | (
-        {"input"} if (config.input, model_config.input) == ("rgb", "rgbd") else set()) | (
-        set(SCALE_SETTINGS) if len(config.anchor_sizes) == len(model_config.anchor_sizes) else set()) | set(
-        WIDTH_SETTINGS)
-    if set(changed) - allowed:
-        raise InvalidArgumentError(
-            f"initial weights {str(path)!r} differ from the model to train in {changed}; "
-            "train with the same --model, --preset and overrides as they were (only the classes, the loss "
-            f"settings {list(LOSS_SETTINGS)}, the sampling {list(SAMPLING_SETTINGS)}, the test-time settings "
-            f"{list(TEST_SETTINGS)} and the scale {list(SCALE_SETTINGS)} with "
-            f"{len(config.anchor_sizes)} anchor sizes may differ, the widths {list(WIDTH_SETTINGS)} may grow by "
-            "integer factors, and RGB weights may start an --input rgbd model)")
-    state = initial.state_dict()
-    widened = add_zero_depth_column(model, state) if "input" in changed else None
-    wider = set(changed) & set(WIDTH_SETTINGS)
-    if wider and "num_classes" in changed:  # the class-specific rows would be widened, not reinitialised
-        raise InvalidArgumentError(
-            f"initial weights {str(path)!r} have other classes ({config.num_classes}, the model "
-            f"{model_config.num_classes}) and other widths {sorted(wider)}: widen in one run (same classes), "
-            "fine-tune to the new classes in another")
-    if wider:
-        widen_state(model, state, torch.Generator().manual_seed(seed))
-    reinitialised = load_matching_state(model, state)
-    described = {"weights": str(path), "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
-                 "iteration": metadata.get("iteration"), "data": metadata.get("data"),
-                 "train_config": metadata.get("train_config"), "num_classes": config.num_classes,
-                 "reinitialised": reinitialised}
-    if wider:
-        described["widened_from"] = {name: config.to_dict()[name] for name in sorted(wider)}
-    return described if widened is None else {**described, "zero_depth_column": widened}
-
-
-def add_zero_depth_column(model: torch.nn.Module, state: dict[str, Tensor]) -> str:
-    """Widen RGB weights' conv1 in ``state`` (in place) to ``model``'s RGB-D conv1: its weight
-    ``(C, 3, k, k)`` gets a fourth, all-zero input channel, so the depth adds nothing until trained.
-    Returns the tensor's name. ``model``'s conv1 is its only convolution with 4 input channels."""
-    names = [name for name, m in model.named_modules() if isinstance(m, torch.nn.Conv2d) and m.in_channels == 4]
-    if len(names) != 1:
-        raise InvalidArgumentError(f"expected one RGB-D input convolution in the model, found {names}")
-    key = f"{names[0]}.weight"
-    weight = state.get(key)
-    if weight is None or weight.ndim != 4 or weight.shape[1] != 3:
-        raise InvalidArgumentError(f"initial weights have no RGB conv1 {key!r} of (C, 3, k, k) to widen, got "
-                                   f"{None if weight is None else tuple(weight.shape)}")
-    state[key] = torch.cat([weight, torch.zeros_like(weight[:, :1])], dim=1)
-    return key
-
-
-def load_matching_state(model: torch.nn.Module, state: dict[str, Tensor]) -> list[str]:
-    """Copy the tensors of ``state`` whose name and shape match ``model``'s; return the names of
-    the others, which keep ``model``'s (seeded) initialisation.
-
-    With a config that differs only in ``num_classes`` those are the class-specific layers (box
-    classifier and regressor, class-specific mask logits), resized to the new classes.
-
-    Raises InvalidArgumentError when ``state`` lacks a tensor of ``model`` or has one it does not.
-    """
-    own = model.state_dict()
-    missing, unexpected = sorted(set(own) - set(state)), sorted(set(state) - set(own))
-    if missing or unexpected:
-        raise InvalidArgumentError(f"initial weights do not fit the model: missing {missing[:5]}, "
-                                   f"unexpected {unexpected[:5]}")
-    resized = sorted(k for k, v in state.items() if v.shape != own[k].shape)
-    model.load_state_dict({k: (own[k] if k in resized else v) for k, v in state.items()})
-    return resized
-
-
 def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, source: TrainSource,
           val: PileDataset | None = None, *, init: Path | str | None = None,
           init_trunk: Path | str | None = None, resume: bool = False, overwrite: bool = False,
@@ -393,7 +259,7 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
     _check_input(source, model_config)
     if init is not None and init_trunk is not None:
         raise InvalidArgumentError("give initial weights (--init) or a trunk (--init-trunk), not both")
-    init_record = None if init is None else _load_init(model, model_config, Path(init), config.seed)
+    init_record = None if init is None else load_init(model, model_config, Path(init), config.seed)
     if init_trunk is not None:
         init_record = {"trunk": load_trunk(model, model_config, init_trunk)}
     record = _run_record(config, model_config, source, val, init_record)
