@@ -14,11 +14,15 @@ Entry points are read only when a name is not built in, and loaded only when ask
 from __future__ import annotations
 
 import importlib
+from collections.abc import Mapping
 from importlib.metadata import EntryPoint, entry_points
+from typing import TypeVar
 
 from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 
-__all__ = ["entry_point_class", "entry_point_names", "load_class"]
+T = TypeVar("T")
+
+__all__ = ["entry_point_class", "entry_point_names", "load_class", "resolve_head"]
 
 
 def load_class(path: str, base: type, kind: str) -> type:
@@ -74,3 +78,20 @@ def _checked(value: object, base: type, kind: str, where: str) -> type:
         raise InvalidArgumentError(f"{kind} {where!r} is {value!r}, not a subclass of "
                                    f"{base.__module__}.{base.__qualname__}")
     return value
+
+
+def resolve_head(head: str, is_class_path: bool, builtins: Mapping[str, T], group: str, base: type,
+                 kind: str) -> T | type:
+    """What a spec's head names: a user's class for a ``module:Class`` path, else the built-in of
+    that name, else the class an installed distribution gives the name in the entry-point
+    ``group``. UnknownNameError lists all three kinds when none has it."""
+    if is_class_path:
+        return load_class(head, base, kind)
+    if head in builtins:
+        return builtins[head]
+    found = entry_point_class(group, head, base, kind)
+    if found is None:
+        installed = entry_point_names(group)
+        raise UnknownNameError(f"unknown {kind} {head!r}; expected one of {sorted(builtins)}, an installed one "
+                               f"(entry points {group!r}: {installed or 'none'}) or module.path:ClassName")
+    return found

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 from pilepick.core.checks import check_bool, check_finite, check_positive_int, check_threshold
 from pilepick.core.errors import InvalidArgumentError, UnknownNameError
-from pilepick.core.plugins import entry_point_class, entry_point_names, load_class
+from pilepick.core.plugins import entry_point_names, resolve_head
 from pilepick.core.spec import OptionParser, Spec, parse_bool, parse_literal, parse_optional_float, parse_options, \
     parse_spec
 from pilepick.perception.base import Perception
@@ -167,17 +167,8 @@ def _is_name(head: str) -> bool:
 
 
 def _resolve(parsed: Spec) -> PerceptionEntry:
-    if parsed.is_class_path:
-        return _class_entry(load_class(parsed.head, Perception, "perception"))
-    if parsed.head in PERCEPTIONS:
-        return PERCEPTIONS[parsed.head]
-    found = entry_point_class(ENTRY_POINT_GROUP, parsed.head, Perception, "perception")
-    if found is None:
-        installed = entry_point_names(ENTRY_POINT_GROUP)
-        raise UnknownNameError(f"unknown perception {parsed.head!r}; expected one of {sorted(PERCEPTIONS)}, an "
-                               f"installed one (entry points {ENTRY_POINT_GROUP!r}: {installed or 'none'}) or "
-                               "module.path:ClassName")
-    return _class_entry(found)
+    found = resolve_head(parsed.head, parsed.is_class_path, PERCEPTIONS, ENTRY_POINT_GROUP, Perception, "perception")
+    return found if isinstance(found, PerceptionEntry) else _class_entry(found)
 
 
 def _class_entry(cls: type[Perception]) -> PerceptionEntry:

@@ -24,7 +24,7 @@ import re
 from collections.abc import Callable
 
 from pilepick.core.errors import InvalidArgumentError, UnknownNameError
-from pilepick.core.plugins import entry_point_class, entry_point_names, load_class
+from pilepick.core.plugins import entry_point_names, resolve_head
 from pilepick.core.spec import Spec, parse_bool, parse_literal, parse_optional_float, parse_options, parse_spec
 from pilepick.policies.base import Policy
 from pilepick.policies.baselines import GreedyPolicy, HeightPolicy, RandomPolicy
@@ -100,17 +100,7 @@ def _is_name(head: str) -> bool:
 
 
 def _factory(parsed: Spec) -> PolicyFactory:
-    if parsed.is_class_path:
-        return load_class(parsed.head, Policy, "policy")
-    if parsed.head in POLICIES:
-        return POLICIES[parsed.head]
-    found = entry_point_class(ENTRY_POINT_GROUP, parsed.head, Policy, "policy")
-    if found is None:
-        installed = entry_point_names(ENTRY_POINT_GROUP)
-        raise UnknownNameError(f"unknown policy {parsed.head!r}; expected one of {sorted(POLICIES)}, an installed "
-                               f"one (entry points {ENTRY_POINT_GROUP!r}: {installed or 'none'}) or "
-                               "module.path:ClassName")
-    return found
+    return resolve_head(parsed.head, parsed.is_class_path, POLICIES, ENTRY_POINT_GROUP, Policy, "policy")
 
 
 def _options(parsed: Spec, factory: PolicyFactory) -> dict[str, object]:
