@@ -20,7 +20,7 @@ from pilepick.assets.sources import load_objects
 from pilepick.bench.order_breaks import pick_judgement
 from pilepick.core.image_size import DEFAULT_SIZE
 from pilepick.core.limits import MAX_EPISODES, check_at_most
-from pilepick.env.pilepick_env import EnvConfig, PilePickEnv
+from pilepick.env.pilepick_env import EnvConfig, PilePickEnv, pile_catalog
 from pilepick.core.errors import InvalidArgumentError, UnknownNameError
 from pilepick.perception.base import Perception
 from pilepick.perception.registry import check_perception, make_perception, perception_entry
@@ -57,6 +57,8 @@ class BenchConfig:
         max_texture_size: For an external set: the longest texture side, pixels, or None (see
             :func:`pilepick.assets.load_objects`).
         max_visual_faces: For an external set: the most triangles of a visual mesh, or None.
+        subset: Names of the set's classes piles are drawn from (their ids kept), or None: all
+            (see :class:`~pilepick.env.pilepick_env.EnvConfig`).
         allow_duplicates: Whether a class may appear more than once in a pile.
         pick: The pick primitive's settings (see :class:`~pilepick.env.pilepick_env.EnvConfig`);
             None: the robot's default.
@@ -76,6 +78,7 @@ class BenchConfig:
     objects: str | None = None
     max_texture_size: int | None = DEFAULT_MAX_TEXTURE_SIZE
     max_visual_faces: int | None = DEFAULT_MAX_VISUAL_FACES
+    subset: tuple[str, ...] | None = None
     allow_duplicates: bool = False
     pick: PickConfig | None = None
 
@@ -93,11 +96,12 @@ class BenchConfig:
             raise InvalidArgumentError(f"workers {self.workers} must be >= 1 (or None: all cores)")
         # A learned perception must know these classes; an external set's warnings are given
         # here, once, and its cache entries made before any worker loads it.
-        catalog = load_objects(self.objects, max_texture_size=self.max_texture_size,
-                               max_visual_faces=self.max_visual_faces)
+        env_config = self.env_config()  # robot and difficulty names, num_objects, image size, subset
+        object.__setattr__(self, "subset", env_config.subset)  # a list -> tuple
+        catalog = pile_catalog(load_objects(self.objects, max_texture_size=self.max_texture_size,
+                                            max_visual_faces=self.max_visual_faces), env_config)
         check_perception(self.perception, classes=catalog.classes, source=f"the objects {str(catalog.root)!r}",
                          **self.perception_options())
-        self.env_config()  # robot and difficulty names, num_objects, image size
 
     def perception_options(self) -> dict:
         """Keyword options of :func:`~pilepick.perception.registry.make_perception` beside the spec's
@@ -108,7 +112,7 @@ class BenchConfig:
         return EnvConfig(num_objects=self.num_objects, difficulty=self.difficulty, robot=self.robot,
                          width=self.width, height=self.height, objects=self.objects,
                          max_texture_size=self.max_texture_size, max_visual_faces=self.max_visual_faces,
-                         allow_duplicates=self.allow_duplicates, pick=self.pick)
+                         subset=self.subset, allow_duplicates=self.allow_duplicates, pick=self.pick)
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"camera image height, pixels (default {DEFAULT_SIZE[1]})")
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0 (default 0)")
     add_objects_option(p)
+    p.add_argument("--classes", type=str, default=None,
+                   help="comma-separated object names: draw piles from only these classes of the set (default: "
+                        "all), e.g. those a model was trained on with pilepick dataset sim --classes")
     add_backend_options(p)
     p.add_argument("--no-gifs", action="store_true", help="skip the per-policy GIFs")
     p.add_argument("--order-breaks", action="store_true",
@@ -80,6 +83,18 @@ def bench_policies(text: str, episodes: int) -> tuple[str, ...]:
     return policies
 
 
+def class_names(text: str | None) -> tuple[str, ...] | None:
+    """The names of ``--classes`` (comma-separated), or None without it."""
+    if text is None:
+        return None
+    from pilepick.core.errors import InvalidArgumentError
+
+    names = tuple(name.strip() for name in text.split(",") if name.strip())
+    if not names:
+        raise InvalidArgumentError(f"--classes {text!r} names no class; give comma-separated object names")
+    return names
+
+
 def run(args: argparse.Namespace) -> int:
     from pilepick.bench.report import markdown_table, write_report
     from pilepick.bench.benchmark import run_benchmark
@@ -91,7 +106,8 @@ def run(args: argparse.Namespace) -> int:
                          seed=args.seed, num_objects=args.num_objects, width=args.width, height=args.height,
                          workers=args.workers,
                          objects=None if args.objects is None else str(args.objects.resolve()),
-                         allow_duplicates=args.allow_duplicates, **mesh_options(args))
+                         subset=class_names(args.classes), allow_duplicates=args.allow_duplicates,
+                         **mesh_options(args))
     t0 = time.perf_counter()
     rows = run_benchmark(config, backend=args.backend, address=args.address)
     summaries = write_report(args.out, config, rows, gifs=not args.no_gifs, order_breaks=args.order_breaks)

@@ -67,6 +67,9 @@ class EnvConfig:
             pixels, or None (see :func:`pilepick.assets.load_objects`).
         max_visual_faces: For an external set named by its folder: the most triangles of a
             visual mesh, or None.
+        subset: Names of the object set's classes that piles are drawn from (a tuple of names;
+            their class ids are kept), or None: every class of the set. Like ``pilepick dataset
+            sim --classes``: a model trained on a few classes is benchmarked on piles of those.
         allow_duplicates: Whether a class may appear more than once in a pile (a set with fewer
             classes than ``num_objects`` needs it). The target is always of a class the pile
             holds once (see :mod:`pilepick.env.target`).
@@ -100,6 +103,7 @@ class EnvConfig:
     objects: ObjectsSource = None
     max_texture_size: int | None = DEFAULT_MAX_TEXTURE_SIZE
     max_visual_faces: int | None = DEFAULT_MAX_VISUAL_FACES
+    subset: tuple[str, ...] | list[str] | None = None  # a tuple after __post_init__
     allow_duplicates: bool = False
     privileged: bool = True
     reward: str = "sparse"
@@ -134,6 +138,38 @@ class EnvConfig:
             raise InvalidArgumentError(f"pick must be a PickConfig or None, got {type(self.pick).__name__}")
         if self.pick_budget is not None and (not _is_int(self.pick_budget) or self.pick_budget < 1):
             raise InvalidArgumentError(f"pick_budget {self.pick_budget!r} must be None or an integer >= 1")
+        object.__setattr__(self, "subset", subset_names(self.subset))  # a list (gym.make kwargs) -> tuple
+
+
+def subset_names(subset: object) -> tuple[str, ...] | None:
+    """``subset`` (None, or a list or tuple of distinct class names) as a tuple; InvalidArgumentError
+    otherwise. Whether the set has these names is checked when the env loads it."""
+    if subset is None:
+        return None
+    if (not isinstance(subset, (tuple, list)) or not subset
+            or not all(isinstance(n, str) and n and n.strip() == n for n in subset)):
+        raise InvalidArgumentError(f"subset {subset!r:.200} must be None or a non-empty tuple of class names")
+    if len(set(subset)) != len(subset):
+        raise InvalidArgumentError(f"subset {subset!r:.200} names a class twice")
+    return tuple(subset)
+
+
+def pile_catalog(catalog: Catalog, config: EnvConfig) -> Catalog:
+    """The classes piles are drawn from: ``config.subset`` of ``catalog`` (all of it without one).
+
+    Raises:
+        UnknownNameError: a subset name the set lacks.
+        InvalidArgumentError: the subset holds fewer classes than ``num_objects`` and duplicates
+            are not allowed.
+    """
+    if config.subset is None:
+        return catalog
+    chosen = catalog.subset(config.subset)
+    if config.num_objects > len(chosen) and not config.allow_duplicates:
+        raise InvalidArgumentError(
+            f"num_objects {config.num_objects} exceeds the {len(chosen)} classes of subset {config.subset!r:.200}: "
+            "give fewer objects, more classes or allow_duplicates=True")
+    return chosen
 
 
 @dataclass(frozen=True, eq=False)
@@ -273,6 +309,7 @@ class PilePickEnv(gym.Env):
         self.catalog = load_objects(catalog if catalog is not None else self.config.objects,
                                     max_texture_size=self.config.max_texture_size,
                                     max_visual_faces=self.config.max_visual_faces)
+        self.catalog = pile_catalog(self.catalog, self.config)
         # what a learned perception checks its classes against (public, not privileged)
         self._catalog_info = {"root": str(self.catalog.root), "fingerprint": self.catalog.fingerprint,
                               "classes": self.catalog.classes}
