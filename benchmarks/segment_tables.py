@@ -155,7 +155,8 @@ def run_one(run: Run, args: argparse.Namespace, sim: Path, items: Path) -> dict:
     record = json.loads((run_dir / "train.json").read_text())
     result = {"run": run.name, "variant": run.variant, "data": run.data, "seed": run.seed, "iters": iters,
               "train_minutes": round(minutes, 2), "threads": args.threads, "device": args.device,
-              "trunk": record["init"]["trunk"]["sha256"], "dataset": {"scenes": args.scenes, "classes": args.classes},
+              "trunk": record["init"]["trunk"]["sha256"], "weights_sha256": file_sha256(run_dir / "best.pt"),
+              "dataset": {"scenes": args.scenes, "classes": args.classes},
               **score_run(run_dir, sim, args.threads), "provenance": provenance()}
     atomic_write_bytes(path, (json.dumps(result, indent=1) + "\n").encode())
     paper = result["paper"]
@@ -191,6 +192,13 @@ def peer_iters(args: argparse.Namespace, sim: Path, items: Path) -> int:
 
 
 PROBE = 30
+
+
+def file_sha256(path: Path) -> str:
+    """sha256 of a file's bytes (what benchmarks/picking_table.py checks a run's weights against)."""
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def commit(path: Path, message: str) -> None:

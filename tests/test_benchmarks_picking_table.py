@@ -1,0 +1,93 @@
+"""``benchmarks/picking_table.py``: the median seeds it ships and the table it rebuilds from results files."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "benchmarks" / "picking_table.py"
+SETTING = {"episodes": 10, "seed": 7000, "num_objects": 8, "classes": 10, "difficulty": "occluded", "robot": "arm"}
+
+
+def _module():
+    spec = importlib.util.spec_from_file_location("picking_table", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["picking_table"] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)  # type: ignore[union-attr]
+    return module
+
+
+def _table_run(tmp: Path, variant: str, seed: int, mpq: float) -> None:
+    data = {"run": f"{variant}-annotated-s{seed}", "variant": variant, "data": "annotated", "seed": seed,
+            "paper": {"mpq": mpq}}
+    (tmp / f"{data['run']}.json").write_text(json.dumps(data))
+
+
+def test_median_runs_take_the_median_of_the_paired_seeds(tmp_path: Path) -> None:
+    for seed, mpq in enumerate((0.30, 0.25, 0.28)):
+        for i, variant in enumerate(("softmax", "softmax_x2", "relook")):
+            _table_run(tmp_path, variant, seed, mpq + i / 100)
+    _table_run(tmp_path, "relook", 3, 0.99)  # an unpaired seed: not a candidate
+    _table_run(tmp_path, "relook", 4, 0.98)
+    chosen = _module().median_runs(tmp_path)
+    assert {m: r["run"] for m, r in chosen.items()} == {
+        "softmax": "softmax-annotated-s2", "softmax_x2": "softmax_x2-annotated-s2", "relook": "relook-annotated-s2"}
+
+
+def test_fewer_than_three_paired_seeds_are_refused(tmp_path: Path) -> None:
+    for seed in (0, 1):
+        for variant in ("softmax", "softmax_x2", "relook"):
+            _table_run(tmp_path, variant, seed, 0.3)
+    with pytest.raises(SystemExit, match=r"Table 1 has 2 paired seeds .*\[0, 1\]"):
+        _module().median_runs(tmp_path)
+
+
+def _unit(tmp: Path, perception: str, policy: str, order: list[bool]) -> None:
+    episodes = [{"policy": policy, "seed": 7000 + i, "target": "crayons", "initial_occlusion": 0.5,
+                 "scores": {"success": True, "order_correct": ok, "num_picks": 3, "unnecessary_picks": 0,
+                            "premature_target_picks": 0, "failed_picks": 0}} for i, ok in enumerate(order)]
+    model = None if perception == "oracle" else {"run": f"{perception}-annotated-s1", "test_mpq": 0.3,
+                                                 "weights": "w.pt", "sha256": "00"}
+    data = {"perception": perception, "policy": policy, "setting": SETTING, "model": model, "minutes": 6.0,
+            "workers": 1, "episodes": episodes, "provenance": {"cpu": "Test CPU", "cpu_flags": ["avx2"]}}
+    (tmp / f"{perception}-{policy}.json").write_text(json.dumps(data))
+
+
+def _report(results: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(SCRIPT), "--report", "--results", str(results)], capture_output=True,
+                          text=True, timeout=120, cwd=ROOT)
+
+
+def test_the_report_pairs_episodes_and_gives_the_sign_test(tmp_path: Path) -> None:
+    assert _report(tmp_path).stdout == "no finished unit yet\n"
+    _unit(tmp_path, "softmax", "occlusion", [True] * 2 + [False] * 8)
+    _unit(tmp_path, "relook", "occlusion", [True] * 10)  # 8 episodes only relook kept the order in
+    _unit(tmp_path, "oracle", "occlusion", [True] * 9 + [False])
+    done = _report(tmp_path)
+    assert done.returncode == 0, done.stderr
+    text = done.stdout
+    assert "3 units, 0.3 h of benching in all; machines: Test CPU (avx2): 3 units" in text
+    assert "seeds 7000-7009 (never tuned on)" in text
+    assert "| relook | relook-annotated-s1 (30.0) | occlusion | 100% [72%, 100%] | 100% [72%, 100%] | 3.00 | 10 |" in text
+    assert "| softmax | softmax-annotated-s1 (30.0) | occlusion | 100% [72%, 100%] | 20% [6%, 51%] |" in text
+    # sign test: 8 of 8 differing episodes favour relook, p = 2 / 2**8
+    assert "| occlusion | relook - softmax: +80.0 points | 20% | 100% | 0 | 8 | 7.8e-03 | 10 |" in text
+    assert "| occlusion | oracle - relook: -10.0 points | 100% | 90% | 1 | 0 | 1.00 | 10 |" in text
+    assert "| greedy | relook - softmax: (not run yet) |" in text
+    assert "| softmax_x2 | | occlusion | (not run yet) |" in text
+
+
+def test_units_of_different_settings_are_refused(tmp_path: Path) -> None:
+    _unit(tmp_path, "relook", "occlusion", [True])
+    _unit(tmp_path, "softmax", "occlusion", [True])
+    data = json.loads((tmp_path / "softmax-occlusion.json").read_text())
+    data["setting"] = {**SETTING, "seed": 0}
+    (tmp_path / "softmax-occlusion.json").write_text(json.dumps(data))
+    done = _report(tmp_path)
+    assert done.returncode == 1 and "different settings" in done.stderr and "Traceback" not in done.stderr
