@@ -149,9 +149,8 @@ def run_one(run: Run, args: argparse.Namespace, sim: Path, items: Path) -> dict:
     if path.is_file():
         return json.loads(path.read_text())
     iters = peer_iters(args, sim, items) if run.variant == "maskrcnn" else args.iters
-    t0 = time.perf_counter()
     run_dir = train_run(run, args, sim, items, iters)
-    minutes = (time.perf_counter() - t0) / 60
+    minutes = train_minutes(run_dir)
     record = json.loads((run_dir / "train.json").read_text())
     result = {"run": run.name, "variant": run.variant, "data": run.data, "seed": run.seed, "iters": iters,
               "train_minutes": round(minutes, 2), "threads": args.threads, "device": args.device,
@@ -165,6 +164,14 @@ def run_one(run: Run, args: argparse.Namespace, sim: Path, items: Path) -> dict:
     if args.commit:
         commit(path, f"segment_tables: {run.name} (mPQ {100 * paper['mpq']:.1f})")
     return result
+
+
+def train_minutes(run_dir: Path) -> float:
+    """The run's training time over all the sessions that resumed it, minutes (``last.pt``'s
+    ``train_seconds``)."""
+    from pilepick.segment.weights import read_weights_metadata
+
+    return float(read_weights_metadata(run_dir / "last.pt")["train_seconds"]) / 60
 
 
 def peer_iters(args: argparse.Namespace, sim: Path, items: Path) -> int:

@@ -102,12 +102,12 @@ def test_checkpoint_round_trip_restores_model_optimizer_and_history(data: Path, 
         group["lr"] = 0.0125
     history = [{"iter": 5, "loss": 2.5}, {"iter": 6, "val": {"mpq": 0.125}}]
     best = {"iter": 6, "val": {"mpq": 0.125}}
-    _save_checkpoint(tmp_path, model, optimizer, 6, history, best)
+    _save_checkpoint(tmp_path, model, optimizer, 6, history, best, 12.5)
     assert json.loads((tmp_path / HISTORY_FILE).read_text()) == history
     fresh = build_model(tiny_config(), seed=1)
     fresh_opt = make_sgd(fresh)
     state = _load_checkpoint(tmp_path, record, fresh, fresh_opt)
-    assert state == {"iteration": 6, "history": history, "best": best}
+    assert state == {"iteration": 6, "history": history, "best": best, "seconds": 12.5}
     saved, loaded = model.state_dict(), fresh.state_dict()
     assert saved.keys() == loaded.keys() and all(torch.equal(saved[k], loaded[k]) for k in saved)
     assert fresh_opt.param_groups[0]["lr"] == 0.0125
@@ -117,7 +117,7 @@ def test_checkpoint_without_a_best_loads_none(data: Path, tmp_path: Path) -> Non
     model, optimizer, record, _, _ = _setup(data, tmp_path)
     _save_checkpoint(tmp_path, model, optimizer, 0, [], None)
     state = _load_checkpoint(tmp_path, record, model, optimizer)
-    assert state == {"iteration": 0, "history": [], "best": None}
+    assert state == {"iteration": 0, "history": [], "best": None, "seconds": 0.0}
 
 
 def test_load_refuses_a_run_with_other_settings_and_names_them(data: Path, tmp_path: Path) -> None:

@@ -104,6 +104,9 @@ def test_resumed_run_ends_with_the_uninterrupted_weights(data: Path, tmp_path: P
     assert same_weights(tmp_path / "straight" / "last.pt", tmp_path / "resumed" / "last.pt")
     assert same_weights(tmp_path / "straight" / "best.pt", tmp_path / "resumed" / "best.pt")
     assert result.history == straight
+    # the training time counts the call before the resume (up to its last checkpoint) too
+    assert result.train_seconds > result.wall_time > 0
+    assert load_weights(result.last_path)[2]["train_seconds"] == result.train_seconds
 
 
 def test_a_folder_holding_a_run_is_not_overwritten_by_accident(data: Path, tmp_path: Path) -> None:

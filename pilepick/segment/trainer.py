@@ -146,6 +146,9 @@ class TrainResult:
         best_val: validation summary of ``best.pt`` (mpq, msq, ...), None without validation.
         history: the logged entries (``{"iter", "lr", losses...}`` and ``{"iter", "val": {...}}``).
         wall_time: seconds spent in this call (s).
+        train_seconds: seconds spent training the run in all, over every call that resumed it
+            (s, to 0.1 s; from the checkpoints, so time after a run's last checkpoint before a stop
+            is not counted). Also in ``last.pt``'s metadata as ``train_seconds``.
     """
 
     out: Path
@@ -154,6 +157,7 @@ class TrainResult:
     best_val: dict[str, Any] | None
     history: list[dict[str, Any]]
     wall_time: float
+    train_seconds: float
 
     @property
     def best_path(self) -> Path:
@@ -265,7 +269,7 @@ def train(out: Path | str, model_config: SegmenterConfig, config: TrainConfig, s
     record = _run_record(config, model_config, source, val, init_record)
     model = model.to(device)
     optimizer = make_sgd(model, config.sgd)
-    state = {"iteration": 0, "history": [], "best": None}
+    state = {"iteration": 0, "history": [], "best": None, "seconds": 0.0}
     if (out / CHECKPOINT_FILE).is_file() and resume:
         state = _load_checkpoint(out, record, model, optimizer)
     elif (out / CONFIG_FILE).is_file() and not overwrite and not resume:
@@ -312,6 +316,11 @@ def _loop(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer,
           source: TrainSource, val: PileDataset | None, state: dict[str, Any], record: dict[str, Any],
           progress: bool, device: str) -> TrainResult:
     t0 = time.perf_counter()
+    before = float(state["seconds"])  # seconds of the calls before a resume
+
+    def seconds() -> float:
+        return before + time.perf_counter() - t0
+
     start = int(state["iteration"])
     history: list[dict[str, Any]] = state["history"]
     best: dict[str, Any] | None = state["best"]
@@ -336,10 +345,11 @@ def _loop(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer,
         if validate:
             best = _validate(out, model, config, val, done, history, best, record)
         if done % config.checkpoint_every == 0 or done == config.iters:
-            _save_checkpoint(out, model, optimizer, done, history, best)
+            _save_checkpoint(out, model, optimizer, done, history, best, seconds())
     bar.close()
     final = history[-1]["val"] if history and history[-1].get("iter") == config.iters and "val" in history[-1] else None
-    metadata = _metadata(record, config.iters, final)
+    total = round(seconds(), 1)
+    metadata = {**_metadata(record, config.iters, final), "train_seconds": total}
     save_weights(out / LAST_FILE, model, metadata=metadata, classes=record_classes(record))
     if val is None:
         save_weights(out / BEST_FILE, model, metadata=metadata, classes=record_classes(record))
@@ -348,7 +358,7 @@ def _loop(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer,
         assert best is not None
         best_iteration, best_val = best["iter"], best["val"]
     return TrainResult(out=out, iterations=config.iters, best_iteration=best_iteration, best_val=best_val,
-                       history=history, wall_time=time.perf_counter() - t0)
+                       history=history, wall_time=time.perf_counter() - t0, train_seconds=total)
 
 
 def _check_device(device: str) -> None:
@@ -390,10 +400,11 @@ def _metadata(record: dict[str, Any], iteration: int, val: dict[str, Any] | None
 
 
 def _save_checkpoint(out: Path, model: OcclusionMaskRCNN, optimizer: torch.optim.Optimizer, iteration: int,
-                     history: list[dict[str, Any]], best: dict[str, Any] | None) -> None:
+                     history: list[dict[str, Any]], best: dict[str, Any] | None, seconds: float = 0.0) -> None:
+    """Write the checkpoint (``seconds``: training time of the run so far, s) and the history."""
     payload = {"format": CHECKPOINT_FORMAT, "iteration": iteration, "model": model.state_dict(),
                "optimizer": optimizer.state_dict(), "history_json": json.dumps(history),
-               "best_json": json.dumps(best)}
+               "best_json": json.dumps(best), "seconds": float(seconds)}
     buffer = io.BytesIO()
     torch.save(payload, buffer)
     atomic_write_bytes(out / CHECKPOINT_FILE, buffer.getvalue())
@@ -423,7 +434,8 @@ def _load_checkpoint(out: Path, record: dict[str, Any], model: OcclusionMaskRCNN
         model.load_state_dict(payload["model"])
         optimizer.load_state_dict(payload["optimizer"])
         state = {"iteration": int(payload["iteration"]), "history": json.loads(payload["history_json"]),
-                 "best": json.loads(payload["best_json"])}
+                 "best": json.loads(payload["best_json"]),
+                 "seconds": float(payload.get("seconds", 0.0))}  # (a checkpoint before it was recorded: 0)
     except Exception as err:  # torch.load and load_state_dict raise many types
         raise CorruptFileError(f"checkpoint {str(path)!r} cannot be resumed: {describe_load_error(err)}") from None
     if not 0 <= state["iteration"] <= record["train_config"]["iters"]:
