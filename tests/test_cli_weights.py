@@ -41,3 +41,12 @@ def test_half_onto_an_existing_file_is_refused_unless_overwrite(weights: Path, t
     assert _dtypes(other) == {torch.float16} and _dtypes(weights) == {torch.float32}
     assert main(["weights", str(weights), "--overwrite"]) == 2
     assert "--overwrite is only used with --half" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("seconds, shown", [(3900.0, ", trained 1 h 05 min"), (125.0, ", trained 2 min"), (None, "")])
+def test_the_description_gives_the_training_time(tmp_path: Path, capsys, seconds, shown) -> None:
+    metadata = {} if seconds is None else {"train_seconds": seconds}
+    path = save_weights(tmp_path / "w.pt", build_model(tiny_config(), seed=0), metadata=metadata)
+    assert main(["weights", str(path)]) == 0
+    line = capsys.readouterr().out.strip()
+    assert line.endswith("val mPQ n/a" + shown)

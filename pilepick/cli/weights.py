@@ -47,8 +47,17 @@ def run(args: argparse.Namespace) -> int:
           f"{config.res5_channels or 'default'} channels, {config.min_size} x {config.max_size} px, "
           f"{config.num_classes} classes (fingerprint {metadata.get('class_fingerprint', 'none')}), "
           f"{count_parameters(model):,} parameters, {args.path.stat().st_size / 2**20:.1f} MiB; "
-          f"iteration {metadata.get('iteration')}, val mPQ {'n/a' if mpq is None else f'{mpq:.3f}'}")
+          f"iteration {metadata.get('iteration')}, val mPQ {'n/a' if mpq is None else f'{mpq:.3f}'}"
+          + _training_time(metadata.get("train_seconds")))
     if args.half is not None:
         out = half_copy(args.path, args.half)
         print(f"wrote {out} ({out.stat().st_size / 2**20:.1f} MiB, float16 tensors)")
     return 0
+
+
+def _training_time(seconds: object) -> str:
+    """``", trained 1 h 05 min"`` from ``last.pt``'s ``train_seconds`` (empty when absent)."""
+    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not seconds >= 0:
+        return ""
+    minutes = round(seconds / 60)
+    return f", trained {minutes // 60} h {minutes % 60:02d} min" if minutes >= 60 else f", trained {minutes} min"
