@@ -32,11 +32,12 @@ import argparse
 import hashlib
 import json
 import os
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+from committed_results import commit_file  # (beside this script)
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "picking_table"
@@ -160,20 +161,8 @@ def run_unit(perception: str, policy: str, setting: Setting, results: Path, work
     line = summary_line(result)
     print(line, flush=True)
     if commit:
-        git_commit(path, f"picking_table: {line}")
+        commit_file(path, f"picking_table: {line}")
     return result
-
-
-def git_commit(path: Path, message: str) -> None:
-    """Commit one results file alone (retried while another git command holds the index)."""
-    for _ in range(10):
-        added = subprocess.run(["git", "-C", str(ROOT), "add", str(path)], capture_output=True)
-        done = subprocess.run(["git", "-C", str(ROOT), "commit", "-q", "-m", message, "--", str(path)],
-                              capture_output=True)
-        if added.returncode == 0 and done.returncode == 0:
-            return
-        time.sleep(3)
-    print(f"could not commit {path}: {done.stderr.decode().strip()}", file=sys.stderr)
 
 
 # --- the report ---------------------------------------------------------------------------------

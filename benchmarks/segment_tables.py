@@ -39,6 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from committed_results import commit_file  # (beside this script)
 
 from pilepick.bench.stats import paired_difference, verdict
 
@@ -162,7 +163,7 @@ def run_one(run: Run, args: argparse.Namespace, sim: Path, items: Path) -> dict:
     print(f"{run.name}: mPQ {100 * paper['mpq']:.1f} (authors {100 * result['authors']['mpq']:.1f}), "
           f"{iters} iterations, {minutes:.1f} min", flush=True)
     if args.commit:
-        commit(path, f"segment_tables: {run.name} (mPQ {100 * paper['mpq']:.1f})")
+        commit_file(path, f"segment_tables: {run.name} (mPQ {100 * paper['mpq']:.1f})")
     return result
 
 
@@ -193,7 +194,7 @@ def peer_iters(args: argparse.Namespace, sim: Path, items: Path) -> int:
         timing = {"probe_iters": PROBE, "seconds_per_iter": per_iter, "provenance": provenance()}
         atomic_write_bytes(path, (json.dumps(timing, indent=1) + "\n").encode())
         if args.commit:
-            commit(path, "segment_tables: the peer's timing probe")
+            commit_file(path, "segment_tables: the peer's timing probe")
     timing = json.loads(path.read_text())["seconds_per_iter"]
     return max(1, round(args.iters * timing["relook"] / timing["maskrcnn"]))
 
@@ -206,18 +207,6 @@ def file_sha256(path: Path) -> str:
     import hashlib
 
     return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def commit(path: Path, message: str) -> None:
-    """Commit one results file alone (retried while another git command holds the index)."""
-    for _ in range(10):
-        added = subprocess.run(["git", "-C", str(ROOT), "add", str(path)], capture_output=True)
-        done = subprocess.run(["git", "-C", str(ROOT), "commit", "-q", "-m", message, "--", str(path)],
-                              capture_output=True)
-        if added.returncode == 0 and done.returncode == 0:
-            return
-        time.sleep(3)
-    print(f"could not commit {path}: {done.stderr.decode().strip()}", file=sys.stderr)
 
 
 # --- the report ---------------------------------------------------------------------------------

@@ -16,6 +16,7 @@ SETTING = {"episodes": 10, "seed": 7000, "num_objects": 8, "classes": 10, "diffi
 
 
 def _module():
+    sys.path.insert(0, str(SCRIPT.parent))  # its sibling committed_results.py, as when run as a script
     spec = importlib.util.spec_from_file_location("picking_table", SCRIPT)
     module = importlib.util.module_from_spec(spec)
     sys.modules["picking_table"] = module  # dataclasses look their module up
