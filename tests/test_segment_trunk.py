@@ -90,3 +90,25 @@ def test_cli_init_trunk(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     assert "missing.pt" in capsys.readouterr().err
     assert main([*args, "--init-trunk", str(trunk)]) == 0
     assert json.loads((out / "train.json").read_text())["init"]["trunk"]["variant"] == "relook"
+
+
+# ----------------------------------------------------------------------------- the shipped trunk
+TRUNK = Path(__file__).resolve().parents[1] / "assets" / "weights" / "trunk.pt"
+
+
+def test_the_shipped_trunk_knows_none_of_the_tables_classes_and_starts_every_row() -> None:
+    from pilepick.assets import load_catalog
+    from pilepick.segment.config import SegmenterConfig
+    from pilepick.segment.weights import load_weights
+
+    _, config, metadata = load_weights(TRUNK)
+    catalog = load_catalog()
+    tables = set(catalog.names[:10])  # benchmarks/segment_tables.py's classes
+    classes = {int(k): v for k, v in metadata["classes"].items()}
+    assert sorted(classes) == list(range(11, 41)) and not tables & set(classes.values())
+    assert classes == {m.class_id: m.name for m in catalog if m.name not in tables}
+    assert config.variant == "softmax" and TRUNK.stat().st_size < 25 * 2**20
+    for variant, parts in (("relook", ["c4", "res5"]), ("softmax_x2", ["c4", "res5"]), ("maskrcnn", ["c4"])):
+        row = SegmenterConfig(variant=variant, num_classes=10)  # the tables' model: the default preset
+        model = build_segmenter(row, seed=0)
+        assert load_trunk(model, row, TRUNK)["parts"] == parts, variant
