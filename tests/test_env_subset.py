@@ -87,3 +87,14 @@ def test_cli_bench_classes_runs_on_the_subset_and_refuses_bad_names(tmp_path: Pa
     results = json.loads((out / "results.json").read_text())
     assert tuple(results["config"]["subset"]) == NAMES
     assert {row["target"] for row in results["episodes"]} <= set(NAMES)
+
+
+def test_a_model_of_the_whole_set_perceives_piles_of_a_subset() -> None:
+    from pilepick.perception.learned import LearnedPerception
+
+    env = PilePickEnv(EnvConfig(subset=NAMES, **SMALL))
+    obs, info = env.reset(seed=1)
+    assert len(info["catalog"]["classes"]) == 40  # the perception is checked against the whole set
+    LearnedPerception().perceive(obs, info)  # the shipped 40-class weights: no CatalogMismatchError
+    BenchConfig(subset=NAMES, num_objects=4, perception="relook")  # nor up front
+    env.close()

@@ -98,8 +98,9 @@ class BenchConfig:
         # here, once, and its cache entries made before any worker loads it.
         env_config = self.env_config()  # robot and difficulty names, num_objects, image size, subset
         object.__setattr__(self, "subset", env_config.subset)  # a list -> tuple
-        catalog = pile_catalog(load_objects(self.objects, max_texture_size=self.max_texture_size,
-                                            max_visual_faces=self.max_visual_faces), env_config)
+        catalog = load_objects(self.objects, max_texture_size=self.max_texture_size,
+                               max_visual_faces=self.max_visual_faces)
+        pile_catalog(catalog, env_config)  # the subset's names, and whether it fills a pile
         check_perception(self.perception, classes=catalog.classes, source=f"the objects {str(catalog.root)!r}",
                          **self.perception_options())
 

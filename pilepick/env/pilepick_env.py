@@ -69,7 +69,9 @@ class EnvConfig:
             visual mesh, or None.
         subset: Names of the object set's classes that piles are drawn from (a tuple of names;
             their class ids are kept), or None: every class of the set. Like ``pilepick dataset
-            sim --classes``: a model trained on a few classes is benchmarked on piles of those.
+            sim --classes``: a model trained on a few classes is benchmarked on piles of those. A
+            learned perception is checked against the whole set (``info["catalog"]``), so a model
+            of the set may pick from piles of a subset too.
         allow_duplicates: Whether a class may appear more than once in a pile (a set with fewer
             classes than ``num_objects`` needs it). The target is always of a class the pile
             holds once (see :mod:`pilepick.env.target`).
@@ -309,10 +311,12 @@ class PilePickEnv(gym.Env):
         self.catalog = load_objects(catalog if catalog is not None else self.config.objects,
                                     max_texture_size=self.config.max_texture_size,
                                     max_visual_faces=self.config.max_visual_faces)
-        self.catalog = pile_catalog(self.catalog, self.config)
+        objects = self.catalog
+        self.catalog = pile_catalog(objects, self.config)
         # what a learned perception checks its classes against (public, not privileged)
-        self._catalog_info = {"root": str(self.catalog.root), "fingerprint": self.catalog.fingerprint,
-                              "classes": self.catalog.classes}
+        # (of the whole set: a subset keeps its ids, so a model of the set may pick from it)
+        self._catalog_info = {"root": str(objects.root), "fingerprint": objects.fingerprint,
+                              "classes": objects.classes}
         h, w = self.config.height, self.config.width
         self.observation_space = spaces.Dict({
             "rgb": spaces.Box(0, 255, (h, w, 3), np.uint8),
