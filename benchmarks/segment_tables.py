@@ -345,6 +345,10 @@ def main() -> int:
     runs = wanted_runs(seeds, args.peer)
     if args.only:
         names = set(args.only.split(","))
+        unknown = names - {r.name for r in runs}
+        if unknown:
+            parser.error(f"--only: unknown runs {sorted(unknown)}; expected names like {runs[0].name} of --seeds "
+                         f"{args.seeds}{'' if args.peer else ' (maskrcnn runs need --peer)'}")
         runs = [r for r in runs if r.name in names]
     sim, items = ensure_data(args.work, args.scenes, args.classes)
     with ThreadPoolExecutor(args.jobs) as pool:
