@@ -177,25 +177,26 @@ def load_units(results: Path) -> dict[tuple[str, str], dict]:
     return units
 
 
-def _rate(episodes: list[dict], key: str) -> tuple[int, int]:
-    return sum(bool(e["scores"][key]) for e in episodes), len(episodes)
-
-
-def summary_line(unit: dict) -> str:
+def rate_cells(unit: dict) -> tuple[str, str]:
+    """``("99% [93%, 100%]", ...)``: success and order-correct of a unit with 95 % Wilson intervals."""
     from pilepick.bench.report import wilson_interval
 
     cells = []
     for key in ("success", "order_correct"):
-        k, n = _rate(unit["episodes"], key)
+        k, n = sum(bool(e["scores"][key]) for e in unit["episodes"]), len(unit["episodes"])
         low, high = wilson_interval(k, n)
-        cells.append(f"{key} {k / n:.0%} [{low:.0%}, {high:.0%}]")
-    return f"{unit['perception']} + {unit['policy']}: " + ", ".join(cells) + f" ({len(unit['episodes'])} episodes)"
+        cells.append(f"{k / n:.0%} [{low:.0%}, {high:.0%}]")
+    return cells[0], cells[1]
+
+
+def summary_line(unit: dict) -> str:
+    success, order = rate_cells(unit)
+    return (f"{unit['perception']} + {unit['policy']}: success {success}, order_correct {order} "
+            f"({len(unit['episodes'])} episodes)")
 
 
 def table(units: dict[tuple[str, str], dict]) -> str:
     """Success and order-correct with Wilson intervals, one row per (perception, policy)."""
-    from pilepick.bench.report import wilson_interval
-
     lines = ["| perception | weights (test mPQ) | policy | success | order correct | picks | episodes |",
              "|---|---|---|---|---|---|---|"]
     for perception in PERCEPTIONS:
@@ -206,11 +207,7 @@ def table(units: dict[tuple[str, str], dict]) -> str:
                 continue
             model = unit["model"]
             weights = "exact masks" if model is None else f"{model['run']} ({100 * model['test_mpq']:.1f})"
-            cells = []
-            for key in ("success", "order_correct"):
-                k, n = _rate(unit["episodes"], key)
-                low, high = wilson_interval(k, n)
-                cells.append(f"{k / n:.0%} [{low:.0%}, {high:.0%}]")
+            cells = rate_cells(unit)
             picks = sum(e["scores"]["num_picks"] for e in unit["episodes"]) / len(unit["episodes"])
             lines.append(f"| {perception} | {weights} | {policy} | {cells[0]} | {cells[1]} | {picks:.2f} | "
                          f"{len(unit['episodes'])} |")

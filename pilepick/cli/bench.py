@@ -6,7 +6,7 @@ import argparse
 import time
 from pathlib import Path
 
-from pilepick.cli.objects import add_objects_option, mesh_options
+from pilepick.cli.objects import add_objects_option, class_names, mesh_options
 from pilepick.core.image_size import DEFAULT_SIZE
 
 
@@ -81,18 +81,6 @@ def bench_policies(text: str, episodes: int) -> tuple[str, ...]:
             f"--episodes {episodes} x {len(policies)} policies = {total} episodes must be at most {MAX_EPISODES:,}: "
             "every episode's row is kept for results.json; run more as several runs with other --seed values")
     return policies
-
-
-def class_names(text: str | None) -> tuple[str, ...] | None:
-    """The names of ``--classes`` (comma-separated), or None without it."""
-    if text is None:
-        return None
-    from pilepick.core.errors import InvalidArgumentError
-
-    names = tuple(name.strip() for name in text.split(",") if name.strip())
-    if not names:
-        raise InvalidArgumentError(f"--classes {text!r} names no class; give comma-separated object names")
-    return names
 
 
 def run(args: argparse.Namespace) -> int:

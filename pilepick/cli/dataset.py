@@ -12,7 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pilepick.cli.objects import OBJECTS_HELP, add_mesh_options, add_objects_option, load_objects_arg
+from pilepick.cli.objects import (OBJECTS_HELP, add_mesh_options, add_objects_option, class_names,
+                                  load_objects_arg)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,7 +38,7 @@ def _catalog(args: argparse.Namespace):  # -> Catalog
     catalog = load_objects_arg(args)
     if args.classes is None:
         return catalog
-    return catalog.subset(name.strip() for name in args.classes.split(",") if name.strip())
+    return catalog.subset(class_names(args.classes))
 
 
 def _cnn_iterations(p: argparse.ArgumentParser) -> None:

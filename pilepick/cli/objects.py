@@ -61,6 +61,19 @@ def mesh_options(args: argparse.Namespace) -> dict[str, int | None]:
     return {"max_texture_size": args.max_texture_size, "max_visual_faces": args.max_visual_faces}
 
 
+def class_names(text: str | None, option: str = "--classes") -> tuple[str, ...] | None:
+    """The comma-separated object names of ``--classes`` (None without it); InvalidArgumentError
+    when the text names none."""
+    if text is None:
+        return None
+    from pilepick.core.errors import InvalidArgumentError
+
+    names = tuple(name.strip() for name in text.split(",") if name.strip())
+    if not names:
+        raise InvalidArgumentError(f"{option} {text!r} names no class; give comma-separated object names")
+    return names
+
+
 def load_objects_arg(args: argparse.Namespace) -> Catalog:
     """The catalog ``--objects`` names (the committed one without it), with the mesh options."""
     from pilepick.assets import load_objects
