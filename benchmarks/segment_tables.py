@@ -309,10 +309,11 @@ def report(results: dict[Run, dict], peer: bool = True) -> str:
 
 
 def wanted_runs(seeds: list[int], peer: bool) -> list[Run]:
-    """Every run, seed by seed (so that paired seeds complete early), relook first within a seed."""
-    rows = [("relook", "annotated"), ("softmax", "annotated"), ("softmax_x2", "annotated"),
-            ("relook", "synthetic"), ("softmax", "synthetic")] + ([("maskrcnn", "annotated")] if peer else [])
-    return [Run(v, d, s) for s in seeds for v, d in rows]
+    """Every run, a table at a time and seed by seed within it: Table 1 at every seed first (the
+    picking table waits for its median seeds), then Table 2's synthetic rows, then the peer."""
+    stages = [[("relook", "annotated"), ("softmax", "annotated"), ("softmax_x2", "annotated")],
+              [("relook", "synthetic"), ("softmax", "synthetic")]] + ([[("maskrcnn", "annotated")]] if peer else [])
+    return [Run(v, d, s) for rows in stages for s in seeds for v, d in rows]
 
 
 def main() -> int:

@@ -41,3 +41,21 @@ def test_the_report_pairs_seeds_and_gives_the_verdicts(tmp_path: Path) -> None:
     assert "verdict: paper PQ: reproduced; authors PQ: reproduced" in text
     assert "relook - softmax_x2" in text and "paper -1.0 [-1.0, -1.0]" in text
     assert "(no seed has finished every row yet)" in text  # table 2 has no synthetic run
+
+
+def test_table_1_runs_at_every_seed_before_table_2_and_the_peer() -> None:
+    sys.path.insert(0, str(SCRIPT.parent))
+    try:
+        import segment_tables
+    finally:
+        sys.path.remove(str(SCRIPT.parent))
+    names = [run.name for run in segment_tables.wanted_runs([0, 1, 2], peer=True)]
+    assert len(names) == len(set(names)) == 18
+    table1 = [n for n in names if n.split("-")[0] != "maskrcnn" and "-annotated-" in n]
+    assert names[:9] == table1  # the picking table needs Table 1's median seeds first
+    assert names[9:15] == [f"{v}-synthetic-s{s}" for s in (0, 1, 2) for v in ("relook", "softmax")]
+    assert names[15:] == [f"maskrcnn-annotated-s{s}" for s in (0, 1, 2)]
+    assert segment_tables.wanted_runs([0], peer=False) == \
+        [segment_tables.Run(v, d, 0) for v, d in [("relook", "annotated"), ("softmax", "annotated"),
+                                                  ("softmax_x2", "annotated"), ("relook", "synthetic"),
+                                                  ("softmax", "synthetic")]]
