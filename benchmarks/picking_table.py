@@ -14,14 +14,15 @@ oracle's headroom over relook) with the exact sign test on the episodes where th
 
 **Resumable across machines.** Each (perception, policy) unit writes its episodes' scores and its
 machine to ``benchmarks/results/picking_table/PERCEPTION-POLICY.json`` (a few tens of kB; ``--commit``
-commits each as it lands); a unit whose file exists is not run again, and ``--report`` rebuilds the
-table from those files alone.
+commits each as it lands, with the README's block rewritten from them, :func:`brief`); a unit whose
+file exists is not run again, and ``--report`` rebuilds the table from those files alone.
 
 The models' weights are float16 copies committed under ``assets/weights/tables/`` by ``--ship``,
 which picks each row's median seed from the committed Table 1 results and checks the trained
 file's sha256 against the one its results recorded.
 
     python benchmarks/picking_table.py --report     # the table from the committed results
+    python benchmarks/picking_table.py --readme     # the README's block from them
     python benchmarks/picking_table.py --ship       # the median-seed weights, float16, into assets/weights/tables
     python benchmarks/picking_table.py --commit     # run the missing units (all cores), commit each
 """
@@ -37,7 +38,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from committed_results import commit_file  # (beside this script)
+from committed_results import README, commit_files, write_readme_block  # (beside this script)
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "picking_table"
@@ -161,7 +162,7 @@ def run_unit(perception: str, policy: str, setting: Setting, results: Path, work
     line = summary_line(result)
     print(line, flush=True)
     if commit:
-        commit_file(path, f"picking_table: {line}")
+        commit_files([path, *update_readme(results)], f"picking_table: {line}")
     return result
 
 
@@ -260,12 +261,34 @@ def report(units: dict[tuple[str, str], dict]) -> str:
                         "\n".join(paired(units))])
 
 
+#: The README's block of this table (``committed_results.write_readme_block``).
+README_BLOCK = "picking_table"
+
+
+def brief(units: dict[tuple[str, str], dict]) -> str:
+    """The README's block: the machines, the table and the paired differences."""
+    if not units:
+        return "(no unit has finished yet)"
+    return "\n\n".join([machines(units) + ".", table(units), "Paired episode by episode (B - A, exact two-sided "
+                         "sign test on the differing episodes):", "\n".join(paired(units))])
+
+
+def update_readme(results: Path) -> list[Path]:
+    """Rewrite the README's block from ``results`` when they are the committed ones; the README's
+    path when it changed (to commit with the results), else nothing."""
+    if results.resolve() != RESULTS.resolve():
+        return []
+    return [README] if write_readme_block(README_BLOCK, brief(load_units(results))) else []
+
+
 # --- the command line ---------------------------------------------------------------------------
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--report", action="store_true", help="print the table from the results files and stop")
+    parser.add_argument("--readme", action="store_true",
+                        help="rewrite the README's table from the committed results and stop")
     parser.add_argument("--ship", action="store_true",
                         help="write the median-seed weights of each Table 1 model, float16, to assets/weights/tables")
     parser.add_argument("--results", type=Path, default=RESULTS, help=f"results folder (default {RESULTS})")
@@ -281,6 +304,9 @@ def main() -> int:
     args = parser.parse_args()
     if args.report:
         print(report(load_units(args.results)))
+        return 0
+    if args.readme:
+        print("README updated" if update_readme(RESULTS) else "README already up to date")
         return 0
     if args.ship:
         ship(args.table_results, args.work)

@@ -16,10 +16,12 @@ PQ and the authors' variant, at the validation-chosen score threshold and at 0.0
 **Resumable across machines.** Each finished run writes its scores, settings and machine
 (:func:`pilepick.core.provenance.provenance`) to ``benchmarks/results/segment_tables/NAME.json``
 (a few kB; commit it as it lands, or pass ``--commit``); a run whose file exists is not run
-again, and ``--report`` rebuilds the tables from those files alone, in seconds. Weights and data
-stay under ``--work`` (not in git).
+again, and ``--report`` rebuilds the tables from those files alone, in seconds. With ``--commit``
+the README's block of the tables (:func:`brief`) is rewritten and committed with each file.
+Weights and data stay under ``--work`` (not in git).
 
     python benchmarks/segment_tables.py --report                      # the tables from the committed results
+    python benchmarks/segment_tables.py --readme                      # the README's block from them
     python benchmarks/segment_tables.py --iters 1500 --commit         # run what is missing, one thread, commit each
     python benchmarks/segment_tables.py --iters 1500 --peer --device cuda --jobs 4   # a GPU machine
     python benchmarks/segment_tables.py --work out/tables_smoke --results out/tables_smoke/results \\
@@ -39,7 +41,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from committed_results import commit_file  # (beside this script)
+from committed_results import README, commit_files, write_readme_block  # (beside this script)
 
 from pilepick.bench.stats import paired_difference, verdict
 
@@ -49,6 +51,12 @@ TRUNK = ROOT / "assets" / "weights" / "trunk.pt"
 TABLE1 = [("softmax", "annotated"), ("softmax_x2", "annotated"), ("relook", "annotated")]
 TABLE2 = [("softmax", "annotated"), ("softmax", "synthetic"), ("relook", "annotated"), ("relook", "synthetic")]
 PEER = [("maskrcnn", "annotated"), ("relook", "annotated")]
+#: The paired differences of each table: (label, row a, row b, the claim about a - b).
+T1_PAIRS = [("relook - softmax", ("relook", "annotated"), ("softmax", "annotated"), "positive"),
+            ("relook - softmax_x2", ("relook", "annotated"), ("softmax_x2", "annotated"), "positive")]
+T2_PAIRS = [("softmax: synthetic - annotated", ("softmax", "synthetic"), ("softmax", "annotated"), "on par"),
+            ("relook: synthetic - annotated", ("relook", "synthetic"), ("relook", "annotated"), "on par")]
+PEER_PAIRS = [("relook - maskrcnn", ("relook", "annotated"), ("maskrcnn", "annotated"), "positive")]
 KEYS = ("mpq", "msq", "mdq", "map", "voc_ap50_amodal", "msq_visible", "msq_occluded")
 #: The scorings of every run: (name, PQ variant, score threshold; None = validation-chosen).
 SCORINGS = (("paper", "paper", None), ("paper@0.05", "paper", 0.05),
@@ -163,7 +171,7 @@ def run_one(run: Run, args: argparse.Namespace, sim: Path, items: Path) -> dict:
     print(f"{run.name}: mPQ {100 * paper['mpq']:.1f} (authors {100 * result['authors']['mpq']:.1f}), "
           f"{iters} iterations, {minutes:.1f} min", flush=True)
     if args.commit:
-        commit_file(path, f"segment_tables: {run.name} (mPQ {100 * paper['mpq']:.1f})")
+        commit_files([path, *update_readme(args.results)], f"segment_tables: {run.name} (mPQ {100 * paper['mpq']:.1f})")
     return result
 
 
@@ -194,7 +202,7 @@ def peer_iters(args: argparse.Namespace, sim: Path, items: Path) -> int:
         timing = {"probe_iters": PROBE, "seconds_per_iter": per_iter, "provenance": provenance()}
         atomic_write_bytes(path, (json.dumps(timing, indent=1) + "\n").encode())
         if args.commit:
-            commit_file(path, "segment_tables: the peer's timing probe")
+            commit_files([path], "segment_tables: the peer's timing probe")
     timing = json.loads(path.read_text())["seconds_per_iter"]
     return max(1, round(args.iters * timing["relook"] / timing["maskrcnn"]))
 
@@ -248,9 +256,9 @@ def table(title: str, rows: list[tuple[str, str]], results: dict[Run, dict], sco
 
 
 def differences(pairs: list[tuple[str, tuple[str, str], tuple[str, str], str]], results: dict[Run, dict],
-                key: str = "mpq") -> list[str]:
+                key: str = "mpq", scorings: tuple[tuple[str, str, float | None], ...] = SCORINGS) -> list[str]:
     """A line per pair and scoring ``a - b: mean [low, high]`` (percentage points), and the verdict
-    on the paper's PQ and the authors'."""
+    on the paper's PQ and the authors' (at the validation-chosen threshold)."""
     lines = []
     for label, a, b, expect in pairs:
         seeds = _seeds(results, [a, b])
@@ -258,7 +266,7 @@ def differences(pairs: list[tuple[str, tuple[str, str], tuple[str, str], str]], 
             lines.append(f"- {label}: no paired seed yet")
             continue
         cells, verdicts = [], []
-        for scoring, variant, fixed in SCORINGS:
+        for scoring, variant, fixed in scorings:
             mean, low, high = paired_difference([results[Run(*a, s)][scoring][key] for s in seeds],
                                                 [results[Run(*b, s)][scoring][key] for s in seeds])
             cells.append(f"{scoring} {100 * mean:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}]")
@@ -285,24 +293,75 @@ def report(results: dict[Run, dict], peer: bool = True) -> str:
     """Both tables (paper and authors' PQ), the paired differences with verdicts, and the peer."""
     if not results:
         return "no finished run yet"
-    ann, syn = "annotated", "synthetic"
     parts = provenance_lines(results)
     for scoring in ("paper", "authors"):
         parts.append(table("Table 1: mask loss and relook, trained on annotated sim piles", TABLE1, results, scoring))
-    parts.append("\n".join(differences([("relook - softmax", ("relook", ann), ("softmax", ann), "positive"),
-                                        ("relook - softmax_x2", ("relook", ann), ("softmax_x2", ann), "positive")],
-                                       results)))
+    parts.append("\n".join(differences(T1_PAIRS, results)))
     for scoring in ("paper", "authors"):
         parts.append(table("Table 2: annotated vs synthetic training data", TABLE2, results, scoring))
-    parts.append("\n".join(differences([("softmax: synthetic - annotated", ("softmax", syn), ("softmax", ann), "on par"),
-                                        ("relook: synthetic - annotated", ("relook", syn), ("relook", ann), "on par")],
-                                       results)))
+    parts.append("\n".join(differences(T2_PAIRS, results)))
     if peer and any(r.variant == "maskrcnn" for r in results):
         parts.append(table("Peer: torchvision's stock Mask R-CNN vs relook, equal training wall time", PEER, results,
                            "paper"))
-        parts.append("\n".join(differences([("relook - maskrcnn", ("relook", ann), ("maskrcnn", ann), "positive")],
-                                           results, key="map")))
+        parts.append("\n".join(differences(PEER_PAIRS, results, key="map")))
     return "\n\n".join(parts)
+
+
+#: The README's block of these tables (``committed_results.write_readme_block``).
+README_BLOCK = "segment_tables"
+#: The brief report's scorings: each PQ variant at the validation-chosen threshold.
+CHOSEN = tuple(s for s in SCORINGS if s[2] is None)
+
+
+#: Every row once, for the brief report: Table 1's, Table 2's synthetic rows, the peer.
+BRIEF_ROWS = TABLE1 + [("softmax", "synthetic"), ("relook", "synthetic"), ("maskrcnn", "annotated")]
+
+
+def _mean_std(values: list[float]) -> str:
+    """``"41.8"`` for one value, ``"41.8 +- 1.2"`` (population std) for more, in percent."""
+    return f"{100 * values[0]:.1f}" if len(values) == 1 else f"{100 * np.mean(values):.1f} +- {100 * np.std(values):.1f}"
+
+
+def brief_table(results: dict[Run, dict]) -> str:
+    """Each row's test mPQ (both PQ variants) and mAP, mean +- std in percent over the seeds that
+    row has finished (the paired differences use the seeds both rows have)."""
+    lines = ["| model | training data | mPQ | mPQ, authors' PQ | mAP | paper's mPQ | seeds | iterations | min/run |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for row in BRIEF_ROWS:
+        runs = [results[r] for r in sorted(results, key=lambda r: r.seed) if (r.variant, r.data) == row]
+        paper = PAPER.get(row, "")
+        if not runs:
+            lines.append(f"| {row[0]} | {row[1]} | (not run yet) | | | {paper} | | | |")
+            continue
+        cells = [_mean_std([r[scoring][key] for r in runs]) for scoring, key in
+                 (("paper", "mpq"), ("authors", "mpq"), ("paper", "map"))]
+        lines.append(f"| {row[0]} | {row[1]} | " + " | ".join(cells) + f" | {paper} | "
+                     f"{','.join(str(r['seed']) for r in runs)} | {','.join(sorted({str(r['iters']) for r in runs}))} | "
+                     f"{np.mean([r['train_minutes'] for r in runs]):.0f} |")
+    return "\n".join(lines)
+
+
+def brief(results: dict[Run, dict]) -> str:
+    """The README's block: every row in one table, then each claim's paired difference and verdict,
+    and where and how long the runs trained."""
+    if not results:
+        return "(no run has finished yet)"
+    return "\n\n".join([
+        provenance_lines(results)[0] + ". The annotated test split, percent; the peer is torchvision's stock "
+        "Mask R-CNN (conv1-res4 from the trunk) at relook's training wall time.",
+        brief_table(results),
+        "\n".join(["Table 1, relook beats the plain masks:", *differences(T1_PAIRS, results, scorings=CHOSEN)]),
+        "\n".join(["Table 2, synthetic images are on par with annotated ones:",
+                   *differences(T2_PAIRS, results, scorings=CHOSEN)]),
+        "\n".join(["The peer, mAP:", *differences(PEER_PAIRS, results, key="map", scorings=CHOSEN[:1])])])
+
+
+def update_readme(results: Path) -> list[Path]:
+    """Rewrite the README's block from ``results`` when they are the committed ones; the README's
+    path when it changed (to commit with the results), else nothing."""
+    if results.resolve() != RESULTS.resolve():
+        return []
+    return [README] if write_readme_block(README_BLOCK, brief(load_results(results))) else []
 
 
 # --- the command line ---------------------------------------------------------------------------
@@ -319,6 +378,8 @@ def wanted_runs(seeds: list[int], peer: bool) -> list[Run]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--report", action="store_true", help="print the tables from the results files and stop")
+    parser.add_argument("--readme", action="store_true",
+                        help="rewrite the README's tables from the committed results and stop")
     parser.add_argument("--results", type=Path, default=RESULTS, help=f"results folder (default {RESULTS})")
     parser.add_argument("--work", type=Path, default=Path("out/segment_tables"), help="data and runs (not in git)")
     parser.add_argument("--trunk", type=Path, default=TRUNK, help="the pretrained trunk (default assets/weights/trunk.pt)")
@@ -335,6 +396,9 @@ def main() -> int:
     args = parser.parse_args()
     if args.report:
         print(report(load_results(args.results)))
+        return 0
+    if args.readme:
+        print("README updated" if update_readme(RESULTS) else "README already up to date")
         return 0
     cores = os.cpu_count() or 1
     if not 1 <= args.jobs * args.threads <= cores:

@@ -94,18 +94,13 @@ def test_units_of_different_settings_are_refused(tmp_path: Path) -> None:
     assert done.returncode == 1 and "different settings" in done.stderr and "Traceback" not in done.stderr
 
 
-def test_the_readme_shows_every_committed_unit_as_its_results_file_has_it() -> None:
-    from pilepick.bench.report import wilson_interval
+def test_the_readme_block_is_the_brief_report_of_the_committed_units() -> None:
+    picking_table = _module()
+    import committed_results  # (on the path _module() set)
 
-    readme = (ROOT / "README.md").read_text()
-    units = sorted((ROOT / "benchmarks" / "results" / "picking_table").glob("*.json"))
-    for path in units:
-        unit = json.loads(path.read_text())
-        cells = []
-        for key in ("success", "order_correct"):
-            k, n = sum(bool(e["scores"][key]) for e in unit["episodes"]), len(unit["episodes"])
-            low, high = wilson_interval(k, n)
-            cells.append(f"{k / n:.0%} [{low:.0%}, {high:.0%}]")
-        picks = sum(e["scores"]["num_picks"] for e in unit["episodes"]) / len(unit["episodes"])
-        row = f"| {unit['perception']} | {unit['policy']} | {cells[0]} | {cells[1]} | {picks:.2f} |"
-        assert row in readme, f"README lacks {path.name}'s row {row}"
+    units = picking_table.load_units(picking_table.RESULTS)
+    block = committed_results.readme_block(picking_table.README_BLOCK)
+    assert block == picking_table.brief(units) + "\n", "run: python benchmarks/picking_table.py --readme"
+    for (perception, policy), unit in units.items():
+        success, order = picking_table.rate_cells(unit)
+        assert f"| {perception} | " in block and f"| {policy} | {success} | {order} |" in block

@@ -59,3 +59,38 @@ def test_table_1_runs_at_every_seed_before_table_2_and_the_peer() -> None:
         [segment_tables.Run(v, d, 0) for v, d in [("relook", "annotated"), ("softmax", "annotated"),
                                                   ("softmax_x2", "annotated"), ("relook", "synthetic"),
                                                   ("softmax", "synthetic")]]
+
+
+def test_the_readme_block_is_the_brief_report_of_the_committed_results() -> None:
+    sys.path.insert(0, str(SCRIPT.parent))
+    try:
+        import committed_results
+        import segment_tables
+    finally:
+        sys.path.remove(str(SCRIPT.parent))
+    results = segment_tables.load_results(segment_tables.RESULTS)
+    block = committed_results.readme_block(segment_tables.README_BLOCK)
+    assert block == segment_tables.brief(results) + "\n", "run: python benchmarks/segment_tables.py --readme"
+    for run, data in results.items():
+        assert f"| {run.variant} | {run.data} | " in block and f"{100 * data['paper']['mpq']:.1f}" in block
+
+
+def test_the_brief_report_gives_each_row_its_seeds_and_each_claim_its_verdict(tmp_path: Path) -> None:
+    sys.path.insert(0, str(SCRIPT.parent))
+    try:
+        import segment_tables
+    finally:
+        sys.path.remove(str(SCRIPT.parent))
+    for seed, gap in {0: 0.010, 1: 0.012, 2: 0.014}.items():
+        for variant, mpq in (("softmax", 0.30), ("relook", 0.30 + gap)):
+            (tmp_path / f"{variant}-annotated-s{seed}.json").write_text(json.dumps(_result(variant, "annotated",
+                                                                                           seed, mpq)))
+    (tmp_path / "relook-synthetic-s0.json").write_text(json.dumps(_result("relook", "synthetic", 0, 0.25)))
+    text = segment_tables.brief(segment_tables.load_results(tmp_path))
+    assert "| softmax | annotated | 30.0 +- 0.0 | 30.0 +- 0.0 | 30.0 +- 0.0 | 13.4 | 0,1,2 | 1500 | 60 |" in text
+    assert "| relook | synthetic | 25.0 | 25.0 | 25.0 | 14.2 | 0 | 1500 | 60 |" in text  # one seed: no std
+    assert "| softmax_x2 | annotated | (not run yet) |" in text
+    assert "paper +1.2 [+0.7, +1.7]" in text and "verdict: paper PQ: reproduced; authors PQ: reproduced" in text
+    assert "paper@0.05" not in text  # the brief keeps the validation-chosen thresholds only
+    assert "relook: synthetic - annotated, mpq (paired over seeds [0]" in text and "inconclusive (one seed" in text
+    assert segment_tables.brief({}) == "(no run has finished yet)"
