@@ -242,7 +242,7 @@ def table(title: str, rows: list[tuple[str, str]], results: dict[Run, dict], sco
     lines = [f"**{title}**, {scoring} (mean +- std over seeds {seeds}, percent)", "", head,
              "|" + "---|" * (len(KEYS) + 5)]
     if not seeds:
-        return "\n".join(lines[:1] + ["", "(no seed has finished every row yet)"])
+        return f"**{title}**, {scoring}\n\n(no seed has finished every row yet)"
     for row in rows:
         runs = [results[Run(*row, s)] for s in seeds]
         cells = [f"{100 * np.mean([r[scoring][k] for r in runs]):.1f} +- {100 * np.std([r[scoring][k] for r in runs]):.1f}"
@@ -285,8 +285,13 @@ def provenance_lines(results: dict[Run, dict]) -> list[str]:
         cpus[cpu] = cpus.get(cpu, 0) + 1
     minutes = sum(d["train_minutes"] for d in results.values())
     trunks = sorted({d["trunk"][:12] for d in results.values()})
-    return [f"{len(results)} runs, {minutes / 60:.1f} h of training in all; trunk sha256 {', '.join(trunks)}; "
-            "machines: " + "; ".join(f"{cpu}: {n} runs" for cpu, n in sorted(cpus.items()))]
+    return [f"{plural(len(results), 'run')}, {minutes / 60:.1f} h of training in all; trunk sha256 {', '.join(trunks)}; "
+            "machines: " + "; ".join(f"{cpu}: {plural(n, 'run')}" for cpu, n in sorted(cpus.items()))]
+
+
+def plural(n: int, noun: str) -> str:
+    """``1 run``, ``2 runs``."""
+    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def report(results: dict[Run, dict], peer: bool = True) -> str:

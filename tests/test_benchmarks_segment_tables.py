@@ -29,6 +29,8 @@ def _report(results: Path) -> str:
 
 def test_the_report_pairs_seeds_and_gives_the_verdicts(tmp_path: Path) -> None:
     assert _report(tmp_path) == "no finished run yet\n"
+    (tmp_path / "softmax-annotated-s0.json").write_text(json.dumps(_result("softmax", "annotated", 0, 0.3)))
+    assert _report(tmp_path).startswith("1 run, 1.0 h of training in all")
     gaps = {0: 0.010, 1: 0.012, 2: 0.014}  # relook - softmax, seed by seed: +1.2 [+0.7, +1.7] points
     for seed, gap in gaps.items():
         for variant, mpq in (("softmax", 0.30), ("softmax_x2", 0.31 + gap), ("relook", 0.30 + gap)):
