@@ -16,6 +16,11 @@ ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 
 
+def plural(n: int, noun: str) -> str:
+    """``1 run``, ``2 runs``."""
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
 def commit_files(paths: list[Path], message: str) -> None:
     """``git add`` and commit ``paths`` alone (retried while another git command holds the index);
     a line on stderr when it cannot be done."""

@@ -19,11 +19,12 @@ file exists is not run again, and ``--report`` rebuilds the table from those fil
 
 The models' weights are float16 copies committed under ``assets/weights/tables/`` by ``--ship``,
 which picks each row's median seed from the committed Table 1 results and checks the trained
-file's sha256 against the one its results recorded.
+file's sha256 against the one its results recorded. It ships each model once its median is known
+and its weights are on this machine (a median trained on an earlier machine must be retrained).
 
     python benchmarks/picking_table.py --report     # the table from the committed results
     python benchmarks/picking_table.py --readme     # the README's block from them
-    python benchmarks/picking_table.py --ship       # the median-seed weights, float16, into assets/weights/tables
+    python benchmarks/picking_table.py --ship --commit   # the median-seed weights, float16, into assets/weights/tables
     python benchmarks/picking_table.py --commit     # run the missing units (all cores), commit each
 """
 
@@ -38,7 +39,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from committed_results import README, commit_files, write_readme_block  # (beside this script)
+from committed_results import README, commit_files, plural, write_readme_block  # (beside this script)
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "picking_table"
@@ -67,51 +68,84 @@ class Setting:
 # --- the models ---------------------------------------------------------------------------------
 
 
-def median_runs(table_results: Path) -> dict[str, dict]:
-    """Each Table 1 model's results at its median-mPQ seed (paper PQ, validation-chosen threshold),
-    among the seeds every Table 1 row has finished; the lower median for an even count.
-
-    Raises SystemExit naming what is missing when a row has fewer than 3 paired seeds.
-    """
+def table1_runs(table_results: Path) -> dict[str, dict[int, dict]]:
+    """Each Table 1 model's committed results, by seed."""
     by_model: dict[str, dict[int, dict]] = {m: {} for m in MODELS}
     for path in sorted(table_results.glob("*-annotated-s*.json")):
         data = json.loads(path.read_text())
         if data["variant"] in by_model:
             by_model[data["variant"]][int(data["seed"])] = data
+    return by_model
+
+
+def median_run(runs: dict[int, dict], seeds: list[int]) -> dict:
+    """The results at the seed whose test mPQ (paper PQ, validation-chosen threshold) is the median
+    over ``seeds``; the lower median for an even count, ties to the lower seed."""
+    ranked = sorted(seeds, key=lambda s: (runs[s]["paper"]["mpq"], s))
+    return runs[ranked[(len(ranked) - 1) // 2]]
+
+
+def median_runs(table_results: Path) -> dict[str, dict]:
+    """Each Table 1 model's results at its median-mPQ seed among the seeds every Table 1 row has
+    finished (:func:`median_run`).
+
+    Raises SystemExit naming what is missing when a row has fewer than 3 paired seeds.
+    """
+    by_model = table1_runs(table_results)
     seeds = sorted(set.intersection(*(set(runs) for runs in by_model.values())))
     if len(seeds) < 3:
         raise SystemExit(f"Table 1 has {len(seeds)} paired seeds in {table_results} ({seeds}); the picking table "
                          "needs 3: run benchmarks/segment_tables.py first")
-    chosen = {}
-    for model, runs in by_model.items():
-        ranked = sorted(seeds, key=lambda s: (runs[s]["paper"]["mpq"], s))
-        chosen[model] = runs[ranked[(len(ranked) - 1) // 2]]
-    return chosen
+    return {model: median_run(runs, seeds) for model, runs in by_model.items()}
 
 
 def shipped_weights(run: dict) -> Path:
     return WEIGHTS / f"{run['run']}.pt"
 
 
-def ship(table_results: Path, work: Path) -> list[Path]:
-    """Write the float16 copy of each median run's ``best.pt`` (from ``segment_tables.py``'s
-    ``--work``) to ``assets/weights/tables/``, after checking its sha256 against its results."""
+def is_shipped(run: dict) -> bool:
+    """Whether ``assets/weights/tables/`` holds the float16 copy of exactly the file ``run`` was scored on."""
+    from pilepick.segment.weights import read_weights_metadata
+
+    path = shipped_weights(run)
+    return path.is_file() and read_weights_metadata(path).get("half_of", {}).get("sha256") == run.get("weights_sha256")
+
+
+def ship(table_results: Path, work: Path) -> tuple[list[Path], list[str]]:
+    """Write the float16 copy of each Table 1 model's median run's ``best.pt`` (from
+    ``segment_tables.py``'s ``--work``) to ``assets/weights/tables/``, after checking its sha256
+    against its results, for every model with 3 or more seeds whose copy is not shipped yet.
+
+    A model ships as soon as its median is known (the median over its own seeds) and its weights
+    are on this machine, so a model whose last seed ran here needs no retraining. Returns the files
+    written and the models not shipped yet (each with a printed line saying what it waits for).
+    """
     from pilepick.segment.weights import half_copy
 
-    written = []
-    for model, run in median_runs(table_results).items():
+    written, missing = [], []
+    for model, runs in table1_runs(table_results).items():
+        if len(runs) < 3:
+            print(f"{model}: {plural(len(runs), 'seed')} {sorted(runs)}; its median waits for 3")
+            missing.append(f"{model} (Table 1 seeds)")
+            continue
+        run = median_run(runs, sorted(runs))
+        if is_shipped(run):
+            print(f"{model}: {run['run']} is shipped ({shipped_weights(run)})")
+            continue
         source = work / "runs" / run["run"] / "best.pt"
         if not source.is_file():
-            raise SystemExit(f"{model}: the median run {run['run']}'s weights {source} are not on this machine; "
-                             f"retrain it (move {table_results / (run['run'] + '.json')} aside and run "
-                             f"benchmarks/segment_tables.py --only {run['run']}; the same CPU gives the same file)")
+            print(f"{model}: the median run {run['run']}'s weights {source} are not on this machine; retrain it "
+                  f"(move {table_results / (run['run'] + '.json')} aside and run benchmarks/segment_tables.py "
+                  f"--only {run['run']}; the same CPU gives the same file)")
+            missing.append(f"{model} ({run['run']})")
+            continue
         digest = hashlib.sha256(source.read_bytes()).hexdigest()
         if run.get("weights_sha256") not in (None, digest):
             raise SystemExit(f"{source} (sha256 {digest[:12]}) is not the file {run['run']}'s results were scored "
                              f"on ({run['weights_sha256'][:12]})")
         written.append(half_copy(source, shipped_weights(run)))
         print(f"{model}: {run['run']} (test mPQ {100 * run['paper']['mpq']:.1f}) -> {written[-1]}")
-    return written
+    return written, missing
 
 
 # --- running ------------------------------------------------------------------------------------
@@ -241,8 +275,8 @@ def machines(units: dict[tuple[str, str], dict]) -> str:
         cpu = unit["provenance"]["cpu"] + " (" + ", ".join(unit["provenance"]["cpu_flags"]) + ")"
         cpus[cpu] = cpus.get(cpu, 0) + 1
     minutes = sum(u["minutes"] for u in units.values())
-    return (f"{len(units)} units, {minutes / 60:.1f} h of benching in all; machines: "
-            + "; ".join(f"{cpu}: {n} units" for cpu, n in sorted(cpus.items())))
+    return (f"{plural(len(units), 'unit')}, {minutes / 60:.1f} h of benching in all; machines: "
+            + "; ".join(f"{cpu}: {plural(n, 'unit')}" for cpu, n in sorted(cpus.items())))
 
 
 def report(units: dict[tuple[str, str], dict]) -> str:
@@ -300,7 +334,7 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=None, help="bench worker processes (default: all cores)")
     parser.add_argument("--episodes", type=int, default=Setting.episodes,
                         help=f"episodes per unit (default {Setting.episodes}; fewer for a smoke run, with --results)")
-    parser.add_argument("--commit", action="store_true", help="git-commit each results file as it lands")
+    parser.add_argument("--commit", action="store_true", help="git-commit each results file as it lands (with --ship, the weights written)")
     args = parser.parse_args()
     if args.report:
         print(report(load_units(args.results)))
@@ -309,7 +343,11 @@ def main() -> int:
         print("README updated" if update_readme(RESULTS) else "README already up to date")
         return 0
     if args.ship:
-        ship(args.table_results, args.work)
+        written, missing = ship(args.table_results, args.work)
+        if written and args.commit:
+            commit_files(written, "picking_table: ship " + ", ".join(p.stem for p in written) + " (float16)")
+        if missing:
+            raise SystemExit(f"not shipped yet: {', '.join(missing)}")
         return 0
     cores = os.cpu_count() or 1
     if args.workers is not None and not 1 <= args.workers <= cores:

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from committed_results import README, commit_files, write_readme_block  # (beside this script)
+from committed_results import README, commit_files, plural, write_readme_block  # (beside this script)
 
 from pilepick.bench.stats import paired_difference, verdict
 
@@ -288,10 +288,6 @@ def provenance_lines(results: dict[Run, dict]) -> list[str]:
     return [f"{plural(len(results), 'run')}, {minutes / 60:.1f} h of training in all; trunk sha256 {', '.join(trunks)}; "
             "machines: " + "; ".join(f"{cpu}: {plural(n, 'run')}" for cpu, n in sorted(cpus.items()))]
 
-
-def plural(n: int, noun: str) -> str:
-    """``1 run``, ``2 runs``."""
-    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def report(results: dict[Run, dict], peer: bool = True) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import json
 import subprocess
@@ -24,9 +25,9 @@ def _module():
     return module
 
 
-def _table_run(tmp: Path, variant: str, seed: int, mpq: float) -> None:
+def _table_run(tmp: Path, variant: str, seed: int, mpq: float, sha256: str | None = None) -> None:
     data = {"run": f"{variant}-annotated-s{seed}", "variant": variant, "data": "annotated", "seed": seed,
-            "paper": {"mpq": mpq}}
+            "paper": {"mpq": mpq}, "weights_sha256": sha256}
     (tmp / f"{data['run']}.json").write_text(json.dumps(data))
 
 
@@ -47,6 +48,36 @@ def test_fewer_than_three_paired_seeds_are_refused(tmp_path: Path) -> None:
             _table_run(tmp_path, variant, seed, 0.3)
     with pytest.raises(SystemExit, match=r"Table 1 has 2 paired seeds .*\[0, 1\]"):
         _module().median_runs(tmp_path)
+
+
+def test_ship_writes_each_model_whose_median_is_known_and_whose_weights_are_here(tmp_path: Path,
+                                                                                 monkeypatch) -> None:
+    from pilepick.segment.model import build_model
+    from pilepick.segment.weights import read_weights_metadata, save_weights
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from segment_helpers import tiny_config
+
+    results, work = tmp_path / "results", tmp_path / "work"
+    results.mkdir()
+    best = work / "runs" / "relook-annotated-s2" / "best.pt"
+    best.parent.mkdir(parents=True)
+    save_weights(best, build_model(tiny_config(), seed=0))
+    digest = hashlib.sha256(best.read_bytes()).hexdigest()
+    for seed, mpq in enumerate((0.30, 0.25, 0.28)):  # relook's median is seed 2, trained here
+        _table_run(results, "relook", seed, mpq, digest if seed == 2 else "ff" * 32)
+        _table_run(results, "softmax", seed, mpq, "ee" * 32)  # its median's weights are not here
+    _table_run(results, "softmax_x2", 0, 0.3)  # one seed: its median waits
+    module = _module()
+    monkeypatch.setattr(module, "WEIGHTS", tmp_path / "shipped")
+    written, missing = module.ship(results, work)
+    assert written == [tmp_path / "shipped" / "relook-annotated-s2.pt"]
+    assert read_weights_metadata(written[0])["half_of"]["sha256"] == digest
+    assert missing == ["softmax (softmax-annotated-s2)", "softmax_x2 (Table 1 seeds)"]
+    assert module.ship(results, work) == ([], missing)  # shipped once; not again
+    _table_run(results, "relook", 2, 0.28, "dd" * 32)  # the results name another file than the one here
+    with pytest.raises(SystemExit, match="is not the file relook-annotated-s2's results were scored on"):
+        module.ship(results, work)
 
 
 def _unit(tmp: Path, perception: str, policy: str, order: list[bool]) -> None:
