@@ -78,25 +78,26 @@ def table1_runs(table_results: Path) -> dict[str, dict[int, dict]]:
     return by_model
 
 
-def median_run(runs: dict[int, dict], seeds: list[int]) -> dict:
-    """The results at the seed whose test mPQ (paper PQ, validation-chosen threshold) is the median
-    over ``seeds``; the lower median for an even count, ties to the lower seed."""
-    ranked = sorted(seeds, key=lambda s: (runs[s]["paper"]["mpq"], s))
+def median_run(runs: dict[int, dict]) -> dict:
+    """The results (``runs``: by seed) at the seed whose test mPQ (paper PQ, validation-chosen
+    threshold) is the median; the lower median for an even count, ties ranked by seed."""
+    ranked = sorted(runs, key=lambda s: (runs[s]["paper"]["mpq"], s))
     return runs[ranked[(len(ranked) - 1) // 2]]
 
 
-def median_runs(table_results: Path) -> dict[str, dict]:
-    """Each Table 1 model's results at its median-mPQ seed among the seeds every Table 1 row has
-    finished (:func:`median_run`).
+def median_runs(table_results: Path, models: tuple[str, ...] = MODELS) -> dict[str, dict]:
+    """Each of ``models``' results at its median-mPQ seed among the seeds it has finished
+    (:func:`median_run`), the rule ``--ship`` uses.
 
-    Raises SystemExit naming what is missing when a row has fewer than 3 paired seeds.
+    Raises SystemExit naming the models with fewer than 3 seeds.
     """
     by_model = table1_runs(table_results)
-    seeds = sorted(set.intersection(*(set(runs) for runs in by_model.values())))
-    if len(seeds) < 3:
-        raise SystemExit(f"Table 1 has {len(seeds)} paired seeds in {table_results} ({seeds}); the picking table "
-                         "needs 3: run benchmarks/segment_tables.py first")
-    return {model: median_run(runs, seeds) for model, runs in by_model.items()}
+    short = {m: sorted(by_model[m]) for m in models if len(by_model[m]) < 3}
+    if short:
+        raise SystemExit(f"Table 1 in {table_results} has fewer than 3 seeds of " +
+                         ", ".join(f"{m} ({seeds})" for m, seeds in short.items()) +
+                         "; the picking table needs 3: run benchmarks/segment_tables.py first")
+    return {m: median_run(by_model[m]) for m in models}
 
 
 def shipped_weights(run: dict) -> Path:
@@ -128,7 +129,7 @@ def ship(table_results: Path, work: Path) -> tuple[list[Path], list[str]]:
             print(f"{model}: {plural(len(runs), 'seed')} {sorted(runs)}; its median waits for 3")
             missing.append(f"{model} (Table 1 seeds)")
             continue
-        run = median_run(runs, sorted(runs))
+        run = median_run(runs)
         if is_shipped(run):
             print(f"{model}: {run['run']} is shipped ({shipped_weights(run)})")
             continue
@@ -162,7 +163,7 @@ def class_names(setting: Setting) -> tuple[str, ...]:
 
 
 def run_unit(perception: str, policy: str, setting: Setting, results: Path, workers: int | None,
-             models: dict[str, dict] | None, commit: bool) -> dict:
+             models: dict[str, dict], commit: bool) -> dict:
     """Bench one (perception, policy) unit unless its results file exists; write it atomically."""
     from pilepick.bench.benchmark import run_benchmark
     from pilepick.bench.episode import BenchConfig
@@ -172,7 +173,7 @@ def run_unit(perception: str, policy: str, setting: Setting, results: Path, work
     path = results / f"{unit_name(perception, policy)}.json"
     if path.is_file():
         return json.loads(path.read_text())
-    model = None if perception == "oracle" else models[perception]  # type: ignore[index]
+    model = None if perception == "oracle" else models[perception]
     weights = None if model is None else shipped_weights(model)
     if weights is not None and not weights.is_file():
         raise SystemExit(f"{weights} is missing: run benchmarks/picking_table.py --ship first")
@@ -362,8 +363,8 @@ def main() -> int:
             parser.error(f"--only: unknown units {sorted(unknown)}; expected PERCEPTION-POLICY of {PERCEPTIONS} x "
                          f"{POLICIES}")
         wanted = [u for u in wanted if unit_name(*u) in names]
-    # the oracle's units need no model: they run before Table 1 is done
-    models = median_runs(args.table_results) if any(p != "oracle" for p, _ in wanted) else None
+    # the oracle's units need no model: they run before Table 1 is done; a model's, once it has 3 seeds
+    models = median_runs(args.table_results, tuple(sorted({p for p, _ in wanted} - {"oracle"})))
     args.results.mkdir(parents=True, exist_ok=True)
     for perception, policy in wanted:
         run_unit(perception, policy, Setting(episodes=args.episodes), args.results, args.workers, models, args.commit)

@@ -31,23 +31,27 @@ def _table_run(tmp: Path, variant: str, seed: int, mpq: float, sha256: str | Non
     (tmp / f"{data['run']}.json").write_text(json.dumps(data))
 
 
-def test_median_runs_take_the_median_of_the_paired_seeds(tmp_path: Path) -> None:
+def test_median_runs_take_the_median_of_each_models_seeds(tmp_path: Path) -> None:
     for seed, mpq in enumerate((0.30, 0.25, 0.28)):
         for i, variant in enumerate(("softmax", "softmax_x2", "relook")):
             _table_run(tmp_path, variant, seed, mpq + i / 100)
-    _table_run(tmp_path, "relook", 3, 0.99)  # an unpaired seed: not a candidate
+    _table_run(tmp_path, "relook", 3, 0.99)  # relook's 5 seeds: 0.27 (s1), 0.30 (s2), 0.32 (s0), 0.98, 0.99
     _table_run(tmp_path, "relook", 4, 0.98)
     chosen = _module().median_runs(tmp_path)
     assert {m: r["run"] for m, r in chosen.items()} == {
-        "softmax": "softmax-annotated-s2", "softmax_x2": "softmax_x2-annotated-s2", "relook": "relook-annotated-s2"}
+        "softmax": "softmax-annotated-s2", "softmax_x2": "softmax_x2-annotated-s2", "relook": "relook-annotated-s0"}
+    _table_run(tmp_path, "relook", 5, 0.10)  # an even count takes the lower median: s2
+    assert _module().median_runs(tmp_path, ("relook",))["relook"]["run"] == "relook-annotated-s2"
 
 
-def test_fewer_than_three_paired_seeds_are_refused(tmp_path: Path) -> None:
+def test_models_with_fewer_than_three_seeds_are_refused(tmp_path: Path) -> None:
     for seed in (0, 1):
         for variant in ("softmax", "softmax_x2", "relook"):
             _table_run(tmp_path, variant, seed, 0.3)
-    with pytest.raises(SystemExit, match=r"Table 1 has 2 paired seeds .*\[0, 1\]"):
+    _table_run(tmp_path, "relook", 2, 0.3)
+    with pytest.raises(SystemExit, match=r"fewer than 3 seeds of softmax \(\[0, 1\]\), softmax_x2 \(\[0, 1\]\);"):
         _module().median_runs(tmp_path)
+    assert _module().median_runs(tmp_path, ("relook",))["relook"]["run"] == "relook-annotated-s1"  # ties by seed
 
 
 def test_ship_writes_each_model_whose_median_is_known_and_whose_weights_are_here(tmp_path: Path,
