@@ -139,3 +139,16 @@ def test_the_readme_block_is_the_brief_report_of_the_committed_units() -> None:
     for (perception, policy), unit in units.items():
         success, order = picking_table.rate_cells(unit)
         assert f"| {perception} | " in block and f"| {policy} | {success} | {order} |" in block
+
+
+def test_the_shipped_table_models_are_the_files_their_results_were_scored_on() -> None:
+    from pilepick.segment.weights import load_weights
+
+    module = _module()
+    runs = {run["run"]: run for by_seed in module.table1_runs(module.TABLE_RESULTS).values()
+            for run in by_seed.values()}
+    for path in sorted(module.WEIGHTS.glob("*.pt")):
+        assert path.stat().st_size < 25 * 2**20, path
+        _, _, metadata = load_weights(path)  # whole, and checked against its tensors' sha256
+        assert path.stem in runs, f"{path.name} has no Table 1 results"
+        assert metadata["half_of"]["sha256"] == runs[path.stem]["weights_sha256"], path
