@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "benchmarks" / "segment_tables.py"
 KEYS = ("mpq", "msq", "mdq", "map", "voc_ap50_amodal", "msq_visible", "msq_occluded")
@@ -73,8 +75,12 @@ def test_the_readme_block_is_the_brief_report_of_the_committed_results() -> None
     results = segment_tables.load_results(segment_tables.RESULTS)
     block = committed_results.readme_block(segment_tables.README_BLOCK)
     assert block == segment_tables.brief(results) + "\n", "run: python benchmarks/segment_tables.py --readme"
-    for run, data in results.items():
-        assert f"| {run.variant} | {run.data} | " in block and f"{100 * data['paper']['mpq']:.1f}" in block
+    rows = {(run.variant, run.data) for run in results}
+    for variant, data in rows:  # each row: the mean test mPQ over its seeds, and those seeds
+        seeds = sorted(r.seed for r in results if (r.variant, r.data) == (variant, data))
+        mpq = float(np.mean([results[segment_tables.Run(variant, data, s)]["paper"]["mpq"] for s in seeds]))
+        line = next(line for line in block.splitlines() if line.startswith(f"| {variant} | {data} | "))
+        assert line.startswith(f"| {variant} | {data} | {100 * mpq:.1f}") and f"| {','.join(map(str, seeds))} |" in line
 
 
 def test_the_brief_report_gives_each_row_its_seeds_and_each_claim_its_verdict(tmp_path: Path) -> None:
