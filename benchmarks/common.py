@@ -3,19 +3,38 @@
 on a dataset split; ``unseen_occluders.py``: :func:`rollout`).
 
 ``pilepick bench`` itself judges each pick's order (:mod:`pilepick.bench.order_breaks`); :func:`rollout`
-is for a study that asks something else of each state.
+is for a study that asks something else of each state. Every script ends in :func:`run_script`.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
-import mujoco
-import numpy as np
+# Only the standard library at import: a script imports this first, and some (data.py) set up
+# threads before numpy, torch or mujoco (which reads MUJOCO_GL at import) are loaded.
+if TYPE_CHECKING:
+    import mujoco
+    import numpy as np
+
+
+def run_script(main: Callable[[], int | None]) -> NoReturn:
+    """``sys.exit(main())``, ending quietly with 141 when stdout's reader has gone
+    (``python benchmarks/segment_tables.py --report | head``) instead of with a traceback."""
+    try:
+        status = main()
+        sys.stdout.flush()  # here, so that a closed stdout is caught below, not at exit
+    except BrokenPipeError:
+        from pilepick.core.io import SIGPIPE_STATUS, stdout_closed
+
+        if not stdout_closed():
+            raise
+        status = SIGPIPE_STATUS
+    sys.exit(status)
 
 
 def raw_step_time(model: mujoco.MjModel, qpos: np.ndarray, steps: int = 1000) -> float:
@@ -24,6 +43,8 @@ def raw_step_time(model: mujoco.MjModel, qpos: np.ndarray, steps: int = 1000) ->
     This is the reference cost of simulating the scene while things move; with MuJoCo's sleeping
     a resting pile costs much less.
     """
+    import mujoco
+
     data = mujoco.MjData(model)
     data.qpos[:] = qpos
     flags = model.opt.enableflags

@@ -19,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from common import run_script  # (beside this script)
+
 
 def pin(cores: int) -> tuple[str, set[int] | None]:
     """Pin this thread, and the threads it starts later, to the first ``cores`` CPUs.
@@ -98,4 +100,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

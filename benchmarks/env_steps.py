@@ -22,6 +22,7 @@ import numpy as np
 
 import pilepick  # noqa: F401  (headless default, registration)
 from pilepick.env import PilePickEnv
+from common import run_script  # (beside this script)
 
 
 def run(privileged: bool, robot: str, episodes: int, seed: int) -> dict:
@@ -63,4 +64,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -15,7 +15,6 @@ alone ("state corrupted" counts the episodes that differ). Exits 1 on any bug.
 from __future__ import annotations
 
 import argparse
-import sys
 from collections import Counter, defaultdict
 from collections.abc import Callable
 
@@ -23,6 +22,7 @@ import numpy as np
 
 import pilepick  # noqa: F401  (headless default, registration)
 from pilepick.env import PilePickEnv
+from common import run_script  # (beside this script)
 
 H, W = 240, 320
 Gen = np.random.Generator
@@ -105,4 +105,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_script(main)

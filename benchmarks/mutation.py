@@ -32,6 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from pilepick.core.io import atomic_write_bytes  # noqa: E402  (the project's one atomic writer)
+from common import run_script  # (beside this script)
 
 
 @dataclass(frozen=True)
@@ -202,4 +203,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_script(main)

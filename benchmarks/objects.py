@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from pilepick.assets.derived import DEFAULT_MAX_TEXTURE_SIZE, DEFAULT_MAX_VISUAL_FACES
+from common import run_script  # (beside this script)
 
 NUM_OBJECTS = 8  # per pile, the measurement
 DEFAULT_CONFIGS = "none/none+plain,1024/none+plain,1024/none,2048/5000,1024/8000,1024/5000,1024/2500,512/5000"
@@ -265,4 +266,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -35,7 +35,7 @@ from pilepick.sim.ground_truth import render_ground_truth
 from pilepick.sim.pile import make_pile
 from pilepick.sim.render import SceneRenderer
 
-from common import raw_step_time  # benchmarks/common.py
+from common import raw_step_time, run_script  # benchmarks/common.py
 
 
 def ik_solve_time(repeats: int = 200) -> float:
@@ -141,4 +141,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -18,6 +18,7 @@ import pilepick  # noqa: F401  (MUJOCO_GL)
 from pilepick.bench.report import summarise
 from pilepick.bench.benchmark import run_benchmark
 from pilepick.bench.episode import BenchConfig
+from common import run_script  # (beside this script)
 
 
 def _timed(config: BenchConfig, backend: str) -> tuple[float, list]:
@@ -56,4 +57,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

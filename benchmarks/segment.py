@@ -34,6 +34,7 @@ from pilepick.segment.step import make_sgd, train_step
 from pilepick.sim.ground_truth import render_ground_truth
 from pilepick.sim.pile import make_pile
 from pilepick.sim.render import SceneRenderer
+from common import run_script  # (beside this script)
 
 
 def main() -> None:
@@ -163,4 +164,4 @@ def _trunk_timer(config, samples):  # -> Callable[[int], float]
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -44,6 +44,7 @@ import numpy as np
 from committed_results import README, commit_files, plural, write_readme_block  # (beside this script)
 
 from pilepick.bench.stats import paired_difference, verdict
+from common import run_script  # (beside this script)
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "segment_tables"
@@ -430,4 +431,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_script(main)

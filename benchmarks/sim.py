@@ -32,7 +32,7 @@ from pilepick.sim.ground_truth import render_ground_truth
 from pilepick.sim.pile import Pile, make_pile
 from pilepick.sim.render import SceneRenderer
 
-from common import raw_step_time  # benchmarks/common.py
+from common import raw_step_time, run_script  # benchmarks/common.py
 
 
 def median_time(fn: Callable[[], object], repeats: int) -> float:
@@ -127,4 +127,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

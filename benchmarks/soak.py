@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
 from collections import Counter
 
@@ -23,6 +22,7 @@ import numpy as np
 
 import pilepick  # noqa: F401  (headless default, registration)
 from pilepick.env import PilePickEnv
+from common import run_script  # (beside this script)
 
 
 def rss_mb() -> float:
@@ -79,4 +79,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_script(main)

@@ -224,3 +224,39 @@ def test_ctrl_c_on_a_dataset_build_exits_130_and_leaves_no_partial_file(tmp_path
     assert "Traceback" not in err and err.strip().splitlines()[-1] == "pilepick dataset: interrupted"
     assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]  # atomic writes: no half-written file
     assert not (out / "dataset.json").exists() and (out / "building.json").is_file()  # resumable (--resume)
+
+
+def _with_stdout_reader_gone(argv: list[str]) -> "subprocess.CompletedProcess[str]":
+    """Run ``argv`` with stdout a pipe whose reader has already gone (``... | head`` after ``head``
+    exits), so that its first write fails: deterministic, unlike a reader that closes mid-output."""
+    import os
+    import subprocess
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        return subprocess.run(argv, stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=300,
+                              cwd=Path(__file__).resolve().parents[1])
+    finally:
+        os.close(write_end)
+
+
+@pytest.mark.parametrize("argv", [
+    ["-m", "pilepick.cli", "weights", "assets/weights/trunk.pt"],
+    ["benchmarks/segment_tables.py", "--report"],  # the scripts end in benchmarks/common.py's run_script
+    ["benchmarks/picking_table.py", "--report"],
+])
+def test_a_closed_stdout_ends_the_cli_and_the_scripts_quietly_with_141(argv):
+    import sys
+
+    done = _with_stdout_reader_gone([sys.executable, *argv])
+    assert done.stderr == "" and done.returncode == 141
+
+
+def test_a_broken_pipe_that_is_not_stdout_is_an_error(monkeypatch, capsys):
+    def worker_gone(args):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(cli.bench, "run", worker_gone)
+    assert main(["bench", "--out", "out/x"]) == 2
+    assert "pilepick bench: error: Broken pipe" in _error(capsys)

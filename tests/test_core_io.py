@@ -141,3 +141,20 @@ def test_read_rgb_converts_grey(tmp_path: Path) -> None:
     cv2.imwrite(str(tmp_path / "g.png"), grey)
     rgb = io.read_rgb(tmp_path / "g.png")
     assert rgb.shape == (4, 4, 3) and np.array_equal(rgb[..., 1], grey)
+
+
+def test_stdout_closed_only_when_stdout_has_no_reader(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    probe = "from pilepick.core.io import stdout_closed; import sys; sys.exit(10 + stdout_closed())"
+    with (tmp_path / "out.txt").open("w") as a_file:
+        assert subprocess.run([sys.executable, "-c", probe], stdout=a_file, timeout=120).returncode == 10
+    read_end, write_end = os.pipe()
+    try:
+        assert subprocess.run([sys.executable, "-c", probe], stdout=write_end, timeout=120).returncode == 10
+        os.close(read_end)
+        assert subprocess.run([sys.executable, "-c", probe], stdout=write_end, timeout=120).returncode == 11
+    finally:
+        os.close(write_end)

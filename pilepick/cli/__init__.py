@@ -24,6 +24,7 @@ from pathlib import Path
 import pilepick  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
 from pilepick.cli import bench, compare, dataset, eval, pick_demo, pile, show, sweep, train, weights
 from pilepick.core.errors import InvalidArgumentError, PilepickError
+from pilepick.core.io import SIGPIPE_STATUS, stdout_closed
 from pilepick.core.limits import MAX_BATCH_SIZE, MAX_EPISODES, check_at_most, check_threads, check_workers
 
 COMMANDS = (pile, pick_demo, bench, compare, sweep, dataset, show, train, eval, weights)
@@ -109,7 +110,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     existing file, under a file, in a read-only folder, or on a full disk) prints
     ``pilepick CMD: error: ...`` and returns 2. Ctrl-C prints ``pilepick CMD: interrupted`` and
     returns 130 (128 + SIGINT, as a shell reports it); every file is written atomically, so none is
-    left half-written.
+    left half-written. A closed stdout (``pilepick bench | head``) stops it quietly with 141
+    (128 + SIGPIPE).
     """
     args = build_parser().parse_args(argv)
     prefix = f"pilepick {args.command}: error:"
@@ -120,11 +122,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _one_line_warning(args.command)
-            return int(args.func(args))
+            status = int(args.func(args))
+            sys.stdout.flush()  # here, so that a closed stdout is told apart below, not at exit
+            return status
     except PilepickError as exc:
         print(f"{prefix} {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
+        if isinstance(exc, BrokenPipeError) and stdout_closed():
+            return SIGPIPE_STATUS
         print(f"{prefix} {_describe_os_error(exc, getattr(args, 'out', None))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

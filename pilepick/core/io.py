@@ -12,6 +12,8 @@ import contextlib
 import json
 import os
 import secrets
+import select
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -21,13 +23,16 @@ import numpy as np
 from pilepick.core.checks import describe as _describe
 from pilepick.core.errors import AssetFileError, CorruptFileError, InvalidArgumentError
 
-__all__ = ["MAX_DEPTH_M", "atomic_write_bytes", "read_depth", "read_mask", "read_rgb", "write_depth", "write_mask",
-           "write_rgb"]
+__all__ = ["MAX_DEPTH_M", "SIGPIPE_STATUS", "atomic_write_bytes", "read_depth", "read_mask", "read_rgb",
+           "stdout_closed", "write_depth", "write_mask", "write_rgb"]
 
 PathLike = str | os.PathLike[str]
 
 #: Largest depth a 16-bit millimetre PNG can hold, in metres.
 MAX_DEPTH_M = 65.535
+
+#: Exit status of a command whose reader closed its stdout (128 + SIGPIPE, as a shell reports it).
+SIGPIPE_STATUS = 141
 
 
 def write_rgb(path: PathLike, rgb: np.ndarray) -> None:
@@ -200,3 +205,27 @@ def read_mask(path: Path | str) -> np.ndarray:
         raise CorruptFileError(f"mask file {str(path)!r} is {image.dtype} with shape {image.shape}, "
                                "expected a single-channel 8-bit PNG")
     return image >= 128
+
+
+def stdout_closed() -> bool:
+    """Whether stdout's reader has gone (``pilepick ... | head`` after ``head`` exits); if so, stdout is
+    pointed at ``os.devnull`` first, so the flush at exit cannot raise again.
+
+    Call it on a ``BrokenPipeError`` to tell a closed stdout, which ends the program quietly with
+    :data:`SIGPIPE_STATUS` as a C tool killed by SIGPIPE does, from a broken pipe of its own (a
+    worker's), which is an error. Linux marks the write end of a pipe without a reader POLLERR.
+    """
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, ValueError, OSError):  # no stdout, or not a file (pytest's capture)
+        return False
+    poller = select.poll()
+    poller.register(fd, select.POLLOUT)
+    if not any(events & select.POLLERR for _, events in poller.poll(0)):
+        return False
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+    finally:
+        os.close(devnull)
+    return True
