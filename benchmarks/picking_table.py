@@ -46,6 +46,7 @@ RESULTS = ROOT / "benchmarks" / "results" / "picking_table"
 TABLE_RESULTS = ROOT / "benchmarks" / "results" / "segment_tables"
 WEIGHTS = ROOT / "assets" / "weights" / "tables"
 MODELS = ("softmax", "softmax_x2", "relook")  # Table 1's rows, all trained on annotated piles
+MIN_SEEDS = 3  # a model's median seed is chosen, and its units run, once it has this many
 PERCEPTIONS = ("oracle",) + MODELS
 POLICIES = ("occlusion", "greedy")
 #: Paired order-correct differences of the report: (label, run A, run B); B - A is reported.
@@ -89,14 +90,14 @@ def median_runs(table_results: Path, models: tuple[str, ...] = MODELS) -> dict[s
     """Each of ``models``' results at its median-mPQ seed among the seeds it has finished
     (:func:`median_run`), the rule ``--ship`` uses.
 
-    Raises SystemExit naming the models with fewer than 3 seeds.
+    Raises SystemExit naming the models with fewer than :data:`MIN_SEEDS` seeds.
     """
     by_model = table1_runs(table_results)
-    short = {m: sorted(by_model[m]) for m in models if len(by_model[m]) < 3}
+    short = {m: sorted(by_model[m]) for m in models if len(by_model[m]) < MIN_SEEDS}
     if short:
-        raise SystemExit(f"Table 1 in {table_results} has fewer than 3 seeds of " +
+        raise SystemExit(f"Table 1 in {table_results} has fewer than {MIN_SEEDS} seeds of " +
                          ", ".join(f"{m} ({seeds})" for m, seeds in short.items()) +
-                         "; the picking table needs 3: run benchmarks/segment_tables.py first")
+                         f"; the picking table needs {MIN_SEEDS}: run benchmarks/segment_tables.py first")
     return {m: median_run(by_model[m]) for m in models}
 
 
@@ -115,7 +116,7 @@ def is_shipped(run: dict) -> bool:
 def ship(table_results: Path, work: Path) -> tuple[list[Path], list[str]]:
     """Write the float16 copy of each Table 1 model's median run's ``best.pt`` (from
     ``segment_tables.py``'s ``--work``) to ``assets/weights/tables/``, after checking its sha256
-    against its results, for every model with 3 or more seeds whose copy is not shipped yet.
+    against its results, for every model with :data:`MIN_SEEDS` or more seeds whose copy is not shipped yet.
 
     A model ships as soon as its median is known (the median over its own seeds) and its weights
     are on this machine, so a model whose last seed ran here needs no retraining. Returns the files
@@ -125,8 +126,8 @@ def ship(table_results: Path, work: Path) -> tuple[list[Path], list[str]]:
 
     written, missing = [], []
     for model, runs in table1_runs(table_results).items():
-        if len(runs) < 3:
-            print(f"{model}: {plural(len(runs), 'seed')} {sorted(runs)}; its median waits for 3")
+        if len(runs) < MIN_SEEDS:
+            print(f"{model}: {plural(len(runs), 'seed')} {sorted(runs)}; its median waits for {MIN_SEEDS}")
             missing.append(f"{model} (Table 1 seeds)")
             continue
         run = median_run(runs)
@@ -363,7 +364,7 @@ def main() -> int:
             parser.error(f"--only: unknown units {sorted(unknown)}; expected PERCEPTION-POLICY of {PERCEPTIONS} x "
                          f"{POLICIES}")
         wanted = [u for u in wanted if unit_name(*u) in names]
-    # the oracle's units need no model: they run before Table 1 is done; a model's, once it has 3 seeds
+    # the oracle's units need no model: they run before Table 1 is done; a model's, once it has MIN_SEEDS
     models = median_runs(args.table_results, tuple(sorted({p for p, _ in wanted} - {"oracle"})))
     args.results.mkdir(parents=True, exist_ok=True)
     for perception, policy in wanted:
