@@ -35,7 +35,6 @@ import json
 import os
 import subprocess
 import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -112,16 +111,21 @@ def ensure_data(work: Path, scenes: int, classes: int) -> tuple[Path, Path]:
     return sim, items
 
 
-def train_run(run: Run, args: argparse.Namespace, sim: Path, items: Path, iters: int) -> Path:
-    """``pilepick train`` for ``run`` from the trunk (resumable); returns its folder."""
+def train_run(run: Run, args: argparse.Namespace, sim: Path, items: Path, iters: int, probe: bool = False) -> Path:
+    """``pilepick train`` for ``run`` from the trunk (resumable); returns its folder.
+
+    A ``probe`` (the peer's timing) validates once, on one image, and checkpoints once, so that its
+    ``train_seconds`` is the time of its training steps.
+    """
     run_dir = args.work / "runs" / run.name
     run_dir.mkdir(parents=True, exist_ok=True)
     resume = ["--resume"] if (run_dir / "checkpoint.pt").is_file() else ["--overwrite"]
     source = ["--data", str(sim)] if run.data == "annotated" else ["--synthetic", "--items", str(items),
                                                                     "--val", str(sim)]
+    schedule = (["--val-every", str(iters), "--val-images", "1", "--checkpoint-every", str(iters)] if probe else
+                ["--val-every", str(max(iters // 3, 1)), "--checkpoint-every", str(max(min(100, iters // 4), 1))])
     pilepick("train", "--model", run.variant, *source, "--out", str(run_dir), "--iters", str(iters),
-             "--warmup", str(min(100, max(iters // 5, 1))), "--seed", str(run.seed),
-             "--val-every", str(max(iters // 3, 1)), "--checkpoint-every", str(max(min(100, iters // 4), 1)),
+             "--warmup", str(min(100, max(iters // 5, 1))), "--seed", str(run.seed), *schedule,
              "--init-trunk", str(args.trunk), "--threads", str(args.threads), "--device", args.device,
              "--precision", "fp32", "--no-progress", *resume, log=run_dir / "train.log")
     return run_dir
@@ -186,17 +190,15 @@ def train_minutes(run_dir: Path) -> float:
 
 def peer_iters(args: argparse.Namespace, sim: Path, items: Path) -> int:
     """The peer's iterations at relook's training wall time: ``--iters`` x (relook's seconds per
-    iteration / the peer's), both timed here over ``PROBE`` iterations from the trunk, once
-    (``peer_timing.json`` keeps the ratio)."""
+    iteration / the peer's), both timed here, one after the other, over ``PROBE`` training steps
+    from the trunk (each probe's ``train_seconds``: no start-up, validation or checkpoints), once
+    (``peer_timing.json`` keeps them)."""
     path = args.results / "peer_timing.json"
     if not path.is_file():
-        per_iter = {}
-        for variant in ("relook", "maskrcnn"):
-            probe = argparse.Namespace(**{**vars(args), "work": args.work / "probe"})
-            run = Run(variant, "annotated", 0)
-            t0 = time.perf_counter()
-            train_run(run, probe, sim, items, PROBE)
-            per_iter[variant] = (time.perf_counter() - t0) / PROBE
+        probe = argparse.Namespace(**{**vars(args), "work": args.work / "probe"})
+        per_iter = {variant: round(60 * train_minutes(train_run(Run(variant, "annotated", 0), probe, sim, items,
+                                                                PROBE, probe=True)) / PROBE, 4)
+                    for variant in ("relook", "maskrcnn")}
         from pilepick.core.io import atomic_write_bytes
         from pilepick.core.provenance import provenance
 
@@ -208,7 +210,7 @@ def peer_iters(args: argparse.Namespace, sim: Path, items: Path) -> int:
     return max(1, round(args.iters * timing["relook"] / timing["maskrcnn"]))
 
 
-PROBE = 30
+PROBE = 50
 
 
 def file_sha256(path: Path) -> str:

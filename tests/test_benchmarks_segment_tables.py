@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -102,3 +103,32 @@ def test_the_brief_report_gives_each_row_its_seeds_and_each_claim_its_verdict(tm
     assert "paper@0.05" not in text  # the brief keeps the validation-chosen thresholds only
     assert "relook: synthetic - annotated, mpq (paired over seeds [0]" in text and "inconclusive (one seed" in text
     assert segment_tables.brief({}) == "(no run has finished yet)"
+
+
+def test_the_peer_runs_relooks_wall_time_from_probes_of_training_steps_alone(tmp_path: Path, monkeypatch) -> None:
+    sys.path.insert(0, str(SCRIPT.parent))
+    try:
+        import segment_tables
+    finally:
+        sys.path.remove(str(SCRIPT.parent))
+    calls = []
+    monkeypatch.setattr(segment_tables, "pilepick", lambda *argv, log: calls.append(argv))
+    # the probes' training seconds over PROBE steps: relook 3 s a step, the peer 2 s
+    minutes = {"relook": 3 * segment_tables.PROBE / 60, "maskrcnn": 2 * segment_tables.PROBE / 60}
+    monkeypatch.setattr(segment_tables, "train_minutes", lambda run_dir: minutes[run_dir.name.split("-")[0]])
+    args = argparse.Namespace(work=tmp_path / "work", results=tmp_path / "results", trunk=Path("trunk.pt"),
+                              iters=1500, threads=1, device="cpu", commit=False)
+    args.results.mkdir()
+    assert segment_tables.peer_iters(args, Path("sim"), Path("items")) == 2250
+    assert [c[2] for c in calls] == ["relook", "maskrcnn"]
+    for argv in calls:  # one validation of one image, one checkpoint: the probe times training steps
+        flags = dict(zip(argv[3::2], argv[4::2]))
+        assert flags["--val-images"] == "1" and flags["--val-every"] == flags["--checkpoint-every"] == \
+            str(segment_tables.PROBE)
+    timing = json.loads((args.results / "peer_timing.json").read_text())
+    assert timing["seconds_per_iter"] == {"relook": 3.0, "maskrcnn": 2.0}
+    calls.clear()
+    assert segment_tables.peer_iters(args, Path("sim"), Path("items")) == 2250 and calls == []  # kept, not re-timed
+    segment_tables.train_run(segment_tables.Run("relook", "annotated", 0), args, Path("sim"), Path("items"), 1500)
+    flags = dict(zip(calls[0][3::2], calls[0][4::2]))
+    assert "--val-images" not in flags and flags["--val-every"] == "500" and flags["--checkpoint-every"] == "100"
