@@ -232,21 +232,31 @@ def summary_line(unit: dict) -> str:
             f"({len(unit['episodes'])} episodes)")
 
 
+def per_episode(unit: dict, key: str) -> float:
+    """The mean over a unit's episodes of the score ``key`` (a count per episode)."""
+    return sum(e["scores"][key] for e in unit["episodes"]) / len(unit["episodes"])
+
+
 def table(units: dict[tuple[str, str], dict]) -> str:
-    """Success and order-correct with Wilson intervals, one row per (perception, policy)."""
-    lines = ["| perception | weights (test mPQ) | policy | success | order correct | picks | episodes |",
-             "|---|---|---|---|---|---|---|"]
+    """Success and order-correct with Wilson intervals, one row per (perception, policy), with the
+    picks per episode and the two order errors' counts per episode (``unnecessary_picks``: objects
+    picked that did not occlude the target; ``premature_target_picks``: the target picked while
+    still occluded)."""
+    lines = ["| perception | weights (test mPQ) | policy | success | order correct | picks | unnecessary | "
+             "premature target | episodes |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for perception in PERCEPTIONS:
         for policy in POLICIES:
             unit = units.get((perception, policy))
             if unit is None:
-                lines.append(f"| {perception} | | {policy} | (not run yet) | | | |")
+                lines.append(f"| {perception} | | {policy} | (not run yet) | | | | | |")
                 continue
             model = unit["model"]
             weights = "exact masks" if model is None else f"{model['run']} ({100 * model['test_mpq']:.1f})"
             cells = rate_cells(unit)
-            picks = sum(e["scores"]["num_picks"] for e in unit["episodes"]) / len(unit["episodes"])
-            lines.append(f"| {perception} | {weights} | {policy} | {cells[0]} | {cells[1]} | {picks:.2f} | "
+            counts = " | ".join(f"{per_episode(unit, key):.2f}"
+                                for key in ("num_picks", "unnecessary_picks", "premature_target_picks"))
+            lines.append(f"| {perception} | {weights} | {policy} | {cells[0]} | {cells[1]} | {counts} | "
                          f"{len(unit['episodes'])} |")
     return "\n".join(lines)
 

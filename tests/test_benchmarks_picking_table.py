@@ -86,8 +86,8 @@ def test_ship_writes_each_model_whose_median_is_known_and_whose_weights_are_here
 
 def _unit(tmp: Path, perception: str, policy: str, order: list[bool]) -> None:
     episodes = [{"policy": policy, "seed": 7000 + i, "target": "crayons", "initial_occlusion": 0.5,
-                 "scores": {"success": True, "order_correct": ok, "num_picks": 3, "unnecessary_picks": 0,
-                            "premature_target_picks": 0, "failed_picks": 0}} for i, ok in enumerate(order)]
+                 "scores": {"success": True, "order_correct": ok, "num_picks": 3,
+                            "unnecessary_picks": int(not ok), "premature_target_picks": 0, "failed_picks": 0}} for i, ok in enumerate(order)]
     model = None if perception == "oracle" else {"run": f"{perception}-annotated-s1", "test_mpq": 0.3,
                                                  "weights": "w.pt", "sha256": "00"}
     data = {"perception": perception, "policy": policy, "setting": SETTING, "model": model, "minutes": 6.0,
@@ -110,8 +110,11 @@ def test_the_report_pairs_episodes_and_gives_the_sign_test(tmp_path: Path) -> No
     text = done.stdout
     assert "3 units, 0.3 h of benching in all; machines: Test CPU (avx2): 3 units" in text
     assert "seeds 7000-7009 (never tuned on)" in text
-    assert "| relook | relook-annotated-s1 (30.0) | occlusion | 100% [72%, 100%] | 100% [72%, 100%] | 3.00 | 10 |" in text
-    assert "| softmax | softmax-annotated-s1 (30.0) | occlusion | 100% [72%, 100%] | 20% [6%, 51%] |" in text
+    assert ("| relook | relook-annotated-s1 (30.0) | occlusion | 100% [72%, 100%] | 100% [72%, 100%] | 3.00 | 0.00 | "
+            "0.00 | 10 |") in text
+    # picks, unnecessary picks and premature target picks per episode: each order broken by one unnecessary pick
+    assert ("| softmax | softmax-annotated-s1 (30.0) | occlusion | 100% [72%, 100%] | 20% [6%, 51%] | 3.00 | 0.80 | "
+            "0.00 | 10 |") in text
     # sign test: 8 of 8 differing episodes favour relook, p = 2 / 2**8
     assert "| occlusion | relook - softmax: +80.0 points | 20% | 100% | 0 | 8 | 7.8e-03 | 10 |" in text
     assert "| occlusion | oracle - relook: -10.0 points | 100% | 90% | 1 | 0 | 1.00 | 10 |" in text
