@@ -119,8 +119,9 @@ def ship(table_results: Path, work: Path) -> tuple[list[Path], list[str]]:
     against its results, for every model with :data:`MIN_SEEDS` or more seeds whose copy is not shipped yet.
 
     A model ships as soon as its median is known (the median over its own seeds) and its weights
-    are on this machine, so a model whose last seed ran here needs no retraining. Returns the files
-    written and the models not shipped yet (each with a printed line saying what it waits for).
+    are on this machine, so a model whose last seed ran here needs no retraining; the copy of its
+    earlier median, if any, is removed. Returns the files written or removed and the models not
+    shipped yet (each with a printed line saying what it waits for).
     """
     from pilepick.segment.weights import half_copy
 
@@ -147,6 +148,10 @@ def ship(table_results: Path, work: Path) -> tuple[list[Path], list[str]]:
                              f"on ({run['weights_sha256'][:12]})")
         written.append(half_copy(source, shipped_weights(run)))
         print(f"{model}: {run['run']} (test mPQ {100 * run['paper']['mpq']:.1f}) -> {written[-1]}")
+        for old in sorted(set(WEIGHTS.glob(f"{model}-annotated-s*.pt")) - {written[-1]}):  # an earlier median's
+            old.unlink()
+            written.append(old)
+            print(f"{model}: removed {old}, no longer its median run")
     return written, missing
 
 
@@ -165,16 +170,22 @@ def class_names(setting: Setting) -> tuple[str, ...]:
 
 def run_unit(perception: str, policy: str, setting: Setting, results: Path, workers: int | None,
              models: dict[str, dict], commit: bool) -> dict:
-    """Bench one (perception, policy) unit unless its results file exists; write it atomically."""
+    """Bench one (perception, policy) unit unless its results file exists and ran the model's
+    current median run (``models``); write it atomically. A unit of an earlier median (Table 1
+    gained seeds since) runs again."""
     from pilepick.bench.benchmark import run_benchmark
     from pilepick.bench.episode import BenchConfig
     from pilepick.core.io import atomic_write_bytes
     from pilepick.core.provenance import provenance
 
     path = results / f"{unit_name(perception, policy)}.json"
-    if path.is_file():
-        return json.loads(path.read_text())
     model = None if perception == "oracle" else models[perception]
+    if path.is_file():
+        done = json.loads(path.read_text())
+        if model is None or done["model"]["run"] == model["run"]:
+            return done
+        print(f"{path.name} ran {done['model']['run']}, but {perception}'s median run is now {model['run']}: "
+              "running it again", flush=True)
     weights = None if model is None else shipped_weights(model)
     if weights is not None and not weights.is_file():
         raise SystemExit(f"{weights} is missing: run benchmarks/picking_table.py --ship first")
@@ -357,7 +368,8 @@ def main() -> int:
     if args.ship:
         written, missing = ship(args.table_results, args.work)
         if written and args.commit:
-            commit_files(written, "picking_table: ship " + ", ".join(p.stem for p in written) + " (float16)")
+            commit_files(written, "picking_table: ship " + ", ".join(p.stem for p in written if p.is_file()) +
+                         " (float16)" + "".join(f", remove {p.stem}" for p in written if not p.is_file()))
         if missing:
             raise SystemExit(f"not shipped yet: {', '.join(missing)}")
         return 0

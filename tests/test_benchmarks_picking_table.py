@@ -79,20 +79,61 @@ def test_ship_writes_each_model_whose_median_is_known_and_whose_weights_are_here
     assert read_weights_metadata(written[0])["half_of"]["sha256"] == digest
     assert missing == ["softmax (softmax-annotated-s2)", "softmax_x2 (Table 1 seeds)"]
     assert module.ship(results, work) == ([], missing)  # shipped once; not again
-    _table_run(results, "relook", 2, 0.28, "dd" * 32)  # the results name another file than the one here
-    with pytest.raises(SystemExit, match="is not the file relook-annotated-s2's results were scored on"):
+    later = work / "runs" / "relook-annotated-s3" / "best.pt"  # two more seeds move relook's median to s3
+    later.parent.mkdir(parents=True)
+    save_weights(later, build_model(tiny_config(), seed=1))
+    _table_run(results, "relook", 3, 0.29, hashlib.sha256(later.read_bytes()).hexdigest())
+    _table_run(results, "relook", 4, 0.31)
+    written, _ = module.ship(results, work)
+    assert written == [tmp_path / "shipped" / "relook-annotated-s3.pt", tmp_path / "shipped" / "relook-annotated-s2.pt"]
+    assert sorted(p.name for p in (tmp_path / "shipped").iterdir()) == ["relook-annotated-s3.pt"]  # s2's removed
+    later.unlink()
+    _table_run(results, "relook", 3, 0.29)
+    _table_run(results, "relook", 3, 0.29, "dd" * 32)  # the results name another file than the one here
+    (tmp_path / "shipped" / "relook-annotated-s3.pt").unlink()
+    later.parent.mkdir(parents=True, exist_ok=True)
+    save_weights(later, build_model(tiny_config(), seed=1))
+    with pytest.raises(SystemExit, match="is not the file relook-annotated-s3's results were scored on"):
         module.ship(results, work)
+
+
+def _scores(order_correct: bool) -> dict:
+    return {"success": True, "order_correct": order_correct, "num_picks": 3, "unnecessary_picks": int(not order_correct),
+            "premature_target_picks": 0, "failed_picks": 0}
 
 
 def _unit(tmp: Path, perception: str, policy: str, order: list[bool]) -> None:
     episodes = [{"policy": policy, "seed": 7000 + i, "target": "crayons", "initial_occlusion": 0.5,
-                 "scores": {"success": True, "order_correct": ok, "num_picks": 3,
-                            "unnecessary_picks": int(not ok), "premature_target_picks": 0, "failed_picks": 0}} for i, ok in enumerate(order)]
+                 "scores": _scores(ok)} for i, ok in enumerate(order)]
     model = None if perception == "oracle" else {"run": f"{perception}-annotated-s1", "test_mpq": 0.3,
                                                  "weights": "w.pt", "sha256": "00"}
     data = {"perception": perception, "policy": policy, "setting": SETTING, "model": model, "minutes": 6.0,
             "workers": 1, "episodes": episodes, "provenance": {"cpu": "Test CPU", "cpu_flags": ["avx2"]}}
     (tmp / f"{perception}-{policy}.json").write_text(json.dumps(data))
+
+
+def test_a_unit_of_an_earlier_median_runs_again(tmp_path: Path, monkeypatch) -> None:
+    from types import SimpleNamespace
+
+    import pilepick.bench.benchmark as benchmark
+    from pilepick.segment.model import build_model
+    from pilepick.segment.weights import save_weights
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from segment_helpers import tiny_config
+
+    module = _module()
+    monkeypatch.setattr(module, "WEIGHTS", tmp_path / "shipped")
+    save_weights(tmp_path / "shipped" / "relook-annotated-s2.pt", build_model(tiny_config(), seed=0))
+    _unit(tmp_path, "relook", "occlusion", [False])  # ran relook-annotated-s1, the median before
+    configs = []
+    row = SimpleNamespace(policy="occlusion", seed=7000, target="crayons", initial_occlusion=0.5, scores=_scores(True))
+    monkeypatch.setattr(benchmark, "run_benchmark", lambda config: configs.append(config) or [row])
+    median = {"relook": {"run": "relook-annotated-s2", "paper": {"mpq": 0.3}}}
+    for _ in range(2):  # the second finds the unit current: not run again
+        module.run_unit("relook", "occlusion", module.Setting(episodes=1), tmp_path, 1, median, commit=False)
+    assert [Path(c.weights).name for c in configs] == ["relook-annotated-s2.pt"]
+    assert json.loads((tmp_path / "relook-occlusion.json").read_text())["model"]["run"] == "relook-annotated-s2"
 
 
 def _report(results: Path) -> subprocess.CompletedProcess:
