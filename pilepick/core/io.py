@@ -219,6 +219,8 @@ def stdout_closed() -> bool:
         fd = sys.stdout.fileno()
     except (AttributeError, ValueError, OSError):  # no stdout, or not a file (pytest's capture)
         return False
+    if not hasattr(select, "poll"):  # not on this platform: the error stays an error
+        return False
     poller = select.poll()
     poller.register(fd, select.POLLOUT)
     if not any(events & select.POLLERR for _, events in poller.poll(0)):
