@@ -64,9 +64,9 @@ SCORINGS = (("paper", "paper", None), ("paper@0.05", "paper", 0.05),
 #: "On par" (table 2) is reproduced when the paired interval lies within +- this many mPQ points:
 #: the smallest gap the paper reports as a win (relook - softmax, 14.4 - 13.4 = 1.0).
 ON_PAR_MARGIN = 0.010
-#: The paper's numbers (mPQ, percent), for the report.
+#: The paper's numbers (mPQ, percent, Tables 1 and 2; shared/reference/authors-code.md), for the report.
 PAPER = {("softmax", "annotated"): 13.4, ("softmax_x2", "annotated"): 13.8, ("relook", "annotated"): 14.4,
-         ("relook", "synthetic"): 14.2}
+         ("softmax", "synthetic"): 13.5, ("relook", "synthetic"): 14.2}
 
 
 @dataclass(frozen=True)
