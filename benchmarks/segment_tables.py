@@ -274,7 +274,8 @@ def differences(pairs: list[tuple[str, tuple[str, str], tuple[str, str], str]], 
                                                 [results[Run(*b, s)][scoring][key] for s in seeds])
             cells.append(f"{scoring} {100 * mean:+.1f} [{100 * low:+.1f}, {100 * high:+.1f}]")
             if fixed is None:
-                verdicts.append(f"{variant} PQ: {verdict(low, high, expect, ON_PAR_MARGIN)}")
+                measure = f"{variant} PQ" if key == "mpq" else key  # mAP is the same under both PQ variants
+                verdicts.append(f"{measure}: {verdict(low, high, expect, ON_PAR_MARGIN)}")
         lines.append(f"- {label}, {key} (paired over seeds {seeds}, points, 95 % interval): " + "; ".join(cells))
         lines.append("  - verdict: " + "; ".join(verdicts))
     return lines
@@ -305,9 +306,11 @@ def report(results: dict[Run, dict], peer: bool = True) -> str:
         parts.append(table("Table 2: annotated vs synthetic training data", TABLE2, results, scoring))
     parts.append("\n".join(differences(T2_PAIRS, results)))
     if peer and any(r.variant == "maskrcnn" for r in results):
-        parts.append(table("Peer: torchvision's stock Mask R-CNN vs relook, equal training wall time", PEER, results,
-                           "paper"))
-        parts.append("\n".join(differences(PEER_PAIRS, results, key="map")))
+        for scoring in ("paper", "authors"):
+            parts.append(table("Peer: torchvision's stock Mask R-CNN vs relook, equal training wall time", PEER,
+                               results, scoring))
+        parts.append("\n".join([*differences(PEER_PAIRS, results), *differences(PEER_PAIRS, results, key="map",
+                                                                               scorings=CHOSEN[:1])]))
     return "\n\n".join(parts)
 
 
@@ -317,6 +320,9 @@ README_BLOCK = "segment_tables"
 CHOSEN = tuple(s for s in SCORINGS if s[2] is None)
 
 
+#: The brief report's heading of the peer's differences: what its empty occluded masks score.
+PEER_NOTE = ("The peer, occlusion-blind (its occluded masks are empty, which the paper's PQ scores IoU 1 on "
+             "every unoccluded object):")
 #: Every row once, for the brief report: Table 1's, Table 2's synthetic rows, the peer.
 BRIEF_ROWS = TABLE1 + [("softmax", "synthetic"), ("relook", "synthetic"), ("maskrcnn", "annotated")]
 
@@ -357,7 +363,8 @@ def brief(results: dict[Run, dict]) -> str:
         "\n".join(["Table 1, relook beats the plain masks:", *differences(T1_PAIRS, results, scorings=CHOSEN)]),
         "\n".join(["Table 2, synthetic images are on par with annotated ones:",
                    *differences(T2_PAIRS, results, scorings=CHOSEN)]),
-        "\n".join(["The peer, mAP:", *differences(PEER_PAIRS, results, key="map", scorings=CHOSEN[:1])])])
+        "\n".join([PEER_NOTE, *differences(PEER_PAIRS, results, scorings=CHOSEN),
+                   *differences(PEER_PAIRS, results, key="map", scorings=CHOSEN[:1])])])
 
 
 def update_readme(results: Path) -> list[Path]:

@@ -132,3 +132,25 @@ def test_the_peer_runs_relooks_wall_time_from_probes_of_training_steps_alone(tmp
     segment_tables.train_run(segment_tables.Run("relook", "annotated", 0), args, Path("sim"), Path("items"), 1500)
     flags = dict(zip(calls[0][3::2], calls[0][4::2]))
     assert "--val-images" not in flags and flags["--val-every"] == "500" and flags["--checkpoint-every"] == "100"
+
+
+def test_the_peer_is_compared_on_both_pqs_and_on_map(tmp_path: Path) -> None:
+    sys.path.insert(0, str(SCRIPT.parent))
+    try:
+        import segment_tables
+    finally:
+        sys.path.remove(str(SCRIPT.parent))
+    for seed, gap in {0: 0.010, 1: 0.012, 2: 0.014}.items():  # relook - maskrcnn: +1.2 [+0.7, +1.7] points
+        for variant, mpq in (("maskrcnn", 0.30), ("relook", 0.30 + gap)):
+            (tmp_path / f"{variant}-annotated-s{seed}.json").write_text(json.dumps(_result(variant, "annotated",
+                                                                                           seed, mpq)))
+    results = segment_tables.load_results(tmp_path)
+    for text in (segment_tables.brief(results), segment_tables.report(results)):
+        assert "relook - maskrcnn, mpq (paired over seeds [0, 1, 2], points, 95 % interval): paper +1.2 [+0.7, +1.7]" \
+            in text
+        assert "verdict: paper PQ: reproduced; authors PQ: reproduced" in text
+        assert "relook - maskrcnn, map (paired over seeds [0, 1, 2]" in text
+        assert "verdict: map: reproduced" in text  # mAP is one number, not a PQ variant
+    assert segment_tables.PEER_NOTE in segment_tables.brief(results)
+    assert "Peer: torchvision's stock Mask R-CNN vs relook, equal training wall time**, authors" in \
+        segment_tables.report(results)
