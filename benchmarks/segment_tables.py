@@ -281,6 +281,12 @@ def differences(pairs: list[tuple[str, tuple[str, str], tuple[str, str], str]], 
     return lines
 
 
+def peer_differences(results: dict[Run, dict], scorings: tuple[tuple[str, str, float | None], ...]) -> list[str]:
+    """relook - maskrcnn on mPQ under ``scorings``, then on mAP (one number: the first scoring's)."""
+    return [*differences(PEER_PAIRS, results, scorings=scorings),
+            *differences(PEER_PAIRS, results, key="map", scorings=scorings[:1])]
+
+
 def provenance_lines(results: dict[Run, dict]) -> list[str]:
     """Which machines and how much training time the results hold."""
     cpus: dict[str, int] = {}
@@ -309,8 +315,7 @@ def report(results: dict[Run, dict], peer: bool = True) -> str:
         for scoring in ("paper", "authors"):
             parts.append(table("Peer: torchvision's stock Mask R-CNN vs relook, equal training wall time", PEER,
                                results, scoring))
-        parts.append("\n".join([*differences(PEER_PAIRS, results), *differences(PEER_PAIRS, results, key="map",
-                                                                               scorings=CHOSEN[:1])]))
+        parts.append("\n".join(peer_differences(results, SCORINGS)))
     return "\n\n".join(parts)
 
 
@@ -363,8 +368,7 @@ def brief(results: dict[Run, dict]) -> str:
         "\n".join(["Table 1, relook beats the plain masks:", *differences(T1_PAIRS, results, scorings=CHOSEN)]),
         "\n".join(["Table 2, synthetic images are on par with annotated ones:",
                    *differences(T2_PAIRS, results, scorings=CHOSEN)]),
-        "\n".join([PEER_NOTE, *differences(PEER_PAIRS, results, scorings=CHOSEN),
-                   *differences(PEER_PAIRS, results, key="map", scorings=CHOSEN[:1])])])
+        "\n".join([PEER_NOTE, *peer_differences(results, CHOSEN)])])
 
 
 def update_readme(results: Path) -> list[Path]:

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import subprocess
 import sys
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
@@ -21,6 +23,15 @@ def _result(variant: str, data: str, seed: int, mpq: float) -> dict:
             "train_minutes": 60.0, "trunk": "ab" * 32,
             "provenance": {"cpu": "Test CPU", "cpu_flags": ["avx2"]},
             **{s: scores for s in ("paper", "paper@0.05", "authors", "authors@0.05")}}
+
+
+def _script(name: str) -> ModuleType:
+    """A module of benchmarks/, imported as the scripts import each other (by plain name, from beside them)."""
+    sys.path.insert(0, str(SCRIPT.parent))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(str(SCRIPT.parent))
 
 
 def _report(results: Path) -> str:
@@ -49,11 +60,7 @@ def test_the_report_pairs_seeds_and_gives_the_verdicts(tmp_path: Path) -> None:
 
 
 def test_table_1_runs_at_every_seed_before_table_2_and_the_peer() -> None:
-    sys.path.insert(0, str(SCRIPT.parent))
-    try:
-        import segment_tables
-    finally:
-        sys.path.remove(str(SCRIPT.parent))
+    segment_tables = _script("segment_tables")
     names = [run.name for run in segment_tables.wanted_runs([0, 1, 2], peer=True)]
     assert len(names) == len(set(names)) == 18
     table1 = [n for n in names if n.split("-")[0] != "maskrcnn" and "-annotated-" in n]
@@ -67,12 +74,7 @@ def test_table_1_runs_at_every_seed_before_table_2_and_the_peer() -> None:
 
 
 def test_the_readme_block_is_the_brief_report_of_the_committed_results() -> None:
-    sys.path.insert(0, str(SCRIPT.parent))
-    try:
-        import committed_results
-        import segment_tables
-    finally:
-        sys.path.remove(str(SCRIPT.parent))
+    committed_results, segment_tables = _script("committed_results"), _script("segment_tables")
     results = segment_tables.load_results(segment_tables.RESULTS)
     block = committed_results.readme_block(segment_tables.README_BLOCK)
     assert block == segment_tables.brief(results) + "\n", "run: python benchmarks/segment_tables.py --readme"
@@ -85,11 +87,7 @@ def test_the_readme_block_is_the_brief_report_of_the_committed_results() -> None
 
 
 def test_the_brief_report_gives_each_row_its_seeds_and_each_claim_its_verdict(tmp_path: Path) -> None:
-    sys.path.insert(0, str(SCRIPT.parent))
-    try:
-        import segment_tables
-    finally:
-        sys.path.remove(str(SCRIPT.parent))
+    segment_tables = _script("segment_tables")
     for seed, gap in {0: 0.010, 1: 0.012, 2: 0.014}.items():
         for variant, mpq in (("softmax", 0.30), ("relook", 0.30 + gap)):
             (tmp_path / f"{variant}-annotated-s{seed}.json").write_text(json.dumps(_result(variant, "annotated",
@@ -106,11 +104,7 @@ def test_the_brief_report_gives_each_row_its_seeds_and_each_claim_its_verdict(tm
 
 
 def test_the_peer_runs_relooks_wall_time_from_probes_of_training_steps_alone(tmp_path: Path, monkeypatch) -> None:
-    sys.path.insert(0, str(SCRIPT.parent))
-    try:
-        import segment_tables
-    finally:
-        sys.path.remove(str(SCRIPT.parent))
+    segment_tables = _script("segment_tables")
     calls = []
     monkeypatch.setattr(segment_tables, "pilepick", lambda *argv, log: calls.append(argv))
     # the probes' training seconds over PROBE steps: relook 3 s a step, the peer 2 s
@@ -135,11 +129,7 @@ def test_the_peer_runs_relooks_wall_time_from_probes_of_training_steps_alone(tmp
 
 
 def test_the_peer_is_compared_on_both_pqs_and_on_map(tmp_path: Path) -> None:
-    sys.path.insert(0, str(SCRIPT.parent))
-    try:
-        import segment_tables
-    finally:
-        sys.path.remove(str(SCRIPT.parent))
+    segment_tables = _script("segment_tables")
     for seed, gap in {0: 0.010, 1: 0.012, 2: 0.014}.items():  # relook - maskrcnn: +1.2 [+0.7, +1.7] points
         for variant, mpq in (("maskrcnn", 0.30), ("relook", 0.30 + gap)):
             (tmp_path / f"{variant}-annotated-s{seed}.json").write_text(json.dumps(_result(variant, "annotated",
